@@ -11,8 +11,8 @@ from dummyarm.errors import DummyarmError
 
 # Modules that define `register(subparsers)`; each adds its own subcommands.
 COMMAND_MODULES: tuple[str, ...] = (
-    "dummyarm.protocol.cli",
-    "dummyarm.calibration.cli",
+    "dummyarm.dummy.protocol.cli",
+    "dummyarm.dummy.calibration.cli",
     "dummyarm.capture.cli",
     "dummyarm.estimate.cli",
     "dummyarm.hardware.cli",

@@ -29,8 +29,8 @@ FRI_PERIOD_MS = 1
 def _devices(port: int) -> None:
     """Child process: the emulated dummy at 100 Hz and an FRI controller at 1 kHz."""
     import numpy as np
-    from dummyarm.devices.dummy import DummyDevice, EmulatedDummy, sine_sweep
-    from dummyarm.devices.fri import EmulatedFriController, JointState
+    from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, sine_sweep
+    from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
 
     q0 = np.array([0.1, 0.5, 0.0, -1.4, 0.0, 0.8, 0.0])
     t0 = time.monotonic()
@@ -120,8 +120,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.devices:
         _devices(args.devices)
         return
-    from dummyarm.links.serial import SerialDummyLink
-    from dummyarm.robot.fri_client import FriStream
+    from dummyarm.dummy.links.serial import SerialDummyLink
+    from dummyarm.robot.fri.client import FriStream
 
     port = _free_udp_port()
     child = subprocess.Popen(

@@ -1,7 +1,7 @@
 """Estimators: time and accuracy beside the peers a user would pick, and our Table 1 beside the paper's.
 
 1. One circle from a 300-sample forearm turn (the grasp path while the elbow rests): our fast
-   Algorithm 1, the plain loop-by-loop Algorithm 1 (tests/estimate/reference_ht.py), our LS
+   Algorithm 1, the plain loop-by-loop Algorithm 1 (tests/support/reference_ht.py), our LS
    (eqs. 22-27), scikit-image's CircleModel, scipy's least_squares on the geometric circle.
 2. The fast Hough transform's growth with the number of points.
 3. Whole identifications (HT, LS, fit) on synthetic paths shaped like the paper's six experiments
@@ -25,8 +25,8 @@ from scipy import optimize
 from skimage.measure import CircleModel
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "estimate"))
-from reference_ht import hough_reference  # noqa: E402  (kept with the tests it proves)
+sys.path.insert(0, str(HERE.parents[1]))  # the repository root: the reference is a test helper
+from tests.support.reference_ht import hough_reference  # noqa: E402
 
 PAPER_CSV = Path("/work/shared/paper_table1.csv")
 PAPER_S = {"ht": 1.7334, "ls": 0.0051}

@@ -19,7 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from dummyarm.protocol import Accepted, Deframer, Sample, SampleFlag, SetRate, encode
+from dummyarm.dummy.protocol import Accepted, Deframer, Sample, SampleFlag, SetRate, encode
 
 ROOT = Path(__file__).resolve().parents[2]
 FW = ROOT / "build" / "firmware"

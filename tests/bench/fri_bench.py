@@ -26,11 +26,11 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from dummyarm.devices.fri import EmulatedFriController, JointState
-from dummyarm.robot import fri_pb2
-from dummyarm.robot.fri_client import FriPoseDecoder, FriStream
-from dummyarm.robot.fri_messages import LBR_MONITORING_MESSAGE_ID, decode
-from dummyarm.robot.fri_responder import Replier, real_time_priority
+from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.client import FriPoseDecoder, FriStream
+from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
+from dummyarm.robot.fri.messages import LBR_MONITORING_MESSAGE_ID, decode
+from dummyarm.robot.fri.responder import Replier, real_time_priority
 
 _MONITORING = (fri_pb2.FRIMonitoringMessage, LBR_MONITORING_MESSAGE_ID)
 Q0 = np.array([0.2, 0.6, -0.1, -1.3, 0.3, 0.9, -0.2])
@@ -194,7 +194,7 @@ def decode_costs() -> None:
 
 
 def main(seconds: float = 3.0) -> None:
-    logging.getLogger("dummyarm.robot.fri_client").setLevel(logging.ERROR)  # end-of-run silence
+    logging.getLogger("dummyarm.robot.fri.client").setLevel(logging.ERROR)  # end-of-run silence
     decode_costs()
     print()
     rows = []

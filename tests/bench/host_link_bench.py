@@ -1,4 +1,4 @@
-"""Decode throughput of dummyarm.protocol.Deframer against a naive byte-at-a-time decoder.
+"""Decode throughput of dummyarm.dummy.protocol.Deframer against a naive byte-at-a-time decoder.
 
 Both decode the same stream of SAMPLE frames (1 in 100 corrupted) fed in chunks the size a
 serial port hands over (64 B: one USB full-speed packet; 4096 B: a backlog). The naive baseline
@@ -12,7 +12,7 @@ import binascii
 import struct
 import time
 
-from dummyarm import protocol as p
+from dummyarm.dummy import protocol as p
 
 N_FRAMES = 20_000
 TOP_RATE_HZ = 1000

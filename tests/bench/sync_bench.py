@@ -1,4 +1,4 @@
-"""Sync error of dummyarm.sync.ClockSync against the naive baseline, under jitter and drift.
+"""Sync error of dummyarm.timeline.sync.ClockSync against the naive baseline, under jitter and drift.
 
 A device clock drifting by ±1000 ppm streams at 100 Hz for 120 s; each frame reaches the host
 after a latency floor of 1 ms plus jitter (exponential, mean J/3, capped at J) for J from 1 to
@@ -10,7 +10,7 @@ true host time of each sampling instant over the last 60 s (after the first fit 
 from __future__ import annotations
 
 import numpy as np
-from dummyarm.sync import ClockSync
+from dummyarm.timeline.sync import ClockSync
 
 RATE_HZ = 100
 SECONDS = 120

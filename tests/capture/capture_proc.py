@@ -5,10 +5,13 @@ Prints "capturing" once the devices are up."""
 import resource
 import socket
 import sys
+from pathlib import Path
 
-from capture_helpers import LiftingArm, emulated_bench
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # run as a script: the repository root
 from dummyarm.capture.record import CaptureConfig, record
 from dummyarm.errors import DummyarmError
+
+from tests.support.capture_helpers import LiftingArm, emulated_bench
 
 
 def free_udp_port() -> int:
@@ -32,8 +35,8 @@ def main() -> int:
                 return 3
         return 0
     from dummyarm.cli import main as cli
-    from dummyarm.devices.dummy import DummyDevice, EmulatedDummy, still
-    from dummyarm.devices.fri import EmulatedFriController
+    from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, still
+    from dummyarm.robot.fri.emulator import EmulatedFriController
 
     port = free_udp_port()
     with EmulatedDummy(DummyDevice(still([500.0] * 6))) as emu:

@@ -1,7 +1,8 @@
 """Fixtures: one capture session over the real wire paths, shared by the read-back tests."""
 
 import pytest
-from capture_helpers import capture
+
+from tests.support.capture_helpers import capture
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,6 @@ import sys
 
 import numpy as np
 import pyarrow.parquet as pq
-from capture_helpers import capture
 from dummyarm import params as hw
 from dummyarm.capture import msgs
 from dummyarm.capture.export import export
@@ -17,6 +16,8 @@ from dummyarm.cli import main
 from dummyarm.estimate.path import read_csv
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+
+from tests.support.capture_helpers import capture
 
 STANDARD_TYPES = {
     msgs.RAW_TOPICS["serial"]: "std_msgs/msg/UInt8MultiArray",

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from capture_helpers import capture
 from dummyarm.capture import msgs
 from dummyarm.capture.mcapfile import read
 from dummyarm.capture.replay import replay
@@ -19,6 +18,8 @@ from dummyarm.errors import DummyarmError
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from mcap_ros2.decoder import DecoderFactory
+
+from tests.support.capture_helpers import capture
 
 HERE = Path(__file__).parent
 
@@ -200,7 +201,7 @@ def test_capture_refuses_a_non_empty_directory_and_a_missing_port(tmp_path, caps
 def test_capture_refuses_a_busy_port(tmp_path, capsys):
     import serial
     from dummyarm.cli import main
-    from dummyarm.devices.dummy import DummyDevice, EmulatedDummy, still
+    from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, still
 
     with EmulatedDummy(DummyDevice(still([500.0] * 6))) as emu, serial.Serial(emu.port, exclusive=True):
         assert main(["capture", "--serial", emu.port, "--out", str(tmp_path / "s")]) == 2

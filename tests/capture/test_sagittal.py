@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from dummyarm.errors import DummyarmError
-from dummyarm.sagittal import (
+from dummyarm.timeline.sagittal import (
     SagittalFrame,
     elbow_from_grasp,
     frame_at_grasp,

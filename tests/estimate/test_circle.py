@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.circle import centre_from_point, hough_circle, ls_circle, path_normals
-from reference_ht import hough_reference, hough_reference_s
+
+from tests.support.reference_ht import hough_reference, hough_reference_s
 
 
 def _arc(rng, n, centre, radius, a0, a1, noise_mm, normal_noise_rad):

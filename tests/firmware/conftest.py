@@ -6,7 +6,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from simboard import PTY_MV, PtyDevice, require_binaries
+
+from tests.support.simboard import PTY_MV, PtyDevice, require_binaries
 
 
 @pytest.fixture

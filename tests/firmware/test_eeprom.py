@@ -9,8 +9,19 @@ import math
 import subprocess
 from pathlib import Path
 
-from dummyarm.protocol import Ack, Cal, GetInfo, Info, ReadCal, SampleFlag, SetDeviceId, WriteCal, encode
-from simboard import ELF, SIM, Capture, decode, require_binaries
+from dummyarm.dummy.protocol import (
+    Ack,
+    Cal,
+    GetInfo,
+    Info,
+    ReadCal,
+    SampleFlag,
+    SetDeviceId,
+    WriteCal,
+    encode,
+)
+
+from tests.support.simboard import ELF, SIM, Capture, decode, require_binaries
 
 TABLE = tuple((0.0044748 * (j + 1), -1.9868 + 0.5 * j) for j in range(6))
 

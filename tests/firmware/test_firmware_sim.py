@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 from cobs import cobs
-from dummyarm.protocol import (
+from dummyarm.dummy.protocol import (
     Ack,
     Cal,
     Error,
@@ -40,7 +40,8 @@ from dummyarm.protocol import (
     WriteCal,
     encode,
 )
-from simboard import (
+
+from tests.support.simboard import (
     ELF,
     PERIOD_TICK_US,
     PTY_MV,

@@ -8,7 +8,7 @@ import subprocess
 import threading
 import time
 
-from simboard import ELF, SIM, decode, expected_counts, require_binaries
+from tests.support.simboard import ELF, SIM, decode, expected_counts, require_binaries
 
 MV_A = (500, 1000, 1500, 2000, 2500, 3000)
 MV_B = (3000, 2500, 2000, 1500, 1000, 500)

@@ -9,8 +9,9 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-from dummyarm.protocol import Ack, Info, ResetStats, SampleFlag
-from simboard import ELF, SIM, PtyDevice, decode, require_binaries
+from dummyarm.dummy.protocol import Ack, Info, ResetStats, SampleFlag
+
+from tests.support.simboard import ELF, SIM, PtyDevice, decode, require_binaries
 
 WDRF = 0x08  # MCUSR bit 3
 

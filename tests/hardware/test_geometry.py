@@ -9,7 +9,8 @@ import pytest
 import trimesh
 from build123d import Axis
 from dummyarm.hardware.layout import key_dimensions
-from hw_measure import AXLE_PIN_BORE_R_MM, AXLE_PIN_HOLE_R_MM, y_axis_x
+
+from tests.support.hw_measure import AXLE_PIN_BORE_R_MM, AXLE_PIN_HOLE_R_MM, y_axis_x
 
 TOL_MM = 0.2
 CONTACT_MM = 1e-6

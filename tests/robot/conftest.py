@@ -1,9 +1,10 @@
 import socket
 
 import pytest
-from dummyarm.devices.fri import EmulatedFriController
-from dummyarm.robot.fri_client import FriStream
-from robot_helpers import MovingArm
+from dummyarm.robot.fri.client import FriStream
+from dummyarm.robot.fri.emulator import EmulatedFriController
+
+from tests.support.robot_helpers import MovingArm
 
 
 @pytest.fixture

@@ -8,15 +8,16 @@ import can
 import cantools
 import numpy as np
 import pytest
-from dummyarm import streams
-from dummyarm.devices.can import EmulatedPiper, PiperState, piper_frames
 from dummyarm.errors import DummyarmError
-from dummyarm.robot.can_frames import PROFILES, CanPoseDecoder, pack_can_frame, unpack_can_frame
-from dummyarm.robot.can_stream import CanStream, parse_can_spec
+from dummyarm.robot.can.emulator import EmulatedPiper, PiperState, piper_frames
+from dummyarm.robot.can.frames import PROFILES, CanPoseDecoder, pack_can_frame, unpack_can_frame
+from dummyarm.robot.can.stream import CanStream, parse_can_spec
+from dummyarm.robot.stream import open_robot
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from robot_helpers import wait_until
 from scipy.spatial.transform import Rotation
+
+from tests.support.robot_helpers import wait_until
 
 PIPER = cantools.database.load_file(str(PROFILES["piper"].dbc))
 GENERIC = cantools.database.load_file(str(PROFILES["generic"].dbc))
@@ -175,7 +176,7 @@ def check_run(piper, samples, taps, stream):
 
 
 def test_emulated_piper_over_the_virtual_bus():
-    with streams.open_robot("can", interface="virtual:piper-test") as stream:
+    with open_robot("can", interface="virtual:piper-test") as stream:
         tx = can.Bus(interface="virtual", channel="piper-test")
         try:
             check_run(*run_emulated_piper(tx, stream), stream)

@@ -5,19 +5,20 @@ import socket
 
 import numpy as np
 import pytest
-from dummyarm.robot import fri_pb2
-from dummyarm.robot.fri_client import FriPoseDecoder
-from dummyarm.robot.fri_messages import (
+from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.client import FriPoseDecoder
+from dummyarm.robot.fri.messages import (
     LBR_COMMAND_MESSAGE_ID,
     LBR_MONITORING_MESSAGE_ID,
     MAX_DATAGRAM_BYTES,
     FriRejected,
     decode,
 )
-from dummyarm.robot.fri_responder import command_for
+from dummyarm.robot.fri.responder import command_for
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from robot_helpers import Q0, valid_monitoring, wait_until
+
+from tests.support.robot_helpers import Q0, valid_monitoring, wait_until
 
 
 def wrong_identifier():
@@ -53,7 +54,7 @@ def test_the_bad_samples_are_what_their_names_say():
 def test_bad_datagrams_are_counted_by_kind_logged_once_and_never_answered(fri_client, udp_probe, caplog):
     taps = []
     fri_client.raw_tap = taps.append
-    with caplog.at_level(logging.WARNING, logger="dummyarm.robot.fri_client"):
+    with caplog.at_level(logging.WARNING, logger="dummyarm.robot.fri.client"):
         for _ in range(3):
             for data in BAD.values():
                 udp_probe.sendto(data, fri_client.address)

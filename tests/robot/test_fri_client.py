@@ -6,14 +6,16 @@ import time
 
 import numpy as np
 import pytest
-from dummyarm import streams
-from dummyarm.devices.fri import EmulatedFriController, JointState
 from dummyarm.errors import DummyarmError
-from dummyarm.robot import fri_pb2, kinematics
-from dummyarm.robot.fri_client import FriStream
-from dummyarm.robot.fri_messages import LBR_COMMAND_MESSAGE_ID, LBR_MONITORING_MESSAGE_ID, SessionState
-from dummyarm.robot.fri_responder import command_for
-from robot_helpers import Q0, valid_monitoring, wait_until
+from dummyarm.robot import kinematics
+from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.client import FriStream
+from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
+from dummyarm.robot.fri.messages import LBR_COMMAND_MESSAGE_ID, LBR_MONITORING_MESSAGE_ID, SessionState
+from dummyarm.robot.fri.responder import command_for
+from dummyarm.robot.stream import open_robot
+
+from tests.support.robot_helpers import Q0, valid_monitoring, wait_until
 
 
 def drain(client, seconds):
@@ -26,7 +28,7 @@ def drain(client, seconds):
 
 
 def test_fri_is_a_registered_robot_source():
-    with streams.open_robot("fri", port=0, host="127.0.0.1") as client:
+    with open_robot("fri", port=0, host="127.0.0.1") as client:
         assert isinstance(client, FriStream)
 
 

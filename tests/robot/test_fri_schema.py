@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from dummyarm.robot import fri_pb2
+from dummyarm.robot.fri import fri_pb2
 
 ROBOT_DIR = Path(fri_pb2.__file__).parent
 

@@ -7,8 +7,8 @@ import socket
 import threading
 
 import numpy as np
-from dummyarm.robot import fri_pb2
-from dummyarm.robot.fri_messages import LBR_COMMAND_MESSAGE_ID, SessionState
+from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.messages import LBR_COMMAND_MESSAGE_ID, SessionState
 from dummyarm.twin.bench import BenchOptions
 from dummyarm.twin.serve import serve
 

@@ -13,7 +13,7 @@ import os
 import pytest
 from dummyarm.capture.session import load_grasp_path, load_truth
 from dummyarm.estimate.api import estimate
-from dummyarm.twin import devices
+from dummyarm.twin import wiring
 from dummyarm.twin.bench import BenchOptions
 from dummyarm.twin.run import RunConfig, run
 
@@ -32,7 +32,7 @@ CASES = {
 def session(request, tmp_path_factory):
     options = CASES[request.param]
     if options.dummy_link == "firmware" and not (
-        devices.FIRMWARE_SIM.is_file() and devices.FIRMWARE_ELF.is_file()
+        wiring.FIRMWARE_SIM.is_file() and wiring.FIRMWARE_ELF.is_file()
     ):
         reason = "the firmware-in-the-loop path needs `make firmware sim`"
         if os.environ.get("CI") == "true":

@@ -58,7 +58,7 @@ def _stop_on_signals(stop: threading.Event) -> Iterator[None]:
 
 
 def _open_robot(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
-    from dummyarm.streams import open_robot
+    from dummyarm.robot.stream import open_robot
 
     if args.fri:
         from dummyarm.robot.kinematics import TcpTransform
@@ -75,8 +75,8 @@ def _open_robot(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
 
 def cmd_capture(args: argparse.Namespace) -> int:
     from dummyarm.capture.record import CaptureConfig, Status, prepare_out_dir, record
+    from dummyarm.dummy.link import open_dummy
     from dummyarm.params import load as load_params
-    from dummyarm.streams import open_dummy
 
     if args.fri and args.can:
         raise DummyarmError("choose one robot link: --fri or --can")

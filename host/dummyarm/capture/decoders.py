@@ -1,7 +1,7 @@
 """The decoders a session was captured with: described in meta.json, rebuilt for replay.
 
 Replay runs the recorded raw units through the very classes the live streams use
-(`dummyarm.protocol.decode_wire` for serial frames, `FriPoseDecoder` for FRI datagrams,
+(`dummyarm.dummy.protocol.decode_wire` for serial frames, `FriPoseDecoder` for FRI datagrams,
 `CanPoseDecoder` for CAN frames), configured as meta.json says the capture was.
 """
 
@@ -11,7 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from dummyarm.errors import DummyarmError
-from dummyarm.streams import RobotSample
+from dummyarm.robot.stream import RobotSample
 
 
 def describe_robot(robot: Any) -> dict[str, Any]:
@@ -27,7 +27,7 @@ def describe_robot(robot: Any) -> dict[str, Any]:
             "use_measured_cartesian_pose": bool(decoder.use_measured_cartesian_pose),
         }
     if hasattr(decoder, "profile") and hasattr(decoder, "euler_seq"):
-        from dummyarm.robot.can_frames import PROFILES
+        from dummyarm.robot.can.frames import PROFILES
 
         name = next((k for k, v in PROFILES.items() if v is decoder.profile), None)
         return {"kind": "can", "profile": name, "euler_seq": decoder.euler_seq}
@@ -38,13 +38,13 @@ def robot_decoder(config: dict[str, Any]) -> Callable[[bytes, int], RobotSample 
     """A fresh decoder for a meta.json robot config: (raw unit, t_host_ns) -> a pose or None."""
     kind = config.get("kind")
     if kind == "fri":
-        from dummyarm.robot.fri_client import FriPoseDecoder
+        from dummyarm.robot.fri.client import FriPoseDecoder
         from dummyarm.robot.kinematics import TcpTransform
 
         tcp = TcpTransform(tuple(config["tcp_offset_m"]), tuple(config["tcp_quaternion_wxyz"]))
         return FriPoseDecoder(tcp, config["use_measured_cartesian_pose"]).decode
     if kind == "can":
-        from dummyarm.robot.can_frames import CanPoseDecoder
+        from dummyarm.robot.can.frames import CanPoseDecoder
 
         return CanPoseDecoder(config["profile"], euler_seq=config["euler_seq"]).feed_raw
     raise DummyarmError(f"meta.json names no robot decoder this version knows ({kind!r})")

@@ -25,25 +25,28 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from dummyarm import __version__, clock
+from dummyarm import __version__
 from dummyarm import params as hw
-from dummyarm.calibration import Calibration
-from dummyarm.capture import calibration as capture_calibration
+from dummyarm.capture import applied_calibration as capture_calibration
 from dummyarm.capture import meta as metafile
 from dummyarm.capture import msgs
 from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.mcapfile import McapSessionWriter
 from dummyarm.capture.view import SessionView
+from dummyarm.dummy.calibration import Calibration
+from dummyarm.dummy.link import DummyLink, DummySample
 from dummyarm.errors import DummyarmError
-from dummyarm.sagittal import (
+from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.timeline import clock
+from dummyarm.timeline.sagittal import (
     DEFAULT_FOREARM_AXIS,
     SagittalFrame,
     frame_at_grasp,
     grasp_path,
     orientations_in_plane,
 )
-from dummyarm.streams import DummyLink, DummySample, RawRecord, RobotSample, RobotStream
-from dummyarm.sync import ClockSync, MonotonicStamps
+from dummyarm.timeline.streams import RawRecord
+from dummyarm.timeline.sync import ClockSync, MonotonicStamps
 
 MCAP_NAME = "session.mcap"
 META_NAME = "meta.json"
@@ -100,7 +103,7 @@ class CaptureConfig:
     status_period_s: float = 0.5
     silence_s: float = 1.0  # a stream with nothing for this long is reported silent
     # PING round trips give the sync the one-way latency that receive times alone cannot
-    # (dummyarm.sync); None: no pings (a link without ping(), or a twin that wants none).
+    # (dummyarm.timeline.sync); None: no pings (a link without ping(), or a twin that wants none).
     ping_period_s: float | None = 1.0
     on_status: Callable[[Status], None] | None = None
     extra_meta: dict[str, Any] = field(default_factory=dict)

@@ -1,6 +1,6 @@
 """Replay: the raw units of a session through the same decoders, into a fresh rerun recording.
 
-Every recorded serial frame goes through `dummyarm.protocol.decode_wire`, every FRI datagram or
+Every recorded serial frame goes through `dummyarm.dummy.protocol.decode_wire`, every FRI datagram or
 CAN frame through the decoder meta.json names, with the calibration the capture used; the
 result is compared with the decoded channels the capture wrote. They match exactly (the same
 code on the same bytes), so any difference means the file or the decoders changed.
@@ -17,9 +17,9 @@ import numpy as np
 from dummyarm.capture.decoders import robot_decoder
 from dummyarm.capture.session import Session, grasp_path_of, load
 from dummyarm.capture.view import SessionView
+from dummyarm.dummy.protocol import FrameError, Sample, decode_wire
 from dummyarm.errors import DummyarmError
 from dummyarm.params import load as load_params
-from dummyarm.protocol import FrameError, Sample, decode_wire
 
 _WRAP_US = 1 << 32
 

@@ -20,7 +20,7 @@ import rerun.blueprint as rrb
 
 from dummyarm.capture.skeleton import skeleton_mm
 from dummyarm.params import HardwareParams
-from dummyarm.sagittal import SagittalFrame
+from dummyarm.timeline.sagittal import SagittalFrame
 
 TIMELINE = "time"
 

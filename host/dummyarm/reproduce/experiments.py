@@ -91,7 +91,7 @@ def run_experiment(
 def _off_plane_mm(session: Path) -> dict[str, list[float]]:
     """The grasp's distance from S over time (mm), for Fig. 4's 'deviates a little from S'."""
     from dummyarm.capture.session import load
-    from dummyarm.sagittal import points_in_plane
+    from dummyarm.timeline.sagittal import points_in_plane
 
     s = load(session)
     return {

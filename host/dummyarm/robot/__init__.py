@@ -1,1 +1,1 @@
-"""The robot side of the bench: FRI and CAN pose streams and the LBR iiwa 7 kinematics."""
+"""The robot side of the bench: FRI and CAN pose streams (`fri/`, `can/`), and the LBR iiwa 7 kinematics."""

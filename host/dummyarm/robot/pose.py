@@ -6,7 +6,7 @@ import numpy as np
 
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import TcpTransform
-from dummyarm.streams import RobotSample
+from dummyarm.robot.stream import RobotSample
 
 
 def sample_from_joints(

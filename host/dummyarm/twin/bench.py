@@ -1,9 +1,9 @@
 """The emulated bench: the twin's devices on their real wire paths and the host's links to them.
 
 `EmulatedBench` opens the dummy (pty) and the robot (FRI over UDP or CAN) devices and the host's
-own links to them (`dummyarm.links.serial.SerialDummyLink`, `dummyarm.robot` streams), so a
+own links to them (`dummyarm.dummy.links.serial.SerialDummyLink`, `dummyarm.robot` streams), so a
 capture reads them exactly as it reads a bench. Lock-step mode installs the simulation clock as
-the host clock (`dummyarm.clock.install`) and, after each unit a device puts on the wire, waits
+the host clock (`dummyarm.timeline.clock.install`) and, after each unit a device puts on the wire, waits
 until the host link has received it: receive times are simulation times, nothing is dropped,
 and the run goes as fast as the machine allows. Paced mode (`twin serve`) sleeps to wall-clock.
 """
@@ -20,10 +20,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from dummyarm import clock
 from dummyarm.errors import DummyarmError
-from dummyarm.streams import RawRecord, RobotSample, RobotStream
-from dummyarm.twin import devices
+from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.timeline import clock
+from dummyarm.timeline.streams import RawRecord
+from dummyarm.twin import wiring
 from dummyarm.twin.sensors import EncoderModel, PotentiometerModel
 from dummyarm.twin.sim import Twin
 
@@ -110,14 +111,14 @@ class EmulatedBench:
     def _open(self, fri_client: tuple[str, int] | None, open_host_links: bool) -> None:
         opt = self.options
         if opt.dummy_link == "emulated":
-            dev: Any = devices.EmulatedDummyDevice(
+            dev: Any = wiring.EmulatedDummyDevice(
                 lambda t: self.pots.counts(self.twin.dummy_q), self._sim_s, opt.adc_noise_counts, opt.seed
             )
         else:
-            dev = devices.FirmwareDummyDevice(lambda t: self.pots.millivolts(self.twin.dummy_q))
+            dev = wiring.FirmwareDummyDevice(lambda t: self.pots.millivolts(self.twin.dummy_q))
         self.dummy_device = self._stack.enter_context(contextlib.closing(dev))
         if open_host_links:
-            from dummyarm.links.serial import SerialDummyLink
+            from dummyarm.dummy.links.serial import SerialDummyLink
 
             # The firmware in lock-step runs only as the simulation advances, so it cannot answer
             # the link's opening GET_INFO before the run starts; its boot INFO still arrives.
@@ -129,17 +130,17 @@ class EmulatedBench:
             self._open_can(open_host_links)
 
     def _joint_state(self) -> Any:
-        from dummyarm.devices.fri import JointState
+        from dummyarm.robot.fri.emulator import JointState
 
         q = self.encoders.measure(self.twin.robot_q)
         self.last_ipo_rad = q  # the interpolator position a joint-position client echoes
         return JointState(position_rad=q, torque_nm=self.twin.data.ctrl.copy(), timestamp_ns=self.now_ns())
 
     def _open_fri(self, fri_client: tuple[str, int] | None, open_host_links: bool) -> None:
-        from dummyarm.devices.fri import EmulatedFriController
+        from dummyarm.robot.fri.emulator import EmulatedFriController
 
         if open_host_links:
-            from dummyarm.robot.fri_client import FriStream
+            from dummyarm.robot.fri.client import FriStream
 
             stream = self._stack.enter_context(FriStream(port=0, host="127.0.0.1", silence_timeout_s=5.0))
             fri_client = stream.address
@@ -164,12 +165,12 @@ class EmulatedBench:
     def _open_can(self, open_host_links: bool) -> None:
         import can
 
-        from dummyarm.devices.can import EmulatedPiper
+        from dummyarm.robot.can.emulator import EmulatedPiper
 
         opt = self.options
         kwargs: dict[str, Any] = {}
         if opt.can_interface == "slcan":
-            pair = devices.SocatPtyPair()
+            pair = wiring.SocatPtyPair()
             self._stack.callback(pair.close)
             tx_channel, rx_channel = pair.device_side, pair.host_side
             kwargs = {"sleep_after_open": 0}
@@ -184,7 +185,7 @@ class EmulatedBench:
             tx = can.Bus(interface="virtual", channel=rx_channel)
         self._stack.callback(tx.shutdown)
         if open_host_links:
-            from dummyarm.robot.can_stream import CanStream
+            from dummyarm.robot.can.stream import CanStream
 
             stream = self._stack.enter_context(CanStream(opt.can_interface, rx_channel, **kwargs))
             # CanStream stamps with the monotonic clock as it decodes in recv(), which lock-step
@@ -196,7 +197,7 @@ class EmulatedBench:
         self.piper = EmulatedPiper(tx, self._piper_state, rate_hz=opt.can_rate_hz)
 
     def _piper_state(self) -> Any:
-        from dummyarm.devices.can import PiperState
+        from dummyarm.robot.can.emulator import PiperState
 
         pos, rot = self.twin.site_pose(self.twin.grasp_site)
         quat = np.empty(4)
@@ -263,7 +264,7 @@ class SimClockStamped(RobotStream):
     """A robot stream whose records carry simulation-clock receive times (lock-step benches only).
 
     The robot streams stamp receive times with the monotonic clock rather than through
-    `dummyarm.clock`; on a simulated bench that puts robot and dummy on different timelines. Raw
+    `dummyarm.timeline.clock`; on a simulated bench that puts robot and dummy on different timelines. Raw
     units are re-stamped with the installed clock as they are tapped, decoded samples with
     `stamp(sample)`. Everything else (stats, info, close) is the wrapped stream's.
     """

@@ -54,7 +54,7 @@ LIMIT_RAD: tuple[float, ...] = tuple(math.radians(j.limit_deg) for j in JOINTS)
 
 # A parallel gripper on the flange (mass of a typical 2-finger pHRI gripper); its grasp frame (the
 # TCP that dummyarm.robot.kinematics streams by default) sits on the tool axis with the flange's
-# orientation, so its +x runs along the forearm from the elbow towards the hand (dummyarm.sagittal).
+# orientation, so its +x runs along the forearm from the elbow towards the hand (dummyarm.timeline.sagittal).
 GRIPPER_MASS_KG = 0.9
 GRIPPER_COM_M = (0.0, 0.0, 0.05)
 TOOL_LENGTH_M = 0.15  # flange to the grasp centre along the tool axis

@@ -4,7 +4,7 @@ The twin runs the identification in a worker thread, its devices stepped in lock
 real wire paths; the calling thread records them with `dummyarm.capture.record`, the code a lab
 uses, so the output is a normal session directory. truth.json is added from the twin: the built
 lengths, the shoulder in the session's own sagittal frame (read back from the session, computed
-with `dummyarm.sagittal`) and the true joint trajectories on the session's host clock.
+with `dummyarm.timeline.sagittal`) and the true joint trajectories on the session's host clock.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from dummyarm.capture import session as session_io
 from dummyarm.capture.record import TRUTH_NAME, CaptureConfig, CaptureResult, prepare_out_dir, record
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.kinematics import TcpTransform
-from dummyarm.sagittal import points_in_plane
+from dummyarm.timeline.sagittal import points_in_plane
 from dummyarm.twin import lbr
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
 from dummyarm.twin.controller import ImpedanceConfig

@@ -4,7 +4,7 @@ A potentiometer turns the joint angle into a wiper voltage through its own gain 
 nominal two-point calibration of params.toml, optionally perturbed per joint, as a real dummy's
 pots sit a few counts off their nominal mounting); a printed joint may show backlash (the wiper
 lags the joint by up to half the play). The 10-bit quantisation and the converter's noise belong
-to the ADC, which is the emulated dummy's (dummyarm.devices.dummy) or the real firmware's in
+to the ADC, which is the emulated dummy's (dummyarm.dummy.emulator) or the real firmware's in
 simavr: this model hands them fractional counts or millivolts.
 """
 

@@ -76,7 +76,7 @@ def _wait_ready(bench: EmulatedBench, stop: threading.Event) -> None:
     """Keep the session alive (paced) until the client has brought it to MONITORING_READY."""
     if bench.fri is None:
         return
-    from dummyarm.robot.fri_messages import SessionState
+    from dummyarm.robot.fri.messages import SessionState
 
     waited = 0.0
     while bench.fri.session_state != SessionState.MONITORING_READY and waited < READY_WAIT_S:
@@ -89,7 +89,7 @@ def _wait_ready(bench: EmulatedBench, stop: threading.Event) -> None:
 
 
 def _drive_session(bench: EmulatedBench, twin: Twin, seen: dict[str, int]) -> None:
-    from dummyarm.robot.fri_messages import SessionState, state_name
+    from dummyarm.robot.fri.messages import SessionState, state_name
 
     fri = bench.fri
     state = fri.session_state
@@ -100,7 +100,7 @@ def _drive_session(bench: EmulatedBench, twin: Twin, seen: dict[str, int]) -> No
 
 def _overlay(bench: EmulatedBench) -> np.ndarray | None:
     """The client's joint overlay: its command minus the interpolator position it was sent."""
-    from dummyarm.devices.fri import COMMANDING
+    from dummyarm.robot.fri.emulator import COMMANDING
 
     cmd, ipo = bench.fri.commanded_joint_position_rad, bench.last_ipo_rad
     if cmd is None or ipo is None or bench.fri.session_state not in COMMANDING:

@@ -1,0 +1,1 @@
+"""The dummy arm's side of the bench: its serial protocol, links, emulator and calibration."""

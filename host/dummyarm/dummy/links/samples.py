@@ -1,0 +1,98 @@
+"""Turning accepted SAMPLE frames into DummySamples: seq gaps counted, t_us unwrapped."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from dummyarm.dummy.link import DummySample
+from dummyarm.dummy.protocol import Sample, SeqTracker, Unwrapper
+
+# How far a dummy's clock may run slow against the host's: the Mega's ceramic resonator is good
+# to about 0.5 %, doubled for margin. Plus micros()'s 4 us steps and the host clock's rounding.
+CLOCK_TOLERANCE = 0.01
+CLOCK_GRANULARITY_US = 1000
+
+
+class SampleAssembler:
+    """Per-link state between frames. Gaps are counted in `stats`; nothing is invented."""
+
+    def __init__(self, stats: Counter[str]) -> None:
+        self.stats = stats
+        self.seq = SeqTracker()
+        self._unwrap = Unwrapper()
+        self.period_us: int | None = None  # from INFO; lets gaps longer than 2**16 show
+        self.last_t_device_us: int | None = None
+        self.last_t_us_raw = 0
+        self.last_t_host_ns: int | None = None
+
+    def sample(self, seq: int, frame: Sample, t_host_ns: int) -> DummySample:
+        if self.last_t_device_us is not None and 0 < self.last_t_us_raw - frame.t_us <= 1 << 31:
+            # The clock stepped back without wrapping: the device restarted and its boot INFO
+            # was missed (damaged on the line). It booted about t_us before this sample.
+            self.device_restarted(t_host_ns - frame.t_us * 1000)
+        t_device_us = self._unwrap(frame.t_us)
+        min_lost = 0
+        if self.period_us and self.last_t_device_us is not None:
+            min_lost = round((t_device_us - self.last_t_device_us) / self.period_us) - 1
+        lost = self.seq.update(seq, min_lost)
+        if lost:
+            self.stats["gaps"] += 1
+            self.stats["lost_samples"] += lost
+        self.stats["samples"] += 1
+        self.last_t_device_us, self.last_t_us_raw, self.last_t_host_ns = t_device_us, frame.t_us, t_host_ns
+        return DummySample(seq, t_device_us, frame.adc, frame.adc_bits, frame.flags, t_host_ns)
+
+    def booted(self, t_host_ns: int) -> None:
+        """A boot INFO (seq 0) at host time t_host_ns. Before the session's first sample it is
+        just where the run starts (opening a Mega's port resets it); after, a restart."""
+        if self.stats["samples"]:
+            self.device_restarted(t_host_ns)
+        else:
+            self.seq.reset()
+
+    def continues_run(self, t_us: int, t_host_not_before_ns: int, t_host_ns: int) -> bool:
+        """Across a reconnect: whether the device clock reading `t_us`, taken no earlier than
+        host time `t_host_not_before_ns` (a PONG's, to a PING sent then) and received at
+        `t_host_ns`, belongs to the run of the last sample. If not, the device restarted while
+        the port was closed, its boot INFO unseen, and the restart is counted here.
+
+        The test rests on causality, so load cannot fool it: the last sample was taken before it
+        was received, the PONG's reading after the PING was sent, so a running clock advanced at
+        least the host time between the two (less a resonator's tolerance). A restarted clock
+        counts only from its boot, and falls short by the old run's uptime. An old run shorter
+        than the PING's round trip cannot be told from a restart; it is taken as continuing,
+        and its seq gap counted as loss.
+        """
+        if self.last_t_host_ns is None:
+            return True  # no sample yet: there is nothing to continue or to bridge
+        elapsed_device_us = (t_us - self.last_t_us_raw + (1 << 31)) % (1 << 32) - (1 << 31)
+        min_elapsed_us = (t_host_not_before_ns - self.last_t_host_ns) / 1000
+        if elapsed_device_us >= min_elapsed_us * (1 - CLOCK_TOLERANCE) - CLOCK_GRANULARITY_US:
+            return True
+        self.device_restarted(max(self.last_t_host_ns, t_host_ns - t_us * 1000))
+        return False
+
+    def device_restarted(self, t_boot_host_ns: int) -> None:
+        """The device restarted at about host time `t_boot_host_ns`: seq and its clock start
+        again from 0.
+
+        t_device_us stays monotonic by continuing from the last sample plus the host time that
+        passed until the boot; that bridge is an estimate, which is why the restart is counted.
+        """
+        self.stats["device_resets"] += 1
+        self.seq.reset()
+        if self.last_t_device_us is not None and self.last_t_host_ns is not None:
+            self._unwrap.rebase(self.last_t_device_us + max(0, t_boot_host_ns - self.last_t_host_ns) // 1000)
+        self.last_t_device_us = None
+
+    def unwrap_near(self, t_us: int) -> int:
+        """Unwrap a device time seen outside the sample stream (a PONG) near the latest sample."""
+        if self.last_t_device_us is None:
+            return t_us
+        delta = (t_us - self.last_t_us_raw + (1 << 31)) % (1 << 32) - (1 << 31)
+        return self.last_t_device_us + delta
+
+    def pause(self) -> None:
+        """Streaming stopped on purpose: the seq jump at the restart is not a loss."""
+        self.seq.reset()
+        self.last_t_device_us = None

@@ -1,0 +1,42 @@
+"""The robot's stream: TCP poses in the robot's base frame, from FRI, CAN or a recording.
+
+Sources are registered by name (`fri`, `can`) and imported only when asked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from dummyarm.timeline.streams import Stream, open_source
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSample:
+    """One pose of the robot's tool centre point, in the robot's base frame (SI units)."""
+
+    t_robot_ns: int  # the controller's own timestamp (FRI monitorData.timestamp); CAN: t_host_ns
+    t_host_ns: int  # host monotonic clock when it was received
+    position_m: np.ndarray  # (3,) TCP position
+    quaternion_wxyz: np.ndarray  # (4,) TCP orientation, unit quaternion, scalar first
+    joints_rad: np.ndarray | None = None  # measured joint positions where the robot sends them
+
+
+class RobotStream(Stream[RobotSample]):
+    """A robot's stream of TCP poses."""
+
+    kind = "robot"
+
+
+# name -> (module, class); imported only when that source is opened.
+ROBOT_SOURCES: dict[str, tuple[str, str]] = {
+    "fri": ("dummyarm.robot.fri.client", "FriStream"),
+    "can": ("dummyarm.robot.can.stream", "CanStream"),
+}
+
+
+def open_robot(name: str, **kwargs: Any) -> RobotStream:
+    """Open the robot stream `name` (e.g. "fri" with port=30200, "can" with interface=...)."""
+    return open_source(ROBOT_SOURCES, "robot", name, **kwargs)

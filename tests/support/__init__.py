@@ -1,0 +1,1 @@
+"""Helpers the test folders share, imported by full name (`from tests.support.simboard import ...`)."""

@@ -9,16 +9,16 @@ from __future__ import annotations
 from typing import Any
 
 from dummyarm.dummy import calibration
+from dummyarm.dummy.link import DummyLink
 from dummyarm.errors import DummyarmError
 from dummyarm.params import HardwareParams
 
 
-def for_link(link: Any, params: HardwareParams, path: str | None = None) -> calibration.Calibration:
+def for_link(link: DummyLink, params: HardwareParams, path: str | None = None) -> calibration.Calibration:
     """A file given, else the device's own file, else its EEPROM table, else the nominal constants."""
-    info = getattr(link, "info", None)
-    device_id = getattr(info, "device_id", None)
+    device_id = link.info.device_id if link.info is not None else None
     eeprom = None
-    if path is None and hasattr(link, "read_calibration"):
+    if path is None and link.supports_stored_calibration:
         try:
             eeprom = link.read_calibration()
         except DummyarmError:

@@ -11,27 +11,12 @@ from collections.abc import Callable
 from typing import Any
 
 from dummyarm.errors import DummyarmError
-from dummyarm.robot.stream import RobotSample
+from dummyarm.robot.stream import RobotSample, RobotStream
 
 
-def describe_robot(robot: Any) -> dict[str, Any]:
+def describe_robot(robot: RobotStream) -> dict[str, Any]:
     """How `robot` turns its wire units into poses, enough to rebuild the decoder."""
-    decoder = getattr(robot, "decoder", None)
-    if decoder is None:
-        return {"kind": None}
-    if hasattr(decoder, "tcp"):
-        return {
-            "kind": "fri",
-            "tcp_offset_m": list(decoder.tcp.offset_m),
-            "tcp_quaternion_wxyz": list(decoder.tcp.quaternion_wxyz),
-            "use_measured_cartesian_pose": bool(decoder.use_measured_cartesian_pose),
-        }
-    if hasattr(decoder, "profile") and hasattr(decoder, "euler_seq"):
-        from dummyarm.robot.can.frames import PROFILES
-
-        name = next((k for k, v in PROFILES.items() if v is decoder.profile), None)
-        return {"kind": "can", "profile": name, "euler_seq": decoder.euler_seq}
-    return {"kind": None}
+    return {"kind": None} if robot.decoder is None else robot.decoder.describe()
 
 
 def robot_decoder(config: dict[str, Any]) -> Callable[[bytes, int], RobotSample | None]:

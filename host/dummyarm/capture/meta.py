@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import json
 import os
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from dummyarm.errors import DummyarmError
 
@@ -43,12 +47,12 @@ def read(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 def _jsonable(value: Any) -> Any:
     """numpy scalars and arrays, tuples of them, paths and dataclasses, for device info."""
-    if hasattr(value, "tolist"):
+    if isinstance(value, (np.ndarray, np.generic)):
         return value.tolist()
-    if hasattr(value, "__dataclass_fields__"):
-        return {k: getattr(value, k) for k in value.__dataclass_fields__}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)  # its fields, not its ClassVars (a frame's TYPE, layout)
     if isinstance(value, (Path, bytes)):
         return str(value) if isinstance(value, Path) else value.hex()
-    if hasattr(value, "name") and hasattr(value, "value"):  # enums
+    if isinstance(value, enum.Enum):
         return value.name
     return repr(value)

@@ -45,7 +45,7 @@ from dummyarm.timeline.sagittal import (
     grasp_path,
     orientations_in_plane,
 )
-from dummyarm.timeline.streams import RawRecord
+from dummyarm.timeline.streams import RawRecord, Stream
 from dummyarm.timeline.sync import ClockSync, MonotonicStamps
 
 MCAP_NAME = "session.mcap"
@@ -135,7 +135,7 @@ def prepare_out_dir(out_dir: str | Path, force: bool = False, create: bool = Tru
     return p
 
 
-def _receiver(stream: Any, kind: str, out: queue.SimpleQueue, stop: threading.Event) -> None:
+def _receiver(stream: Stream, kind: str, out: queue.SimpleQueue, stop: threading.Event) -> None:
     reported: str | None = None
     while not stop.is_set():
         try:
@@ -152,7 +152,7 @@ def _receiver(stream: Any, kind: str, out: queue.SimpleQueue, stop: threading.Ev
             out.put((kind, record))
 
 
-def _pinger(dummy: Any, period_s: float, out: queue.SimpleQueue, stop: threading.Event) -> None:
+def _pinger(dummy: DummyLink, period_s: float, out: queue.SimpleQueue, stop: threading.Event) -> None:
     while not stop.wait(period_s):
         try:
             dummy.ping()
@@ -162,12 +162,11 @@ def _pinger(dummy: Any, period_s: float, out: queue.SimpleQueue, stop: threading
             out.put(("count", "pongs"))
 
 
-def _describe(stream: Any) -> dict[str, Any]:
-    info = getattr(stream, "info", None)
+def _describe(stream: Stream) -> dict[str, Any]:
     return {
         "source": type(stream).__name__,
-        "info": info,
-        "stats": dict(getattr(stream, "stats", {})),
+        "info": stream.info,
+        "stats": dict(stream.stats),
     }
 
 
@@ -198,7 +197,7 @@ class _Session:
                 raise DummyarmError(f"cannot start the rerun recording or viewer ({config.view}): {e}") from e
         if self.view is not None:
             self.view.start_at(self.started_host_ns)
-        self.dummy_sync: ClockSync | None = getattr(dummy, "sync", None)
+        self.dummy_sync: ClockSync | None = dummy.sync
         # FRI's controller clock is mapped here; a CAN robot stamps with host time already.
         self.robot_sync = ClockSync()
         self.dummy_stamps, self.robot_stamps = MonotonicStamps(), MonotonicStamps()
@@ -444,7 +443,7 @@ def record(
     # Taps first, then the session's start time: a unit received before that start is dropped
     # with its decoded sample, so every recorded sample has its raw bytes beside it.
     dummy.raw_tap = lambda r: items.put(("raw", r))
-    streams: list[tuple[Any, str]] = [(dummy, "dummy")]
+    streams: list[tuple[Stream, str]] = [(dummy, "dummy")]
     if robot is not None:
         robot.raw_tap = lambda r: items.put(("raw", r))
         streams.append((robot, "robot"))
@@ -465,7 +464,7 @@ def record(
     ]
     pinger_stop = threading.Event()
     pinger: threading.Thread | None = None
-    if config.ping_period_s and hasattr(dummy, "ping"):
+    if config.ping_period_s and dummy.supports_ping:
         pinger = threading.Thread(
             target=_pinger,
             args=(dummy, config.ping_period_s, items, pinger_stop),

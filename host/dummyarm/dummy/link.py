@@ -7,9 +7,14 @@ asked, as python-can does with its interfaces.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
+from dummyarm.errors import DummyarmError
 from dummyarm.timeline.streams import Stream, open_source
+
+if TYPE_CHECKING:
+    from dummyarm.dummy.protocol import Cal, Info
+    from dummyarm.timeline.sync import ClockSync
 
 
 @dataclass(frozen=True, slots=True)
@@ -24,10 +29,40 @@ class DummySample:
     t_host_ns: int  # host monotonic clock when the frame's delimiter arrived
 
 
+@dataclass(frozen=True, slots=True)
+class PingResult:
+    """One PING round trip: host send and receive times around the device's clock reading."""
+
+    t_host_send_ns: int
+    t_device_us: int  # unwrapped onto the same axis as DummySample.t_device_us
+    t_host_recv_ns: int
+
+    @property
+    def round_trip_s(self) -> float:
+        return (self.t_host_recv_ns - self.t_host_send_ns) * 1e-9
+
+
 class DummyLink(Stream[DummySample]):
-    """The dummy's link: samples in, commands out (docs/protocol.md)."""
+    """The dummy's link: samples in, commands out (docs/protocol.md).
+
+    Every capability beyond delivering samples is declared here with a default, as python-can's
+    BusABC declares what a bus can do: a source that has it overrides the default and sets its
+    flag. Users ask the flag (`supports_ping`), never the object (`hasattr`).
+    """
 
     kind = "dummy"
+    supports_ping: ClassVar[bool] = False  # ping() answers; each round trip also feeds `sync`
+    supports_stored_calibration: ClassVar[bool] = False  # read_calibration() reads the EEPROM table
+    info: Info | None = None  # the device's INFO (id, rate, firmware), once it has sent one
+    sync: ClockSync | None = None  # device clock -> host clock; None: no live device clock to map
+
+    def ping(self, token: int | None = None) -> PingResult:
+        """One PING round trip (only where `supports_ping`)."""
+        raise DummyarmError(f"{type(self).__name__} cannot ping the dummy")
+
+    def read_calibration(self) -> Cal:
+        """The calibration table stored on the device (only where `supports_stored_calibration`)."""
+        raise DummyarmError(f"{type(self).__name__} cannot read the dummy's stored calibration")
 
 
 # name -> (module, class); imported only when that source is opened.

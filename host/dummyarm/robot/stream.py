@@ -5,6 +5,7 @@ Sources are registered by name (`fri`, `can`) and imported only when asked.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,10 +25,23 @@ class RobotSample:
     joints_rad: np.ndarray | None = None  # measured joint positions where the robot sends them
 
 
+class PoseDecoder(ABC):
+    """Turns a robot's wire units into poses, and says how, so replay can rebuild it."""
+
+    @abstractmethod
+    def describe(self) -> dict[str, Any]:
+        """Its kind ("fri", "can") and settings, as meta.json keeps them (capture.decoders)."""
+
+
 class RobotStream(Stream[RobotSample]):
-    """A robot's stream of TCP poses."""
+    """A robot's stream of TCP poses.
+
+    `decoder` is declared here (python-can's BusABC style): a source whose poses are decoded
+    from raw units it records sets it; None means there is nothing to re-decode on replay.
+    """
 
     kind = "robot"
+    decoder: PoseDecoder | None = None
 
 
 # name -> (module, class); imported only when that source is opened.

@@ -36,6 +36,8 @@ class Stream(ABC, Generic[T]):
     """A source of records with one receive hook; counters in `stats`, raw bytes to `raw_tap`."""
 
     kind: str = "stream"
+    # What the device said about itself, recorded in meta.json; None when it said nothing.
+    info: Any = None
 
     def __init__(self) -> None:
         self.stats: Counter[str] = Counter()

@@ -277,6 +277,8 @@ class SimClockStamped(RobotStream):
         self.stamp = stamp
         self.same_clock = same_clock
         self.stats = inner.stats
+        # Declared on the base, so __getattr__ would never reach the inner stream's.
+        self.decoder, self.info = inner.decoder, inner.info
         inner.raw_tap = self._restamp_raw
 
     def _restamp_raw(self, record: RawRecord) -> None:

@@ -19,7 +19,7 @@ from typing import TypeVar
 
 import serial
 
-from dummyarm.dummy.link import DummyLink, DummySample
+from dummyarm.dummy.link import DummyLink, DummySample, PingResult
 from dummyarm.dummy.links.samples import SampleAssembler
 from dummyarm.dummy.protocol import (
     Accepted,
@@ -59,19 +59,6 @@ BAUD = 500_000
 RECONNECT_PING_INTERVAL_S = 0.5
 RECONNECT_PINGS = 6
 F = TypeVar("F", bound=Frame)
-
-
-@dataclass(frozen=True, slots=True)
-class PingResult:
-    """One PING round trip: host send and receive times around the device's clock reading."""
-
-    t_host_send_ns: int
-    t_device_us: int  # unwrapped onto the same axis as DummySample.t_device_us
-    t_host_recv_ns: int
-
-    @property
-    def round_trip_s(self) -> float:
-        return (self.t_host_recv_ns - self.t_host_send_ns) * 1e-9
 
 
 @dataclass
@@ -131,6 +118,9 @@ class SerialDummyLink(DummyLink):
     time, fed by every sample and every ping.
     """
 
+    supports_ping = True
+    supports_stored_calibration = True
+
     def __init__(
         self,
         port: str,
@@ -148,7 +138,7 @@ class SerialDummyLink(DummyLink):
         self.reconnect_interval_s = reconnect_interval_s
         self.info: Info | None = None
         self._renaming = False  # SET_DEVICE_ID in flight: a new id is expected
-        self.sync = ClockSync()
+        self.sync: ClockSync = ClockSync()
         self._deframer = Deframer(mid_stream=True)
         self._assembler = SampleAssembler(self.stats)
         self._samples: queue.SimpleQueue[DummySample] = queue.SimpleQueue()

@@ -18,13 +18,14 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cantools
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dummyarm.errors import DummyarmError
-from dummyarm.robot.stream import RobotSample
+from dummyarm.robot.stream import PoseDecoder, RobotSample
 
 DBC_DIR = Path(__file__).resolve().parent / "dbc"
 
@@ -133,7 +134,7 @@ class _FrameSet:
         return self._signals
 
 
-class CanPoseDecoder:
+class CanPoseDecoder(PoseDecoder):
     """CAN frames → RobotSample, by a profile's DBC; every frame is counted by what it was."""
 
     def __init__(
@@ -143,6 +144,7 @@ class CanPoseDecoder:
         euler_seq: str = "xyz",
         max_set_span_s: float = 0.05,
     ) -> None:
+        self.profile_name = profile
         try:
             self.profile = PROFILES[profile]
         except KeyError:
@@ -174,6 +176,9 @@ class CanPoseDecoder:
         self._span_ns = span_ns
         self._t_robot_last_us: int | None = None
         self._t_robot_wraps = 0
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "can", "profile": self.profile_name, "euler_seq": self.euler_seq}
 
     def feed(
         self, arbitration_id: int, data: bytes, t_host_ns: int, extended: bool = False, remote: bool = False

@@ -26,6 +26,7 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +54,7 @@ from dummyarm.robot.fri.responder import (
 )
 from dummyarm.robot.kinematics import JOINT_LIMITS_RAD, N_JOINTS, TcpTransform
 from dummyarm.robot.pose import sample_from_joints
-from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.robot.stream import PoseDecoder, RobotSample, RobotStream
 from dummyarm.timeline.streams import RawRecord
 
 log = logging.getLogger(__name__)
@@ -78,7 +79,7 @@ class FriStatus:
     controller: tuple[str, int] | None  # address the last valid message came from
 
 
-class FriPoseDecoder:
+class FriPoseDecoder(PoseDecoder):
     """FRIMonitoringMessage → RobotSample, shared by the live client and replay."""
 
     def __init__(
@@ -93,6 +94,14 @@ class FriPoseDecoder:
         # taken as mm (scale 0.001) — neither is verified (FACTS.md §2), hence off by default.
         self.measured_pose_position_scale = measured_pose_position_scale
         self.stats: Counter[str] = Counter()
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "kind": "fri",
+            "tcp_offset_m": list(self.tcp.offset_m),
+            "tcp_quaternion_wxyz": list(self.tcp.quaternion_wxyz),
+            "use_measured_cartesian_pose": bool(self.use_measured_cartesian_pose),
+        }
 
     def sample(self, msg: fri_pb2.FRIMonitoringMessage, t_host_ns: int) -> RobotSample | None:
         """The TCP pose in `msg`, or None (counted) when it carries no usable joint positions."""

@@ -6,7 +6,6 @@ Each run is a fresh boot of the firmware on the same EEPROM image (the harness's
 from __future__ import annotations
 
 import math
-import subprocess
 from pathlib import Path
 
 from dummyarm.dummy.protocol import (
@@ -21,20 +20,15 @@ from dummyarm.dummy.protocol import (
     encode,
 )
 
-from tests.support.simboard import ELF, SIM, Capture, decode, require_binaries
+from tests.support.simboard import Capture, decode, require_binaries, run_sim
 
 TABLE = tuple((0.0044748 * (j + 1), -1.9868 + 0.5 * j) for j in range(6))
 
 
 def boot(eeprom: Path, commands: bytes) -> Capture:
     require_binaries()
-    done = subprocess.run(
-        [str(SIM), str(ELF), "--duration", "0.5", "--eeprom", str(eeprom)],
-        input=commands,
-        capture_output=True,
-        check=True,
-    )
-    return decode(done.stdout)
+    out, _ = run_sim("--duration", "0.5", "--eeprom", str(eeprom), commands=commands)
+    return decode(out)
 
 
 def test_settings_persist_across_power_cycles(tmp_path: Path) -> None:

@@ -265,7 +265,7 @@ def test_drops_are_flagged_and_counted_when_the_line_is_too_slow(tmp_path: Path)
         if os.environ.get("CI") == "true":
             pytest.fail(reason)
         pytest.skip(reason)
-    run = BatchRun([str(slow)], 1.5, tmp_path / "slow.bin", commands=encode(SetRate(1000), 1))
+    run = BatchRun([], 1.5, tmp_path / "slow.bin", commands=encode(SetRate(1000), 1), elf=slow)
     cap = run.result()
     after = [s for s in cap.samples if s.frame.t_us > 50_000]
     lost = 0

@@ -8,7 +8,9 @@ import subprocess
 import threading
 import time
 
-from tests.support.simboard import ELF, SIM, decode, expected_counts, require_binaries
+from dummyarm.dummy.simavr import launch_harness
+
+from tests.support.simboard import decode, expected_counts, require_binaries, run_sim
 
 MV_A = (500, 1000, 1500, 2000, 2500, 3000)
 MV_B = (3000, 2500, 2000, 1500, 1000, 500)
@@ -21,8 +23,11 @@ def line(t_s: float, mv: tuple[int, ...]) -> bytes:
 def test_pipe_schedule_runs_in_lock_step() -> None:
     require_binaries()
     read_fd, write_fd = os.pipe()
-    proc = subprocess.Popen(
-        [str(SIM), str(ELF), "--schedule-fd", str(read_fd), "--duration", "2"],
+    proc = launch_harness(
+        "--schedule-fd",
+        str(read_fd),
+        "--duration",
+        "2",
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -67,9 +72,5 @@ def test_pipe_schedule_runs_in_lock_step() -> None:
 def test_realtime_is_paced_to_the_wall_clock() -> None:
     require_binaries()
     start = time.monotonic()
-    done = subprocess.run(
-        [str(SIM), str(ELF), "--realtime", "--duration", "1", "--uart", "none"],
-        capture_output=True,
-        check=True,
-    )
-    assert time.monotonic() - start >= 0.95, done.stderr
+    _, err = run_sim("--realtime", "--duration", "1", "--uart", "none")
+    assert time.monotonic() - start >= 0.95, err

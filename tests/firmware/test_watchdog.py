@@ -6,24 +6,19 @@ feeds its 500 ms watchdog only while sampling instants keep coming.
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 from dummyarm.dummy.protocol import Ack, Info, ResetStats, SampleFlag
 
-from tests.support.simboard import ELF, SIM, PtyDevice, decode, require_binaries
+from tests.support.simboard import PtyDevice, decode, require_binaries, run_sim
 
 WDRF = 0x08  # MCUSR bit 3
 
 
 def test_watchdog_resets_a_stalled_sampler() -> None:
     require_binaries()
-    done = subprocess.run(
-        [str(SIM), str(ELF), "--duration", "2", "--stop-timer-at", "0.5"],
-        capture_output=True,
-        check=True,
-    )
-    frames = decode(done.stdout).frames
+    out, _ = run_sim("--duration", "2", "--stop-timer-at", "0.5")
+    frames = decode(out).frames
     boots = [i for i, d in enumerate(frames) if isinstance(d.frame, Info)]
     assert len(boots) == 2, "exactly one watchdog reset"
     before, after = frames[1 : boots[1]], frames[boots[1] + 1 :]

@@ -19,19 +19,19 @@ from pathlib import Path
 import pytest
 import serial
 from dummyarm.dummy.protocol import Accepted, Decoded, Deframer, Frame, Rejected, Sample, encode
+from dummyarm.dummy.simavr import firmware_elf, harness_path, launch_harness, missing_binaries
 
-ROOT = Path(__file__).resolve().parents[2]
-ELF = ROOT / "build" / "firmware" / "dummyarm.elf"
-SIM = ROOT / "build" / "sim" / "dummyarm-sim"
+ELF = firmware_elf()
+SIM = harness_path()
 JOINT_CHANNELS = (6, 4, 5, 0, 2, 1)  # firmware/src/board_config.h
 PERIOD_TICK_US = 4  # Timer1 at 16 MHz / 64
 
 
 def require_binaries() -> None:
-    missing = [str(p.relative_to(ROOT)) for p in (ELF, SIM) if not p.exists()]
+    missing = missing_binaries()
     if not missing:
         return
-    reason = f"{', '.join(missing)} missing: run `make firmware sim` first"
+    reason = f"{', '.join(map(str, missing))} missing: run `make firmware sim` first"
     if os.environ.get("CI") == "true":
         pytest.fail(reason)
     pytest.skip(reason)
@@ -46,11 +46,13 @@ def expected_counts(mv: int) -> int:
     return min(1023, mv * 1024 // 5000)
 
 
-def sim_command(*args: str, duration_s: float | None = None) -> list[str]:
-    cmd = [str(SIM), str(ELF), *args]
-    if duration_s is not None:
-        cmd += ["--duration", str(duration_s)]
-    return cmd
+def run_sim(*args: str, commands: bytes = b"", timeout_s: float = 240) -> tuple[bytes, bytes]:
+    """Run the harness to its end (give it --duration): its stdout and stderr; a failed run raises."""
+    proc = launch_harness(*args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out, err = proc.communicate(commands, timeout=timeout_s)
+    if proc.returncode != 0:
+        raise subprocess.CalledProcessError(proc.returncode, proc.args, out, err)
+    return out, err
 
 
 @dataclass
@@ -81,11 +83,16 @@ def decode(data: bytes) -> Capture:
 class BatchRun:
     """A harness run in the background: UART bytes into a file, commands given at power-up."""
 
-    def __init__(self, args: list[str], duration_s: float, out: Path, commands: bytes = b"") -> None:
+    def __init__(
+        self, args: list[str], duration_s: float, out: Path, commands: bytes = b"", elf: Path | None = None
+    ) -> None:
         self._out_path = out
         with out.open("wb") as sink:
-            self.proc = subprocess.Popen(
-                sim_command(*args, duration_s=duration_s),
+            self.proc = launch_harness(
+                *args,
+                "--duration",
+                str(duration_s),
+                elf=elf,
                 stdin=subprocess.PIPE,
                 stdout=sink,
                 stderr=subprocess.PIPE,
@@ -112,8 +119,13 @@ class PtyDevice:
 
     def __init__(self, tmp: Path, *args: str) -> None:
         link = tmp / "pty-path"
-        self.proc = subprocess.Popen(
-            sim_command("--uart", "pty", "--pty-file", str(link), "--pty-wait", *args),
+        self.proc = launch_harness(
+            "--uart",
+            "pty",
+            "--pty-file",
+            str(link),
+            "--pty-wait",
+            *args,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,

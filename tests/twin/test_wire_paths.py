@@ -12,8 +12,8 @@ import os
 
 import pytest
 from dummyarm.capture.session import load_grasp_path, load_truth
+from dummyarm.dummy import simavr
 from dummyarm.estimate.api import estimate
-from dummyarm.twin import wiring
 from dummyarm.twin.bench import BenchOptions
 from dummyarm.twin.run import RunConfig, run
 
@@ -31,9 +31,7 @@ CASES = {
 @pytest.fixture(scope="module", params=list(CASES))
 def session(request, tmp_path_factory):
     options = CASES[request.param]
-    if options.dummy_link == "firmware" and not (
-        wiring.FIRMWARE_SIM.is_file() and wiring.FIRMWARE_ELF.is_file()
-    ):
+    if options.dummy_link == "firmware" and simavr.missing_binaries():
         reason = "the firmware-in-the-loop path needs `make firmware sim`"
         if os.environ.get("CI") == "true":
             pytest.fail(reason)

@@ -2,7 +2,7 @@
 
 - dummy "emulated": dummyarm.dummy.emulator's DummyDevice on a pty, fed the potentiometer counts
   of the twin's joints (the same bytes the firmware sends);
-- dummy "firmware": the real firmware in the simavr harness (build/sim/dummyarm-sim), fed the
+- dummy "firmware": the real firmware in the simavr harness (dummyarm.dummy.simavr), fed the
   potentiometer voltages through its lock-step schedule pipe, its UART on a pty;
 - robot "fri": dummyarm.robot.fri.emulator's emulated controller sending FRIMonitoringMessages over UDP;
 - robot "can": dummyarm.robot.can.emulator's emulated PiPER sending its feedback frames on a python-can
@@ -26,11 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dummyarm.dummy.simavr import launch_harness, missing_binaries
 from dummyarm.errors import DummyarmError
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-FIRMWARE_SIM = REPO_ROOT / "build" / "sim" / "dummyarm-sim"
-FIRMWARE_ELF = REPO_ROOT / "build" / "firmware" / "dummyarm.elf"
 SCHEDULE_PERIOD_S = 0.001  # one voltage line per controller cycle
 
 
@@ -64,22 +62,22 @@ class FirmwareDummyDevice:
     """The real firmware in simavr, its ADC fed the twin's potentiometer voltages (lock-step)."""
 
     def __init__(
-        self, millivolts_of: Callable[[float], np.ndarray], sim: Path = FIRMWARE_SIM, elf: Path = FIRMWARE_ELF
+        self, millivolts_of: Callable[[float], np.ndarray], sim: Path | None = None, elf: Path | None = None
     ) -> None:
-        if not sim.is_file() or not elf.is_file():
+        missing = missing_binaries(sim, elf)
+        if missing:
+            names = " and ".join(str(p) for p in missing)
             raise DummyarmError(
-                f"the firmware-in-the-loop dummy needs {sim} and {elf}; build them with `make firmware sim`"
+                f"the firmware-in-the-loop dummy needs {names}; build them with `make firmware sim`"
             )
         self.millivolts_of = millivolts_of
         self._dir = tempfile.TemporaryDirectory(prefix="dummyarm-fw-")
         pty_file = Path(self._dir.name) / "pty"
         read_fd, self._write_fd = os.pipe()
-        self.proc = subprocess.Popen(
-            [str(sim), "--uart", "pty", "--pty-file", str(pty_file), "--schedule-fd", str(read_fd), str(elf)],
-            pass_fds=(read_fd,),
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-        )
+        self.proc = launch_harness(
+            "--uart", "pty", "--pty-file", str(pty_file), "--schedule-fd", str(read_fd),
+            elf=elf, sim=sim, pass_fds=(read_fd,), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        )  # fmt: skip
         os.close(read_fd)
         self._pipe = os.fdopen(self._write_fd, "w", buffering=1, encoding="ascii")
         self._last_t_s = -1.0

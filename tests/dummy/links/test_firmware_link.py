@@ -9,7 +9,6 @@ import os
 import struct
 import subprocess
 import time
-from pathlib import Path
 
 import pytest
 import serial
@@ -17,27 +16,32 @@ from cobs import cobs
 from dummyarm.dummy import protocol as p
 from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy
 from dummyarm.dummy.links.serial import SerialDummyLink
+from dummyarm.dummy.simavr import launch_harness, missing_binaries
 from dummyarm.errors import DummyarmError
 
 from tests.support.link_helpers import drain, load_vectors, take, wait_for
 
-ROOT = Path(__file__).resolve().parents[3]
-SIM = ROOT / "build" / "sim" / "dummyarm-sim"
-ELF = ROOT / "build" / "firmware" / "dummyarm.elf"
 MV = (2170, 405, 859, 2622, 879, 1637)  # joint order
 
-if not (SIM.exists() and ELF.exists()):
+if missing_binaries():
+    missing = " or ".join(str(p) for p in missing_binaries())
     if os.environ.get("CI") == "true":
-        pytest.fail(f"{SIM} or {ELF} is missing under CI: run `make firmware sim`", pytrace=False)
-    pytest.skip(f"{SIM} or {ELF} not built (make firmware sim)", allow_module_level=True)
+        pytest.fail(f"{missing} is missing under CI: run `make firmware sim`", pytrace=False)
+    pytest.skip(f"{missing} not built (make firmware sim)", allow_module_level=True)
 
 
 @pytest.fixture(scope="module")
 def firmware_port(tmp_path_factory):
     pty_file = tmp_path_factory.mktemp("sim") / "pty"
     mv = ",".join(str(v) for v in MV)
-    proc = subprocess.Popen(
-        [str(SIM), "--uart", "pty", "--pty-file", str(pty_file), "--mv", mv, "--realtime", str(ELF)],
+    proc = launch_harness(
+        "--uart",
+        "pty",
+        "--pty-file",
+        str(pty_file),
+        "--mv",
+        mv,
+        "--realtime",
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )
@@ -149,8 +153,12 @@ def test_emulated_dummy_answers_as_the_firmware(tmp_path):
     ] + [p.encode(p.SetRate(100), 20), p.encode(p.Sample(0, (0,) * 6, 10, 0), 21), short_ping(),
          p.encode(p.SetOversampling(3), 22), vectors["cmd_ping"], vectors["cmd_get_info"]]  # fmt: skip
     pty_file = tmp_path / "pty"
-    proc = subprocess.Popen(
-        [str(SIM), "--uart", "pty", "--pty-file", str(pty_file), "--realtime", str(ELF)],
+    proc = launch_harness(
+        "--uart",
+        "pty",
+        "--pty-file",
+        str(pty_file),
+        "--realtime",
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

@@ -20,10 +20,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dummyarm.dummy.protocol import Accepted, Deframer, Sample, SampleFlag, SetRate, encode
+from dummyarm.dummy.simavr import firmware_elf, harness_path, launch_harness
 
-ROOT = Path(__file__).resolve().parents[2]
-FW = ROOT / "build" / "firmware"
-SIM = ROOT / "build" / "sim" / "dummyarm-sim"
+FW = firmware_elf().parent
+SIM = harness_path()
 F_CPU_HZ = 16_000_000
 # ATmega2560 vector numbers (datasheet table 14-1).
 TIMER1_COMPA, ADC_VECT = 17, 29
@@ -44,11 +44,12 @@ class Run:
 def simulate(elf: Path, seconds: float, commands: bytes = b"", eol_byte: int = 0) -> Run:
     with tempfile.TemporaryDirectory() as tmp:
         eol, isr = Path(tmp) / "eol.txt", Path(tmp) / "isr.json"
-        cmd = [str(SIM), str(elf), "--duration", str(seconds), "--tx-times", str(eol)]
-        cmd += ["--eol-byte", str(eol_byte)]
-        out = subprocess.run(
-            [*cmd, "--isr-stats", str(isr)], input=commands, capture_output=True, check=True
-        ).stdout
+        args = ["--duration", str(seconds), "--tx-times", str(eol), "--eol-byte", str(eol_byte)]
+        pipes = {"stdin": subprocess.PIPE, "stdout": subprocess.PIPE, "stderr": subprocess.PIPE}
+        proc = launch_harness(*args, "--isr-stats", str(isr), elf=elf, **pipes)
+        out, err = proc.communicate(commands)
+        if proc.returncode != 0:
+            raise subprocess.CalledProcessError(proc.returncode, proc.args, out, err)
         stats = json.loads(isr.read_text())
         return Run(out, [int(x) for x in eol.read_text().split()], stats, stats["cycles"] / F_CPU_HZ)
 

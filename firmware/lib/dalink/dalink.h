@@ -41,6 +41,15 @@ extern "C" {
 #define DA_RATE_MIN_HZ 10u
 #define DA_RATE_MAX_HZ 1000u
 #define DA_RATE_DEFAULT_HZ 100u
+/* The highest rate for each oversampling factor and the resolution it gives (derivation in
+ * docs/firmware.md). The host's emulator reads these through a generated module. */
+#define DA_MAX_RATE_X1_HZ 1000u
+#define DA_MAX_RATE_X4_HZ 500u
+#define DA_MAX_RATE_X16_HZ 125u
+#define DA_ADC_BITS_X1 10u
+#define DA_ADC_BITS_X4 11u
+#define DA_ADC_BITS_X16 12u
+#define DA_UNSET_DEVICE_ID 0xFFFFFFFFul /* the EEPROM's erased state: no id set yet */
 
 enum da_type {
     DA_SAMPLE = 0x01,

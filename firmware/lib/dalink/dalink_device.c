@@ -6,7 +6,7 @@
 void da_device_init(da_device_t *dev, const da_board_t *board) {
     memset(dev, 0, sizeof *dev);
     dev->board = board;
-    dev->device_id = 0xFFFFFFFFul;
+    dev->device_id = DA_UNSET_DEVICE_ID;
     dev->rate_hz = DA_RATE_DEFAULT_HZ;
     dev->oversampling = 1;
     dev->streaming = true;

@@ -17,16 +17,18 @@ uint32_t da_period_us(uint16_t rate_hz) {
 uint16_t da_max_rate_hz(uint8_t oversampling) {
     switch (oversampling) {
     case 1:
-        return 1000;
+        return DA_MAX_RATE_X1_HZ;
     case 4:
-        return 500;
+        return DA_MAX_RATE_X4_HZ;
     case 16:
-        return 125;
+        return DA_MAX_RATE_X16_HZ;
     default:
         return 0;
     }
 }
 
 uint8_t da_adc_bits(uint8_t oversampling) {
-    return oversampling >= 16 ? 12 : oversampling >= 4 ? 11 : 10;
+    return oversampling >= 16  ? DA_ADC_BITS_X16
+           : oversampling >= 4 ? DA_ADC_BITS_X4
+                               : DA_ADC_BITS_X1;
 }

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dummyarm import params as hw
+from dummyarm.dummy import firmware_constants as fw
 from dummyarm.dummy.protocol import (
     COMMAND_TYPES,
     Accepted,
@@ -58,16 +59,18 @@ from dummyarm.dummy.protocol import (
 )
 from dummyarm.errors import DummyarmError
 
-# Timing and limits as the firmware has them (firmware/lib/dalink/dalink_limits.c, explained in
-# docs/firmware.md): Timer1 ticks at 250 kHz; six channels x oversampling conversions must fit.
-TICK_HZ = 250_000
-MAX_RATE_HZ = {1: 1000, 4: 500, 16: 125}
-RATE_RANGE_HZ = (10, 1000)
-OVERSAMPLING_BITS = {1: 10, 4: 11, 16: 12}
-CHANNELS = 6
-BAUD = 500_000
-FIRMWARE_VERSION = (1, 0, 0)
-UNSET_DEVICE_ID = 0xFFFFFFFF
+# Timing and limits from the firmware's own definitions (dalink.h through the generated
+# firmware_constants, explained in docs/firmware.md): Timer1 ticks at 250 kHz; six channels x
+# oversampling conversions must fit in a period.
+TICK_HZ = fw.DA_TICK_HZ
+MAX_RATE_HZ = {1: fw.DA_MAX_RATE_X1_HZ, 4: fw.DA_MAX_RATE_X4_HZ, 16: fw.DA_MAX_RATE_X16_HZ}
+RATE_RANGE_HZ = (fw.DA_RATE_MIN_HZ, fw.DA_RATE_MAX_HZ)
+OVERSAMPLING_BITS = {1: fw.DA_ADC_BITS_X1, 4: fw.DA_ADC_BITS_X4, 16: fw.DA_ADC_BITS_X16}
+CHANNELS = fw.DA_JOINTS
+BAUD = fw.BOARD_BAUD
+FIRMWARE_VERSION = (fw.DA_FW_MAJOR, fw.DA_FW_MINOR, fw.DA_FW_PATCH)
+UNSET_DEVICE_ID = fw.DA_UNSET_DEVICE_ID
+# The AVR's MCUSR reset-cause bits (PORF, WDRF), as the firmware reports them in INFO.
 RESET_POWER_ON = 0x01
 RESET_WATCHDOG = 0x08
 EMPTY_TABLE = ((0.0, 0.0),) * CHANNELS
@@ -156,7 +159,7 @@ class DummyDevice:
         self._t0_s = t_s + self.bootloader_s
         self._booted = False
         self.reset_cause = reset_cause
-        self.rate_hz, self.oversampling, self.streaming = 100, 1, True
+        self.rate_hz, self.oversampling, self.streaming = fw.DA_RATE_DEFAULT_HZ, 1, True
         self.period_us = period_us_for(self.rate_hz)
         self.seq = 0
         self.next_instant_us = self.period_us

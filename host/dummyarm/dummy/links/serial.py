@@ -4,47 +4,43 @@ A reader thread owns the port: it decodes every chunk, hands every frame to `raw
 ones with ok=False), queues samples, matches command answers to their requests by seq, and when
 the port vanishes (cable pulled) keeps reopening it until it comes back, without ending the
 session. Lost samples are counted from seq gaps, never filled in.
+
+Over 300 lines on purpose: the reader thread, its reconnect judgement and request() share one
+port and one order of frames, and split further they would be one class spread over files. The
+parts that stand alone are beside it: port (opening), replies (matching answers to requests),
+reconnect (the check's state), commands (the plain command API).
 """
 
 from __future__ import annotations
 
-import errno
-import itertools
 import queue
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import TypeVar
 
 import serial
 
 from dummyarm.dummy.link import DummyLink, DummySample, PingResult
+from dummyarm.dummy.links.commands import DummyCommands
+from dummyarm.dummy.links.port import BAUD, open_port
+from dummyarm.dummy.links.reconnect import RECONNECT_PING_INTERVAL_S, RECONNECT_PINGS, ReconnectCheck
+from dummyarm.dummy.links.replies import ReplyMatcher, checked
 from dummyarm.dummy.links.samples import SampleAssembler
 from dummyarm.dummy.protocol import (
     Accepted,
     Ack,
-    Cal,
     Deframer,
     Discarded,
     Error,
-    ErrorCode,
     Frame,
     GetInfo,
-    GetStats,
     Info,
     Ping,
     Pong,
-    ReadCal,
-    ResetStats,
     Sample,
-    SetDeviceId,
-    SetOversampling,
-    SetRate,
     Start,
-    Stats,
     Stop,
-    WriteCal,
     encode,
     type_name,
 )
@@ -53,57 +49,10 @@ from dummyarm.timeline import clock
 from dummyarm.timeline.streams import RawRecord
 from dummyarm.timeline.sync import ClockSync
 
-BAUD = 500_000
-# A reconnect's PING is repeated this often, this many times (a Mega resetting on the open
-# ignores the line for about a second), before the samples held for its answer are let go.
-RECONNECT_PING_INTERVAL_S = 0.5
-RECONNECT_PINGS = 6
 F = TypeVar("F", bound=Frame)
 
 
-@dataclass
-class _Pending:
-    done: threading.Event = field(default_factory=threading.Event)
-    reply: Frame | None = None
-    t_host_ns: int = 0
-    # Run by the reader thread when the reply arrives, in order with the samples around it.
-    on_reply: Callable[[Frame], None] | None = None
-
-
-@dataclass
-class _ReconnectCheck:
-    """After the port is reopened: is this still the run of the last sample, or did the device
-    restart unseen? Asked with PINGs; samples are held back until the PONG answers."""
-
-    info_seq: int
-    ping_sent_ns: dict[int, int] = field(default_factory=dict)  # PING seq -> host send time
-    next_ping_s: float = 0.0  # time.monotonic() of the next PING if none was answered
-    held: list[tuple[int, Sample, int]] = field(default_factory=list)  # (seq, frame, t_host_ns)
-
-
-def open_port(port: str, baudrate: int = BAUD, timeout_s: float = 0.05) -> serial.Serial:
-    """Open `port` exclusively, or raise DummyarmError saying what to do about it."""
-    try:
-        return serial.Serial(port, baudrate, timeout=timeout_s, exclusive=True)
-    except serial.SerialException as e:
-        code = e.errno
-        if code == errno.ENOENT:
-            hint = "no such port: check the cable and the name (python -m serial.tools.list_ports lists them)"
-        elif code == errno.EACCES:
-            hint = (
-                "permission denied: add yourself to the dialout group "
-                "(sudo usermod -aG dialout $USER), then log out and in again"
-            )
-        elif code in (errno.EBUSY, errno.EAGAIN):
-            hint = "the port is busy: close the other program using it (a serial monitor, ModemManager)"
-        else:
-            hint = str(e)
-        raise DummyarmError(f"cannot open {port}: {hint}") from None
-    except (OSError, ValueError) as e:
-        raise DummyarmError(f"cannot open {port}: {e}") from None
-
-
-class SerialDummyLink(DummyLink):
+class SerialDummyLink(DummyCommands, DummyLink):
     """Samples from the dummy on `port`, commands to it, and reconnection after unplugging.
 
     `stats` counts samples, gaps, lost_samples, rejected frames (and one entry per error code,
@@ -142,12 +91,10 @@ class SerialDummyLink(DummyLink):
         self._deframer = Deframer(mid_stream=True)
         self._assembler = SampleAssembler(self.stats)
         self._samples: queue.SimpleQueue[DummySample] = queue.SimpleQueue()
-        self._pending: dict[int, _Pending] = {}
+        self._replies = ReplyMatcher()
         self._paused = False  # a STOP was acknowledged and no START since
-        self._cmd_seq = itertools.cycle(range(1, 0x10000))  # 0 is the boot INFO's seq
-        self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._check: _ReconnectCheck | None = None  # owned by the reader thread
+        self._check: ReconnectCheck | None = None  # owned by the reader thread
         self._port: serial.Serial | None = open_port(port, baudrate)
         self._port.reset_input_buffer()  # stale bytes would carry stale receive times
         self.state = "connected"
@@ -252,15 +199,8 @@ class SerialDummyLink(DummyLink):
                 return
             if check is not None and seq == check.info_seq:
                 return  # the reconnect's own GET_INFO, answered into self.info
-        with self._lock:
-            pending = self._pending.pop(seq, None)
-        if pending is None:
+        if not self._replies.answer(seq, frame, t_host_ns):
             self.stats["device_errors" if isinstance(frame, Error) else "unmatched_replies"] += 1
-            return
-        pending.reply, pending.t_host_ns = frame, t_host_ns
-        if pending.on_reply is not None:
-            pending.on_reply(frame)
-        pending.done.set()
 
     def _ping_for_check(self) -> None:
         check = self._check
@@ -268,7 +208,7 @@ class SerialDummyLink(DummyLink):
         if len(check.ping_sent_ns) >= RECONNECT_PINGS:
             self._end_check(verified=False)
             return
-        seq = self._next_seq()
+        seq = self._replies.next_seq()
         check.next_ping_s = time.monotonic() + RECONNECT_PING_INTERVAL_S
         try:
             check.ping_sent_ns[seq] = self._send(Ping(seq), seq)
@@ -294,10 +234,7 @@ class SerialDummyLink(DummyLink):
         if port is not None:
             port.close()
         self._deframer.reset()
-        with self._lock:
-            for pending in self._pending.values():
-                pending.done.set()  # reply None: the request fails with a clear message
-            self._pending.clear()
+        self._replies.fail_all()  # reply None: each request fails with a clear message
 
     def _try_reconnect(self) -> None:
         if self._stop.wait(self.reconnect_interval_s):
@@ -313,7 +250,7 @@ class SerialDummyLink(DummyLink):
         self.state = "connected"
         # Ask again who is there (the handshake, answered asynchronously into self.info), then
         # whether its clock ran on while the port was closed.
-        self._check = _ReconnectCheck(info_seq=self._next_seq())
+        self._check = ReconnectCheck(info_seq=self._replies.next_seq())
         try:
             self._send(GetInfo(), self._check.info_seq)
         except DummyarmError:
@@ -322,10 +259,6 @@ class SerialDummyLink(DummyLink):
         self._ping_for_check()
 
     # ---- commands ----
-
-    def _next_seq(self) -> int:
-        with self._lock:
-            return next(self._cmd_seq)
 
     def _send(self, frame: Frame, seq: int) -> int:
         port = self._port
@@ -351,35 +284,20 @@ class SerialDummyLink(DummyLink):
         """
         if self._closed:
             raise DummyarmError("the dummy link is closed")
-        seq = self._next_seq()
-        pending = _Pending(on_reply=on_reply)
-        with self._lock:
-            self._pending[seq] = pending
+        seq = self._replies.next_seq()
+        pending = self._replies.expect(seq, on_reply)
         try:
             t_send_ns = self._send(frame, seq)
         except DummyarmError:
-            with self._lock:
-                self._pending.pop(seq, None)
+            self._replies.forget(seq)
             raise
         name = type_name(frame.TYPE)
         wait_s = self.reply_timeout_s if timeout_s is None else timeout_s
         if not pending.done.wait(wait_s):
-            with self._lock:
-                self._pending.pop(seq, None)
+            self._replies.forget(seq)
             self.stats["timeouts"] += 1
             raise DummyarmError(f"no answer from the dummy on {self.port} to {name} within {wait_s:g} s")
-        reply = pending.reply
-        if reply is None:
-            raise DummyarmError(f"the dummy on {self.port} was disconnected while waiting for {name}")
-        if isinstance(reply, Error):
-            code = ErrorCode(reply.code).name if reply.code in ErrorCode._value2member_map_ else reply.code
-            raise DummyarmError(f"the dummy refused {name}: {code}")
-        if not isinstance(reply, expect):
-            raise DummyarmError(f"the dummy answered {name} with {type_name(reply.TYPE)}")
-        return reply, t_send_ns, pending.t_host_ns
-
-    def _ack(self, frame: Frame) -> None:
-        self.request(frame, Ack)
+        return checked(pending.reply, expect, name, self.port), t_send_ns, pending.t_host_ns
 
     def start(self) -> None:
         self.request(Start(), Ack, on_reply=self._on_start_reply)
@@ -399,18 +317,6 @@ class SerialDummyLink(DummyLink):
             self._paused = False
             self._assembler.pause()
 
-    def set_rate(self, rate_hz: int) -> None:
-        self._ack(SetRate(int(rate_hz)))
-        self.get_info()
-
-    def set_oversampling(self, factor: int) -> None:
-        self._ack(SetOversampling(int(factor)))
-        self.get_info()
-
-    def get_info(self) -> Info:
-        info, _, _ = self.request(GetInfo(), Info)
-        return info
-
     def ping(self, token: int | None = None) -> PingResult:
         """One round trip; the result also feeds `sync`."""
         tok = (clock.now_ns() // 1000) & 0xFFFFFFFF if token is None else token
@@ -420,30 +326,6 @@ class SerialDummyLink(DummyLink):
         result = PingResult(t_send, self._assembler.unwrap_near(pong.t_us), t_recv)
         self.sync.observe_round_trip(t_send * 1e-9, result.t_device_us * 1e-6, t_recv * 1e-9)
         return result
-
-    def read_calibration(self) -> Cal:
-        cal, _, _ = self.request(ReadCal(), Cal)
-        return cal
-
-    def write_calibration(self, table: tuple[tuple[float, float], ...]) -> None:
-        self._ack(WriteCal(1, tuple((float(g), float(o)) for g, o in table)))
-
-    def get_stats(self) -> Stats:
-        stats, _, _ = self.request(GetStats(), Stats)
-        return stats
-
-    def reset_stats(self) -> None:
-        self._ack(ResetStats())
-
-    def set_device_id(self, device_id: int) -> None:
-        if not 0 <= device_id < 0xFFFFFFFF:
-            raise DummyarmError(f"device id must be 0..{0xFFFFFFFE}, not {device_id}")
-        self._renaming = True
-        try:
-            self._ack(SetDeviceId(device_id))
-            self.get_info()
-        finally:
-            self._renaming = False
 
     def close(self) -> None:
         if self._closed:

@@ -29,7 +29,8 @@ FRI_PERIOD_MS = 1
 def _devices(port: int) -> None:
     """Child process: the emulated dummy at 100 Hz and an FRI controller at 1 kHz."""
     import numpy as np
-    from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, sine_sweep
+    from dummyarm.dummy.emulated_port import EmulatedDummy
+    from dummyarm.dummy.emulator import DummyDevice, sine_sweep
     from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
 
     q0 = np.array([0.1, 0.5, 0.0, -1.4, 0.0, 0.8, 0.0])

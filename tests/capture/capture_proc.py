@@ -35,7 +35,8 @@ def main() -> int:
                 return 3
         return 0
     from dummyarm.cli import main as cli
-    from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, still
+    from dummyarm.dummy.emulated_port import EmulatedDummy
+    from dummyarm.dummy.emulator import DummyDevice, still
     from dummyarm.robot.fri.emulator import EmulatedFriController
 
     port = free_udp_port()

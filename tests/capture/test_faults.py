@@ -201,7 +201,8 @@ def test_capture_refuses_a_non_empty_directory_and_a_missing_port(tmp_path, caps
 def test_capture_refuses_a_busy_port(tmp_path, capsys):
     import serial
     from dummyarm.cli import main
-    from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, still
+    from dummyarm.dummy.emulated_port import EmulatedDummy
+    from dummyarm.dummy.emulator import DummyDevice, still
 
     with EmulatedDummy(DummyDevice(still([500.0] * 6))) as emu, serial.Serial(emu.port, exclusive=True):
         assert main(["capture", "--serial", emu.port, "--out", str(tmp_path / "s")]) == 2

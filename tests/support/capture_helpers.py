@@ -8,7 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from dummyarm.capture.record import CaptureConfig, record
-from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, sine_sweep
+from dummyarm.dummy.emulated_port import EmulatedDummy
+from dummyarm.dummy.emulator import DummyDevice, sine_sweep
 
 # A bent, non-singular LBR pose; the emulated controller lifts A2/A4 slowly around it.
 Q0 = np.array([0.1, 0.5, 0.0, -1.4, 0.0, 0.8, 0.0])

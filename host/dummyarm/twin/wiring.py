@@ -42,7 +42,8 @@ class EmulatedDummyDevice:
         noise_counts: float,
         seed: int,
     ) -> None:
-        from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy
+        from dummyarm.dummy.emulated_port import EmulatedDummy
+        from dummyarm.dummy.emulator import DummyDevice
 
         self.device = DummyDevice(lambda t: tuple(counts_of(t)), noise_counts=noise_counts, seed=seed)
         self.emulated = EmulatedDummy(self.device, paced=False, clock=clock_s)

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from dummyarm import params as hw
 from dummyarm.dummy import calibration as cal
-from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, Potentiometers
+from dummyarm.dummy.emulated_port import EmulatedDummy
+from dummyarm.dummy.emulator import DummyDevice, Potentiometers
 from dummyarm.dummy.protocol import Cal
 from dummyarm.errors import DummyarmError
 

@@ -11,7 +11,8 @@ import pytest
 import serial
 from cobs import cobs
 from dummyarm.dummy import protocol as p
-from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, Potentiometers, period_us_for, still
+from dummyarm.dummy.emulated_port import EmulatedDummy
+from dummyarm.dummy.emulator import DummyDevice, Potentiometers, period_us_for, still
 from dummyarm.dummy.links.serial import SerialDummyLink
 from dummyarm.errors import DummyarmError
 

@@ -14,7 +14,8 @@ import pytest
 import serial
 from cobs import cobs
 from dummyarm.dummy import protocol as p
-from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy
+from dummyarm.dummy.emulated_port import EmulatedDummy
+from dummyarm.dummy.emulator import DummyDevice
 from dummyarm.dummy.links.serial import SerialDummyLink
 from dummyarm.dummy.simavr import launch_harness, missing_binaries
 from dummyarm.errors import DummyarmError

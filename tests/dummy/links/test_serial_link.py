@@ -9,7 +9,8 @@ import time
 
 import pytest
 from dummyarm.dummy import protocol as p
-from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, still
+from dummyarm.dummy.emulated_port import EmulatedDummy
+from dummyarm.dummy.emulator import DummyDevice, still
 from dummyarm.dummy.link import open_dummy
 from dummyarm.dummy.links.serial import SerialDummyLink
 from dummyarm.errors import DummyarmError

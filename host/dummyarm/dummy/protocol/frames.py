@@ -3,6 +3,9 @@
 A frame on the wire is COBS(body || crc16_le) 0x00 with body = version | type | seq | payload.
 `encode(frame, seq)` gives those wire bytes; `decode_body(raw)` takes the COBS-decoded bytes
 (body and CRC) and returns a `Decoded`, or raises `FrameError` naming the protocol's error code.
+
+About 400 lines: one small dataclass per frame type of docs/protocol.md, a catalogue that is
+checked against the spec best when read whole.
 """
 
 from __future__ import annotations

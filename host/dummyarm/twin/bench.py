@@ -11,7 +11,6 @@ and the run goes as fast as the machine allows. Paced mode (`twin serve`) sleeps
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,10 +20,9 @@ import mujoco
 import numpy as np
 
 from dummyarm.errors import DummyarmError
-from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.timeline import clock
-from dummyarm.timeline.streams import RawRecord
 from dummyarm.twin import wiring
+from dummyarm.twin.restamp import SimClockStamped
 from dummyarm.twin.sensors import EncoderModel, PotentiometerModel
 from dummyarm.twin.sim import Twin
 
@@ -258,47 +256,6 @@ class EmulatedBench:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-class SimClockStamped(RobotStream):
-    """A robot stream whose records carry simulation-clock receive times (lock-step benches only).
-
-    The robot streams stamp receive times with the monotonic clock rather than through
-    `dummyarm.timeline.clock`; on a simulated bench that puts robot and dummy on different timelines. Raw
-    units are re-stamped with the installed clock as they are tapped, decoded samples with
-    `stamp(sample)`. Everything else (stats, info, close) is the wrapped stream's.
-    """
-
-    def __init__(
-        self, inner: RobotStream, stamp: Callable[[RobotSample], int], same_clock: bool = False
-    ) -> None:
-        super().__init__()
-        self.inner = inner
-        self.stamp = stamp
-        self.same_clock = same_clock
-        self.stats = inner.stats
-        # Declared on the base, so __getattr__ would never reach the inner stream's.
-        self.decoder, self.info = inner.decoder, inner.info
-        inner.raw_tap = self._restamp_raw
-
-    def _restamp_raw(self, record: RawRecord) -> None:
-        self._tap(dataclasses.replace(record, t_host_ns=clock.now_ns()))
-
-    def _recv_internal(self, timeout: float | None) -> RobotSample | None:
-        sample = self.inner.recv(timeout)
-        if sample is None:
-            return None
-        t_ns = self.stamp(sample)
-        if self.same_clock:  # CAN has no robot clock: its robot time is the receive time
-            return dataclasses.replace(sample, t_host_ns=t_ns, t_robot_ns=t_ns)
-        return dataclasses.replace(sample, t_host_ns=t_ns)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
-
-    def close(self) -> None:
-        super().close()
-        self.inner.close()
 
 
 def _wait_until(condition: Callable[[], bool], timeout_s: float = LOCKSTEP_TIMEOUT_S) -> bool:

@@ -1,0 +1,52 @@
+"""Robot streams re-stamped with the simulation clock, so that robot and dummy share one timeline."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.timeline import clock
+from dummyarm.timeline.streams import RawRecord
+
+
+class SimClockStamped(RobotStream):
+    """A robot stream whose records carry simulation-clock receive times (lock-step benches only).
+
+    The robot streams stamp receive times with the monotonic clock rather than through
+    `dummyarm.timeline.clock`; on a simulated bench that puts robot and dummy on different timelines. Raw
+    units are re-stamped with the installed clock as they are tapped, decoded samples with
+    `stamp(sample)`. Everything else (stats, info, close) is the wrapped stream's.
+    """
+
+    def __init__(
+        self, inner: RobotStream, stamp: Callable[[RobotSample], int], same_clock: bool = False
+    ) -> None:
+        super().__init__()
+        self.inner = inner
+        self.stamp = stamp
+        self.same_clock = same_clock
+        self.stats = inner.stats
+        # Declared on the base, so __getattr__ would never reach the inner stream's.
+        self.decoder, self.info = inner.decoder, inner.info
+        inner.raw_tap = self._restamp_raw
+
+    def _restamp_raw(self, record: RawRecord) -> None:
+        self._tap(dataclasses.replace(record, t_host_ns=clock.now_ns()))
+
+    def _recv_internal(self, timeout: float | None) -> RobotSample | None:
+        sample = self.inner.recv(timeout)
+        if sample is None:
+            return None
+        t_ns = self.stamp(sample)
+        if self.same_clock:  # CAN has no robot clock: its robot time is the receive time
+            return dataclasses.replace(sample, t_host_ns=t_ns, t_robot_ns=t_ns)
+        return dataclasses.replace(sample, t_host_ns=t_ns)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def close(self) -> None:
+        super().close()
+        self.inner.close()

@@ -185,7 +185,12 @@ class EmulatedBench:
         if open_host_links:
             from dummyarm.robot.can.stream import CanStream
 
-            stream = self._stack.enter_context(CanStream(opt.can_interface, rx_channel, **kwargs))
+            # In lock-step the emulator sends the next set only once this one is decoded, so a set
+            # spread over wall time by a loaded machine is still one set, not a partial one.
+            span_s = LOCKSTEP_TIMEOUT_S if self.lockstep else 0.05
+            stream = self._stack.enter_context(
+                CanStream(opt.can_interface, rx_channel, max_set_span_s=span_s, **kwargs)
+            )
             # CanStream stamps with the monotonic clock as it decodes in recv(), which lock-step
             # calls before the simulation moves on: the simulation clock then is the receive time.
             self.robot = SimClockStamped(stream, lambda s: clock.now_ns(), True) if self.lockstep else stream
@@ -236,7 +241,10 @@ class EmulatedBench:
         self.piper.send_once()
         self._robot_sent += 1
         if self.lockstep and self.robot is not None:
-            _wait_until(lambda: self.robot.stats["poses"] >= self._robot_sent)
+            # A set the decoder dropped as partial (counted) is settled too: waiting for it would
+            # stall every later step by the whole timeout.
+            stats = self.robot.stats
+            _wait_until(lambda: stats["poses"] + stats["partial_pose_sets"] >= self._robot_sent)
 
     def _wait_dummy(self, t_s: float) -> None:
         if self.dummy is None:

@@ -69,12 +69,13 @@ class CanStream(RobotStream):
         bitrate: int | None = PIPER_BITRATE,
         euler_seq: str = "xyz",
         queue_frames: int = DEFAULT_QUEUE_FRAMES,
+        max_set_span_s: float = 0.05,
         **bus_kwargs: Any,
     ) -> None:
         super().__init__()
         if channel is None:
             interface, channel = parse_can_spec(interface)
-        self.decoder = CanPoseDecoder(profile, dbc, euler_seq)
+        self.decoder = CanPoseDecoder(profile, dbc, euler_seq, max_set_span_s)
         self.stats = self.decoder.stats  # one set of counters: frames, unknown ids, partial sets...
         self._bus_args = (interface, channel, bitrate, bus_kwargs)
         self._bus: can.BusABC | None = open_bus(interface, channel, bitrate, **bus_kwargs)

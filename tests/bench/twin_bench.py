@@ -2,55 +2,101 @@
 
 Rows, all timed in this process on the same scene (the dummy grasped, the identification line):
 - bare physics: mj_step of the scene with constant torques (the baseline the controller adds to);
+- physics of the same motion: mj_step replaying the controller's torques of the next row on a
+  second twin (the identical trajectory, state for state: the physics the controller drives);
 - physics + controller: the twin's step (eq. 12 from the robot's model every 1 ms);
 - bench over the wire: the same plus the emulated dummy on a pty and FRI over UDP in lock-step,
   read by the host's own links (as `dummyarm twin run` does, without the capture's writer).
-The issue's target is physics + controller at least 10x faster than real time.
+The cases run in turns, ROUNDS times CHUNK_S of simulated time each, timed in this thread's CPU
+time, and each row keeps its fastest round: on a shared machine, time spent waiting for a core or
+a round that another process slowed says nothing about our cost. (The wire row's devices and the
+FRI client's reply process run in other threads and processes, so its row is this thread's share.)
+The target (issue 14) is physics + controller at most 2x the bare physics, >= 25x real time.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import mujoco
+import numpy as np
 from dummyarm import params as hw
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
 from dummyarm.twin.sim import Twin
 
-SIM_S = 5.0
+CHUNK_S = 1.0
+ROUNDS = 7
 
 
-def _bare(twin: Twin) -> float:
-    steps = round(SIM_S / twin.model.opt.timestep)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        mujoco.mj_step(twin.model, twin.data)
-    return time.perf_counter() - t0
+def _bare(twin: Twin) -> Callable[[], float]:
+    steps = round(CHUNK_S / twin.model.opt.timestep)
+
+    def run() -> float:
+        t0 = time.thread_time()
+        for _ in range(steps):
+            mujoco.mj_step(twin.model, twin.data)
+        return time.thread_time() - t0
+
+    return run
 
 
-def _twin(twin: Twin, each=None) -> float:
+def _twin(twin: Twin, each=None, torques: list[np.ndarray] | None = None) -> Callable[[], float]:
     twin.start_motion()
-    t0 = time.perf_counter()
-    twin.advance(SIM_S, each)
-    return time.perf_counter() - t0
+
+    def record(t: Twin) -> None:
+        torques.append(t.data.ctrl.copy())
+
+    def run() -> float:
+        t0 = time.thread_time()
+        twin.advance(CHUNK_S, each if torques is None else record)
+        return time.thread_time() - t0
+
+    return run
+
+
+def _replay(twin: Twin, torques: list[np.ndarray]) -> Callable[[], float]:
+    twin.start_motion()
+
+    def run() -> float:
+        t0 = time.thread_time()
+        for tau in torques:
+            twin.data.ctrl[:] = tau
+            mujoco.mj_step(twin.model, twin.data)
+        elapsed = time.thread_time() - t0
+        torques.clear()
+        return elapsed
+
+    return run
 
 
 def main() -> None:
     params = hw.load()
-    rows = []
     bare = Twin(params, speed_fraction=0.4)
     bare.data.ctrl[:] = 0.0
-    rows.append(("bare physics (baseline)", _bare(bare)))
-    rows.append(("physics + impedance controller", _twin(Twin(params, speed_fraction=0.4))))
     twin = Twin(params, speed_fraction=0.4)
-    with EmulatedBench(twin, BenchOptions(robot_link="fri", fri_send_period_ms=10)) as bench:
+    replayed = Twin(params, speed_fraction=0.4)
+    torques: list[np.ndarray] = []
+    wired = Twin(params, speed_fraction=0.4)
+    with EmulatedBench(wired, BenchOptions(robot_link="fri", fri_send_period_ms=10)) as bench:
         bench.dummy.raw_tap = bench.robot.raw_tap = None
-        rows.append(("bench over the wire (pty + FRI/UDP, lock-step)", _twin(twin, bench.step)))
-    base = rows[0][1]
-    print(f"{SIM_S:g} s simulated at 1 kHz, one core")
-    print(f"{'case':50s} {'wall s':>8s} {'x real time':>12s} {'cost vs bare':>13s}")
-    for name, wall in rows:
-        print(f"{name:50s} {wall:8.2f} {SIM_S / wall:12.1f} {wall / base:12.1f}x")
+        cases = [
+            ("bare physics (baseline)", _bare(bare)),
+            ("physics + impedance controller", _twin(twin, torques=torques)),
+            ("physics of the same motion (replayed torques)", _replay(replayed, torques)),
+            ("bench over the wire (pty + FRI/UDP, lock-step)", _twin(wired, bench.step)),
+        ]
+        best = [float("inf")] * len(cases)
+        for _ in range(ROUNDS):
+            for i, (_, run) in enumerate(cases):
+                best[i] = min(best[i], run())
+    base = best[0]
+    same = best[2]
+    print(f"{CHUNK_S:g} s simulated at 1 kHz per round, best of {ROUNDS} rounds, one core")
+    print(f"{'case':50s} {'CPU s':>8s} {'x real time':>12s} {'cost vs bare':>13s}")
+    for (name, _), wall in zip(cases, best, strict=True):
+        print(f"{name:50s} {wall:8.3f} {CHUNK_S / wall:12.1f} {wall / base:12.2f}x")
+    print(f"physics + controller against the physics of the same motion: {best[1] / same:.2f}x")
 
 
 if __name__ == "__main__":

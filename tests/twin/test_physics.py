@@ -5,9 +5,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+import scipy.linalg
 from dummyarm import params as hw
 from dummyarm.twin import lbr
-from dummyarm.twin.controller import CartesianImpedance, ImpedanceConfig
+from dummyarm.twin.controller import CartesianImpedance, ImpedanceConfig, Setpoint, robot_only_mjcf
 from dummyarm.twin.motion import SPEED_FRACTION, plan
 from dummyarm.twin.sim import N_ROBOT, Twin
 
@@ -42,26 +43,90 @@ def test_released_arm_falls_onto_the_table_and_rests(twin):
     twin.reset()
 
 
-def test_controller_gravity_is_the_models(twin):
-    ctrl = CartesianImpedance()
-    q = np.array([0.3, 0.7, -0.2, -1.2, 0.4, 0.9, 0.1])
-    ctrl.data.qpos[:] = q
-    mujoco.mj_forward(ctrl.model, ctrl.data)
-    g = ctrl._rne_at(np.zeros(N_ROBOT))
-    d = mujoco.MjData(ctrl.model)
-    d.qpos[:] = q
-    mujoco.mj_forward(ctrl.model, d)
-    np.testing.assert_allclose(g, d.qfrc_bias, atol=1e-9)
+def _robot_only_at(q: np.ndarray, qd: np.ndarray) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    model = mujoco.MjModel.from_xml_string(robot_only_mjcf())
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = q, qd
+    mujoco.mj_forward(model, data)
+    return model, data
 
 
-def test_damping_is_symmetric_positive_and_critical_in_one_dimension():
-    ctrl = CartesianImpedance(ImpedanceConfig(damping_ratio=1.0))
+def test_the_controller_sees_only_the_robot(twin):
+    """The scene's robot rows (M, J, g, bias) are those of a model of the robot alone."""
+    twin.reset()
+    twin.advance(0.05)
+    mujoco.mj_forward(twin.model, twin.data)
+    q, qd = twin.robot_q, twin.data.qvel[:N_ROBOT].copy()
+    rm, rd = _robot_only_at(q, qd)
+    scene_m = np.zeros((twin.model.nv, twin.model.nv))
+    mujoco.mj_fullM(twin.model, twin.data, scene_m)
+    robot_m = np.zeros((N_ROBOT, N_ROBOT))
+    mujoco.mj_fullM(rm, rd, robot_m)
+    np.testing.assert_allclose(scene_m[:N_ROBOT, :N_ROBOT], robot_m, atol=1e-12)
+    np.testing.assert_array_equal(scene_m[:N_ROBOT, N_ROBOT:], 0.0)  # no coupling to the dummy
+    np.testing.assert_allclose(twin.data.qfrc_bias[:N_ROBOT], rd.qfrc_bias, atol=1e-9)
+    # g(q) of eq. 12 is the motors' gravcomp: the robot model's bias at zero velocity
+    rd.qvel[:] = 0.0
+    mujoco.mj_forward(rm, rd)
+    np.testing.assert_allclose(twin.data.qfrc_gravcomp[:N_ROBOT], rd.qfrc_bias, atol=1e-9)
+    assert np.max(np.abs(rd.qfrc_bias)) > 10.0  # a real load, not zeros
+    twin.reset()
+
+
+def _eq12_directly(cfg: ImpedanceConfig, q, qd, posture, sp, damping) -> np.ndarray:
+    """Eq. 12 less g, term by term on the robot-only model (the reference for the affine form)."""
+    m, d = _robot_only_at(q, qd)
+    site = m.site("grasp").id
+    jp, jr = np.zeros((3, N_ROBOT)), np.zeros((3, N_ROBOT))
+    mujoco.mj_jacSite(m, d, jp, jr, site)
+    jac = np.vstack([jp, jr])
+    mass = np.zeros((N_ROBOT, N_ROBOT))
+    mujoco.mj_fullM(m, d, mass)
+    m_inv = np.linalg.inv(mass)
+    lam = np.linalg.inv(jac @ m_inv @ jac.T)  # eq. 7
+    j_dyn_inv = m_inv @ jac.T @ lam  # eq. 6
+    quat, rot_err = np.zeros(4), np.zeros(3)
+    mujoco.mju_mat2Quat(quat, (d.site_xmat[site].reshape(3, 3) @ sp.rotation.T).ravel())
+    mujoco.mju_quat2Vel(rot_err, quat, 1.0)
+    x_e = np.concatenate([d.site_xpos[site] - sp.position_m, rot_err])
+    limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm)
+    spring = np.clip(np.asarray(cfg.stiffness) * x_e, -limit, limit)
+    wrench = lam @ sp.acceleration - damping @ (jac @ qd - sp.velocity) - spring  # mu xd_d = 0 here
+    posture_tau = cfg.null_stiffness_nm_rad * (posture - q) - cfg.null_damping_nms_rad * qd
+    return jac.T @ wrench + posture_tau - jac.T @ (j_dyn_inv.T @ posture_tau)
+
+
+def test_the_refreshed_affine_form_is_eq_12(twin):
+    twin.reset()
+    twin.advance(0.2)
+    mujoco.mj_step1(twin.model, twin.data)
+    ctrl = twin.controller
+    q, qd = twin.robot_q, twin.data.qvel[:N_ROBOT].copy()
+    rot = twin.hold.rotation
+    sp = Setpoint(twin.hold.position_m + np.array([0.01, -0.002, 0.02]), rot, acceleration=np.ones(6) * 0.1)
+    ctrl._cycle = 0  # a refresh cycle: the model terms are those of this state
+    tau = ctrl.torque(sp)
+    expected = _eq12_directly(ctrl.config, q, qd, ctrl.posture_rad, sp, ctrl._damping)
+    np.testing.assert_allclose(tau, expected, atol=1e-8)
+    assert np.max(np.abs(expected)) > 1.0
+    twin.reset()
+
+
+def test_damping_is_symmetric_positive_and_critical_in_one_dimension(twin):
+    ctrl = CartesianImpedance(twin.model, twin.data, ImpedanceConfig(damping_ratio=1.0))
     lam = np.diag([2.0, 3.0, 4.0, 0.1, 0.2, 0.3])
-    d = ctrl.damping(lam)
+    d = ctrl.damping(np.linalg.inv(lam))
     np.testing.assert_allclose(d, d.T, atol=1e-12)
     assert np.all(np.linalg.eigvalsh(d) > 0)
     # diagonal K and Lambda: each axis is a critically damped 1-D oscillator, D = 2 sqrt(k m)
     np.testing.assert_allclose(np.diag(d), 2 * np.sqrt(ctrl.k_diag * np.diag(lam)), rtol=1e-9)
+    # a full Lambda: D is the same design, Q 2 zeta sqrt(w) Q^T with K Phi = Lambda Phi diag(w)
+    a = np.random.default_rng(1).normal(size=(6, 6))
+    lam = a @ a.T + 6 * np.eye(6)
+    d = ctrl.damping(np.linalg.inv(lam))
+    w, phi = scipy.linalg.eigh(np.diag(ctrl.k_diag), lam)
+    q = np.linalg.inv(phi).T
+    np.testing.assert_allclose(d, q @ np.diag(2 * np.sqrt(w)) @ q.T, rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize(("axis", "force_n"), [(0, 5.0), (1, 30.0), (2, -5.0)])

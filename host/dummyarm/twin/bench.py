@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from dummyarm.errors import DummyarmError
+from dummyarm.robot import lbr_application
 from dummyarm.timeline import clock
 from dummyarm.twin import wiring
 from dummyarm.twin.restamp import SimClockStamped
@@ -37,7 +38,7 @@ CLOCK_EPOCH_NS = 1_000_000_000  # the simulation clock starts at 1 s, never at 0
 class BenchOptions:
     robot_link: str = "fri"
     dummy_link: str = "emulated"
-    fri_send_period_ms: int = 10
+    fri_send_period_ms: int = lbr_application.SEND_PERIOD_MS
     can_interface: str = "udp_multicast"
     can_channel: str | None = None  # None: a group/port of our own
     can_rate_hz: float = 100.0
@@ -132,7 +133,9 @@ class EmulatedBench:
 
         q = self.encoders.measure(self.twin.robot_q)
         self.last_ipo_rad = q  # the interpolator position a joint-position client echoes
-        return JointState(position_rad=q, torque_nm=self.twin.data.ctrl.copy(), timestamp_ns=self.now_ns())
+        # the motors' torque, gravity compensation included (ctrl is eq. 12 less g)
+        torque = self.twin.data.qfrc_actuator[: len(q)].copy()
+        return JointState(position_rad=q, torque_nm=torque, timestamp_ns=self.now_ns())
 
     def _open_fri(self, fri_client: tuple[str, int] | None, open_host_links: bool) -> None:
         from dummyarm.robot.fri.emulator import EmulatedFriController

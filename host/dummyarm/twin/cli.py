@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from dummyarm.errors import DummyarmError
+from dummyarm.robot import lbr_application
 from dummyarm.twin.bench import CAN_INTERFACES, DUMMY_LINKS, ROBOT_LINKS, BenchOptions
 from dummyarm.twin.motion import SPEED_FRACTION, check_speed_fraction
 
@@ -39,7 +40,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--l2", type=float, default=200.0, metavar="MM", help="elbow to ring l_h2 (mm)")
     p.add_argument("--robot-link", choices=ROBOT_LINKS, default="fri")
     p.add_argument("--dummy-link", choices=DUMMY_LINKS, default="emulated")
-    p.add_argument("--fri-period-ms", type=int, default=10, help="FRI send period, 1..10 ms")
+    p.add_argument(
+        "--fri-period-ms", type=int, default=lbr_application.SEND_PERIOD_MS, help="FRI send period, 1..10 ms"
+    )
     p.add_argument(
         "--can", choices=CAN_INTERFACES, default="udp_multicast", help="CAN path for --robot-link can"
     )

@@ -1,10 +1,15 @@
-"""The robot's Cartesian impedance controller of eqs. 4-12, computed from the robot's own model at 1 kHz.
+"""The robot's Cartesian impedance controller of eqs. 4-12, at 1 kHz, from MuJoCo's own functions.
 
-The controller knows the robot and its gripper (a separate robot-only MuJoCo model, as the KUKA
-controller knows its own dynamics), never the dummy. Per cycle it evaluates M, J and J-dot at the
-grasp frame, the operational-space inertia of eq. 7, the Cartesian Coriolis term of eq. 8 applied
-to the desired velocity, the pose-dependent damping of the double-diagonalisation design
-(Albu-Schaeffer et al. 2003, ref. [47]), and the torque of eq. 12:
+The controller reads the robot's dynamics from the scene's MjData between `mj_step1` and
+`mj_step2`, as a controller reads its model at the start of a cycle: M's factor (mj_solveM), the
+grasp-frame J and J-dot (mj_jacSite, mj_jacDot), gravity (the robot's bodies carry MuJoCo's
+`gravcomp`, applied through the motors within their torque limits), and the Coriolis term from
+recursive Newton-Euler (mj_rne). The LBR is its own kinematic tree, so these robot rows equal
+those of a robot-only model: the controller knows the robot and its gripper, never the dummy
+(`tests/twin/test_physics.py` checks M, J and g against `robot_only_mjcf()`). Per cycle: the
+operational-space inertia of eq. 7, the Cartesian Coriolis term of eq. 8 applied to the desired
+velocity, the pose-dependent damping of the double-diagonalisation design (Albu-Schaeffer et al.
+2003, ref. [47]), and the torque of eq. 12:
 
     tau = g + J^T (Lambda xdd_d + mu xd_d - D xd_e - sat(K x_e)) + tau_null
 
@@ -20,47 +25,41 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from dummyarm.robot import lbr_application as app
 from dummyarm.twin import lbr
 
 N_JOINTS = len(lbr.JOINTS)
-DAMPING_REFRESH_CYCLES = 10
+MODEL_REFRESH_CYCLES = 10  # J, M^-1, Lambda and the gains at 100 Hz; the feedback at 1 kHz
+SLOW_REFRESH_CYCLES = 50  # D and the small Coriolis feed-forward mu xd_d at 20 Hz
 
 
 @dataclass(frozen=True)
 class ImpedanceConfig:
     """Stiffness, damping and safety limits of the impedance controller (world frame, SI).
 
-    Defaults are the values the twin uses for the paper's experiment (docs/twin.md explains the
-    choice): compliant in the sagittal plane (x, z and rotation about y), stiff out of it.
+    Defaults are the robot application's (`dummyarm.robot.lbr_application`, docs/twin.md explains
+    the choice): compliant in the sagittal plane (x, z and rotation about y), stiff out of it.
     """
 
-    stiffness: tuple[float, ...] = (100.0, 3000.0, 100.0, 150.0, 8.0, 150.0)  # N/m x y z, Nm/rad rx ry rz
-    damping_ratio: float = 1.3  # > 1: overdamped, as in Section IV-B
-    max_force_n: tuple[float, float, float] = (40.0, 60.0, 40.0)  # spring force limit per axis
-    max_torque_nm: tuple[float, float, float] = (20.0, 2.0, 20.0)
-    null_stiffness_nm_rad: float = 10.0
+    stiffness: tuple[float, ...] = app.STIFFNESS_N_M + app.STIFFNESS_NM_RAD  # x y z, rx ry rz
+    damping_ratio: float = app.DAMPING_RATIO
+    max_force_n: tuple[float, float, float] = app.MAX_FORCE_N  # spring force limit per axis
+    max_torque_nm: tuple[float, float, float] = app.MAX_TORQUE_NM
+    null_stiffness_nm_rad: float = app.NULL_SPACE_STIFFNESS_NM_RAD
     null_damping_nms_rad: float = 2.0
     workspace_min_m: tuple[float, float, float] = (-0.6, -0.9, 0.02)  # bounds for the commanded pose
     workspace_max_m: tuple[float, float, float] = (0.9, 0.3, 1.0)
 
 
 def robot_only_mjcf() -> str:
-    """The controller's model: the LBR iiwa 7 with its gripper, nothing else."""
+    """The LBR iiwa 7 with its gripper and motors, nothing else: what the controller may know."""
     return f"""<mujoco model="lbr_iiwa7_controller">
   <compiler angle="degree" autolimits="true"/>
   <option timestep="0.001"/>
   <default>{lbr.DEFAULT_CLASS}</default>
   <worldbody>{lbr.mjcf_body((0.0, 0.0, 0.0))}</worldbody>
+  <actuator>{lbr.actuators()}</actuator>
 </mujoco>"""
-
-
-def rotation_error(r_actual: np.ndarray, r_desired: np.ndarray) -> np.ndarray:
-    """Rotation vector (world frame) taking the desired orientation to the actual one."""
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, (r_actual @ r_desired.T).ravel())
-    vel = np.empty(3)
-    mujoco.mju_quat2Vel(vel, quat, 1.0)
-    return vel
 
 
 @dataclass
@@ -74,101 +73,180 @@ class Setpoint:
 
 
 class CartesianImpedance:
-    """Eq. 12 for the LBR iiwa 7 at its grasp frame; call `torque(q, qd, setpoint)` once per ms."""
+    """Eq. 12 for the LBR iiwa 7 at its grasp frame, on the MjData it is bound to.
 
-    def __init__(self, config: ImpedanceConfig | None = None, posture_rad: np.ndarray | None = None) -> None:
-        self.config = config or ImpedanceConfig()
-        self.model = mujoco.MjModel.from_xml_string(robot_only_mjcf())
-        self.data = mujoco.MjData(self.model)
-        self.site = self.model.site("grasp").id
-        self.k = np.diag(self.config.stiffness)
-        self.k_diag = np.asarray(self.config.stiffness, float)
-        self._spring_limit = np.asarray(self.config.max_force_n + self.config.max_torque_nm, float)
-        self._body = int(self.model.site_bodyid[self.site])
-        self._j_m_inv = np.zeros((6, N_JOINTS))
-        self._zeros = np.zeros(N_JOINTS)
-        self._damping = np.zeros((6, 6))
-        self._cycle = 0
+    The robot's joints are the model's first N_JOINTS dofs. Call `torque(setpoint)` once per
+    cycle after `mj_step1` (or `mj_forward`) and write the result to the robot's motors.
+
+    Eq. 12 is affine in (q, qd) apart from the spring: with p = k_n (q_0 - q) - d_n qd the posture
+    torque, P^T = I - J^T Lambda J M^-1 the null-space projector and mu xd_d the Coriolis term of
+    eq. 8 (qd_d = J# xd_d, eq. 6),
+
+        tau - g = P^T p + J^T (Lambda xdd_d + mu xd_d + D xd_d) - J^T D J qd - J^T sat(K x_e)
+                = b - A q - B qd - J^T sat(K x_e) + J^T D xd_d.
+
+    The model terms follow the pose, which moves slowly (2.5 % of the joints' speed): J, M^-1,
+    Lambda and so b, A, B are refreshed every MODEL_REFRESH_CYCLES (100 Hz), D and mu xd_d every
+    SLOW_REFRESH_CYCLES (20 Hz), each exactly at that state. The feedback - the pose error with
+    its saturated spring through this cycle's J, q, qd and the desired velocity - is new every
+    1 ms cycle.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        config: ImpedanceConfig | None = None,
+        posture_rad: np.ndarray | None = None,
+    ) -> None:
+        self.config = cfg = config or ImpedanceConfig()
+        self.model, self.data = model, data
+        _check_robot_first(model)
+        self.site = model.site("grasp").id
+        self._body = int(model.site_bodyid[self.site])
+        self.k_diag = np.asarray(cfg.stiffness, float)
+        self._spring_limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm, float)
+        self._neg_spring_limit = -self._spring_limit
+        self._ws_min = tuple(float(v) for v in cfg.workspace_min_m)
+        self._ws_max = tuple(float(v) for v in cfg.workspace_max_m)
         self.posture_rad = np.zeros(N_JOINTS) if posture_rad is None else np.asarray(posture_rad, float)
-        self._jac = np.zeros((6, N_JOINTS))
-        self._jacdot = np.zeros((6, N_JOINTS))
-        self._rne = np.zeros(N_JOINTS)
-        self.last_wrench = np.zeros(6)
+        nv, n = model.nv, N_JOINTS
+        # Work arrays, allocated once; the robot's columns are views (dofs 0..6).
+        self._jac = np.zeros((6, nv))
+        self._j = self._jac[:, :n]
+        self._jminv = np.zeros((6, nv))  # rows of J M^-1 (M is symmetric)
+        self._jminv_r = self._jminv[:, :n]
+        self._jacdot = np.zeros((6, nv))
+        self._lam_inv = np.zeros((6, 6))
+        self._rne_plus = np.zeros(nv)
+        self._rne_minus = np.zeros(nv)
+        self._qvel = np.zeros(n)
+        # tau = b - G z with z = (q, qd, sat(K x_e), xd_d) and G = [A | B | J^T | -J^T D]
+        self._gain = np.zeros((n, 2 * n + 12))
+        self._gain_jt = self._gain[:, 2 * n : 2 * n + 6]
+        self._z = np.zeros(2 * n + 12)
+        self._z_spring = self._z[2 * n : 2 * n + 6]
+        self._z_velocity = self._z[2 * n + 6 :]
+        self._bias = np.zeros(n)
+        self._damping = np.zeros((6, 6))
+        self._mu = np.zeros(6)
+        self._eye = np.eye(n)
+        self._x_e = np.zeros(6)
+        self._kx = np.zeros(6)
+        self._rot = np.zeros(9)
+        self._rot33 = self._rot.reshape(3, 3)  # a view of the same memory
+        self._quat = np.zeros(4)
+        self._site_pos = data.site_xpos[self.site]  # views into the MjData: always current
+        self._site_mat = data.site_xmat[self.site].reshape(3, 3)
+        self._q = data.qpos[:n]
+        self._qd = data.qvel[:n]
+        self._cycle = 0
 
-    # --- model quantities -------------------------------------------------------------------------
-
-    def _rne_at(self, qd: np.ndarray) -> np.ndarray:
-        """g(q) + c(q, qd) by recursive Newton-Euler at joint velocity qd (positions already set)."""
-        self.data.qvel[:] = qd
-        mujoco.mj_comVel(self.model, self.data)
-        mujoco.mj_rne(self.model, self.data, 0, self._rne)
-        return self._rne.copy()
-
-    def _coriolis_times(self, qd: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """C(q, qd) v for the Christoffel-symbol C, by polarisation of the Coriolis vector."""
-        return (self._rne_at(qd + v) - self._rne_at(qd - v)) / 4.0
-
-    def damping(self, lam: np.ndarray) -> np.ndarray:
+    def damping(self, lam_inv: np.ndarray) -> np.ndarray:
         """Pose-dependent damping by double diagonalisation (ref. [47]): D = Q 2 zeta sqrt(K0) Q^T.
 
-        Solve K phi = w Lambda phi; with Phi^T Lambda Phi = I and Phi^T K Phi = diag(w), Q = Phi^-T.
+        Solve K phi = w Lambda phi with Phi^T Lambda Phi = I; then Q = Phi^-T = Lambda Phi. With
+        Lambda^-1 = L L^T and Phi = L Psi this is the symmetric problem L^T K L Psi = Psi diag(w),
+        and Q = L^-T Psi.
         """
-        w, phi = _generalized_eigh(self.k, lam)
-        q_inv = np.linalg.inv(phi)
-        return q_inv.T @ np.diag(2.0 * self.config.damping_ratio * np.sqrt(w)) @ q_inv
+        chol = np.linalg.cholesky(lam_inv)
+        w, psi = np.linalg.eigh((chol.T * self.k_diag) @ chol)
+        q = np.linalg.solve(chol.T, psi)
+        return (q * (2.0 * self.config.damping_ratio * np.sqrt(np.maximum(w, 0.0)))) @ q.T
 
-    # --- the control law --------------------------------------------------------------------------
+    def torque(self, sp: Setpoint) -> np.ndarray:
+        """The robot's motor torques of eq. 12 (Nm) for the data's current state, less g(q).
 
-    def torque(self, q: np.ndarray, qd: np.ndarray, sp: Setpoint) -> np.ndarray:
-        """Joint torques of eq. 12 (Nm) for the measured state and the setpoint."""
-        m, d, cfg = self.model, self.data, self.config
-        d.qpos[:] = q
-        d.qvel[:] = qd
-        mujoco.mj_forward(m, d)
-        jac = self._jac
-        mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.site)
-        mujoco.mj_jacDot(m, d, self._jacdot[:3], self._jacdot[3:], d.site_xpos[self.site], self._body)
-        mujoco.mj_solveM(m, d, self._j_m_inv, jac)  # rows of J M^-1 (M is symmetric)
-        j_m_inv = self._j_m_inv
-        lam = np.linalg.inv(j_m_inv @ jac.T)  # eq. 7
-        j_dyn_inv = j_m_inv.T @ lam  # eq. 6
-        # D follows Lambda(q); the pose changes slowly, so it is refreshed every 10 cycles (100 Hz).
-        if self._cycle % DAMPING_REFRESH_CYCLES == 0:
-            self._damping = self.damping(lam)
+        Gravity is the motors' gravcomp (MuJoCo's own g(q), added to these torques by mj_step2).
+        """
+        if self._cycle % MODEL_REFRESH_CYCLES == 0:
+            self._refresh(sp, slow=self._cycle % SLOW_REFRESH_CYCLES == 0)
         self._cycle += 1
+        x_e = self._x_e
+        np.subtract(self._site_pos, sp.position_m, out=x_e[:3])
+        mujoco.mju_mulMatMatT(self._rot33, self._site_mat, sp.rotation)  # R Rd^T, world frame
+        mujoco.mju_mat2Quat(self._quat, self._rot)
+        mujoco.mju_quat2Vel(x_e[3:], self._quat, 1.0)
+        kx = np.multiply(self.k_diag, x_e, out=self._kx)
+        np.minimum(np.maximum(kx, self._neg_spring_limit, out=kx), self._spring_limit, out=self._z_spring)
+        # the stiff spring goes through this cycle's J; the rest through the refreshed gains
+        jac, gain, z = self._jac, self._gain, self._z
+        mujoco.mj_jacSite(self.model, self.data, jac[:3], jac[3:], self.site)
+        self._gain_jt[:] = self._j.T
+        z[:N_JOINTS] = self._q
+        z[N_JOINTS : 2 * N_JOINTS] = self._qd
+        self._z_velocity[:] = sp.velocity
+        return self._bias - gain @ z
 
-        pos = d.site_xpos[self.site]
-        rot = d.site_xmat[self.site].reshape(3, 3)
-        x_e = np.concatenate([pos - sp.position_m, rotation_error(rot, sp.rotation)])
-        xd_e = jac @ qd - sp.velocity
+    def _refresh(self, sp: Setpoint, slow: bool) -> None:
+        """The model terms of eq. 12 at the current state: J, M^-1, Lambda (eq. 7), D, mu (eq. 8)."""
+        m, d, cfg, n = self.model, self.data, self.config, N_JOINTS
+        jac, jminv, lam_inv = self._jac, self._jminv, self._lam_inv
+        mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.site)
+        mujoco.mj_solveM(m, d, jminv, jac)
+        mujoco.mju_mulMatMatT(lam_inv, jminv, jac)
+        j, jminv_r = self._j, self._jminv_r
+        lam = np.linalg.inv(lam_inv)
+        if slow:
+            self._damping = self.damping(lam_inv)
+        h = lam @ jminv_r  # J#^T
+        proj_t = self._eye - j.T @ h  # P^T, the dynamically consistent null-space projector
+        a = cfg.null_stiffness_nm_rad * proj_t
+        jt_d = j.T @ self._damping
+        gain = self._gain
+        gain[:, :n] = a
+        gain[:, n : 2 * n] = jt_d @ j + cfg.null_damping_nms_rad * proj_t
+        gain[:, 2 * n + 6 :] = -jt_d
+        if slow:
+            self._mu = np.zeros(6)
+            if np.count_nonzero(sp.velocity):  # mu xd_d of eq. 8
+                qd_d = (lam @ sp.velocity) @ jminv
+                mujoco.mj_jacDot(m, d, self._jacdot[:3], self._jacdot[3:], self._site_pos, self._body)
+                self._mu = lam @ (jminv_r @ self._coriolis_times(qd_d[:n]) - self._jacdot @ qd_d)
+        self._bias = a @ self.posture_rad + j.T @ (lam @ sp.acceleration + self._mu)
 
-        # eq. 8 applied to the desired velocity: mu xd_d = Lambda (J M^-1 C - Jdot) J# xd_d
-        qd_d = j_dyn_inv @ sp.velocity
-        mu_xd_d = lam @ (j_m_inv @ self._coriolis_times(qd, qd_d) - self._jacdot @ qd_d)
-        gravity = self._rne_at(self._zeros)
+    def _coriolis_times(self, v: np.ndarray) -> np.ndarray:
+        """C(q, qd) v for the Christoffel-symbol C, by polarisation: (c(qd + v) - c(qd - v)) / 4.
 
-        spring = np.minimum(np.maximum(self.k_diag * x_e, -self._spring_limit), self._spring_limit)
-        wrench = lam @ sp.acceleration + mu_xd_d - self._damping @ xd_e - spring
-        self.last_wrench = wrench
-
-        # posture spring in the dynamically consistent null space: N^T = I - J^T J#^T
-        posture = -cfg.null_stiffness_nm_rad * (q - self.posture_rad) - cfg.null_damping_nms_rad * qd
-        tau_null = posture - jac.T @ (j_dyn_inv.T @ posture)
-        return gravity + jac.T @ wrench + tau_null
+        mj_rne reads the data's velocities; they are put back (and mj_comVel re-run) before the
+        physics step uses them.
+        """
+        m, d, qvel = self.model, self.data, self._qd
+        saved = self._qvel
+        saved[:] = qvel
+        np.add(saved, v, out=qvel)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_rne(m, d, 0, self._rne_plus)
+        np.subtract(saved, v, out=qvel)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_rne(m, d, 0, self._rne_minus)
+        qvel[:] = saved
+        mujoco.mj_comVel(m, d)
+        return (self._rne_plus[:N_JOINTS] - self._rne_minus[:N_JOINTS]) * 0.25
 
     @property
     def jacobian(self) -> np.ndarray:
-        """The grasp-frame Jacobian of the last cycle (6x7, world frame)."""
-        return self._jac.copy()
+        """The grasp-frame Jacobian at the last model refresh (6x7, world frame)."""
+        return self._j.copy()
 
     def clamp_to_workspace(self, position_m: np.ndarray) -> np.ndarray:
-        """The Cartesian workspace limit: the commanded position stays inside the configured box."""
-        return np.clip(position_m, self.config.workspace_min_m, self.config.workspace_max_m)
+        """The Cartesian workspace limit: the commanded position stays inside the configured box.
+
+        Returns `position_m` itself when it is inside (the common case, checked without numpy).
+        """
+        x, y, z = position_m.tolist()
+        lo, hi = self._ws_min, self._ws_max
+        if lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]:
+            return position_m
+        return np.clip(position_m, lo, hi)
 
 
-def _generalized_eigh(k: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenpairs of K phi = w Lambda phi with Phi^T Lambda Phi = I (Cholesky reduction)."""
-    chol = np.linalg.cholesky(lam)
-    c_inv = np.linalg.inv(chol)
-    w, y = np.linalg.eigh(c_inv @ k @ c_inv.T)
-    return np.maximum(w, 0.0), c_inv.T @ y
+def _check_robot_first(model: mujoco.MjModel) -> None:
+    """The controller's views assume the LBR's joints are dofs 0..6 of their own kinematic tree."""
+    for i, joint in enumerate(lbr.JOINTS):
+        jid = model.joint(f"lbr_{joint.name}").id
+        if model.jnt_dofadr[jid] != i:
+            raise ValueError(f"the LBR's joint {joint.name} must be dof {i} of the model")
+    robot_root = model.body_rootid[model.dof_bodyid[0]]
+    if np.any(model.body_rootid[model.dof_bodyid[N_JOINTS:]] == robot_root):
+        raise ValueError("the LBR must be a kinematic tree of its own, separate from the dummy")

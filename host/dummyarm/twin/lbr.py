@@ -1,7 +1,9 @@
-"""The KUKA LBR iiwa 7 R800 as MJCF, authored from FACTS.md section 3 (public lbr_description data).
+"""The KUKA LBR iiwa 7 R800 as MJCF, from the public lbr_description URDF (lbr-stack project).
 
 All joints revolute; the zero configuration is the arm pointing straight up. Torque limits are the
-manufacturer's (176/176/110/110/110/40/40 Nm); speed limits feed the 2.5 % safety limit.
+manufacturer's (176/176/110/110/110/40/40 Nm); speed limits feed the 2.5 % safety limit. Every
+moving body carries MuJoCo's gravcomp, routed through the motors (actuatorgravcomp): that is the
+controller's g(q) of eq. 12, computed by the physics and limited by the motors' torque range.
 """
 
 from __future__ import annotations
@@ -83,15 +85,15 @@ def mjcf_body(base_pos_m: tuple[float, float, float]) -> str:
     parts.append('<geom class="lbr" type="cylinder" size="0.07 0.075" pos="0 0 0.075"/>')
     for i, joint in enumerate(JOINTS, start=1):
         lo, hi = -joint.limit_deg, joint.limit_deg
-        parts.append(f'<body name="lbr_link_{i}" pos="{_fmt(joint.origin_m)}">')
+        parts.append(f'<body name="lbr_link_{i}" pos="{_fmt(joint.origin_m)}" gravcomp="1">')
         parts.append(
             f'<joint name="lbr_{joint.name}" axis="{_fmt(joint.axis)}" range="{lo} {hi}" '
-            f'actuatorfrcrange="{-joint.max_torque_nm} {joint.max_torque_nm}"/>'
+            f'actuatorgravcomp="true" actuatorfrcrange="{-joint.max_torque_nm} {joint.max_torque_nm}"/>'
         )
         parts.append(_inertial(LINKS[i]))
         nxt = JOINTS[i].origin_m if i < len(JOINTS) else FLANGE_FROM_A7_M
         parts.append(f'<geom class="lbr" type="capsule" size="0.06" fromto="0 0 0 {_fmt(nxt)}"/>')
-    parts.append(f'<body name="gripper" pos="{_fmt(FLANGE_FROM_A7_M)}">')
+    parts.append(f'<body name="gripper" pos="{_fmt(FLANGE_FROM_A7_M)}" gravcomp="1">')
     parts.append(
         f'<inertial pos="{_fmt(GRIPPER_COM_M)}" mass="{GRIPPER_MASS_KG}" diaginertia="0.003 0.003 0.002"/>'
     )

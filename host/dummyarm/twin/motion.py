@@ -12,16 +12,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from dummyarm.errors import DummyarmError
+from dummyarm.robot import lbr_application
 from dummyarm.twin import lbr
 from dummyarm.twin.controller import Setpoint
 
 L_H0_M = 0.300  # eq. 3
 Q_HF_RAD = math.pi / 4  # eq. 3
-SPEED_FRACTION = 0.025  # 2.5 % of the maximum speed
+SPEED_FRACTION = lbr_application.SPEED_FRACTION  # 2.5 % of the maximum speed
 MIN_JERK_PEAK = 1.875  # peak of ds/dt for the minimum-jerk profile over unit time
 
 
@@ -66,19 +68,36 @@ class IdentificationPath:
     delta_psi_rad: float
     duration_s: float
 
+    @cached_property
+    def _basis(self) -> np.ndarray:
+        """Rows giving (x_d, R_d, v, a) as one product with (1, s, cos, sin, ds/dt, d2s/dt2).
+
+        R_d = rot_y(s dpsi) R_0 = Y0 R_0 + cos(s dpsi) Yc R_0 + sin(s dpsi) Ys R_0 is linear in
+        the cosine and sine, so one small product per 1 ms cycle replaces the per-field arithmetic.
+        """
+        twist = np.concatenate([self.delta_m, [0.0, self.delta_psi_rad, 0.0]])
+        r0 = self.start_rotation
+        y0, yc = np.diag([0.0, 1.0, 0.0]), np.diag([1.0, 0.0, 1.0])
+        ys = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+        basis = np.zeros((6, 24))
+        basis[0, :12] = np.concatenate([self.start_m, (y0 @ r0).ravel()])
+        basis[1, :3] = self.delta_m
+        basis[2, 3:12] = (yc @ r0).ravel()
+        basis[3, 3:12] = (ys @ r0).ravel()
+        basis[4, 12:18] = twist
+        basis[5, 18:24] = twist
+        return basis
+
     def setpoint(self, t_s: float) -> Setpoint:
         """The commanded pose at time t_s after the start (held at x_R afterwards)."""
         s, ds, dds = _min_jerk(t_s / self.duration_s)
         if not 0.0 <= t_s <= self.duration_s:
             ds = dds = 0.0
+        angle = s * self.delta_psi_rad
         rate, accel = ds / self.duration_s, dds / self.duration_s**2
-        twist = np.concatenate([self.delta_m, [0.0, self.delta_psi_rad, 0.0]])
-        return Setpoint(
-            position_m=self.start_m + s * self.delta_m,
-            rotation=rot_y(s * self.delta_psi_rad) @ self.start_rotation,
-            velocity=twist * rate,
-            acceleration=twist * accel,
-        )
+        row = np.array([1.0, s, math.cos(angle), math.sin(angle), rate, accel])
+        out = row @ self._basis
+        return Setpoint(out[:3], out[3:12].reshape(3, 3), out[12:18], out[18:24])
 
 
 def plan(

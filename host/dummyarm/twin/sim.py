@@ -72,7 +72,7 @@ class Twin:
         self.ring_site = self.model.site("ring").id
         self.elbow_site = self.model.site("elbow").id
         self.weld = self.model.equality("grasp").id
-        self.controller = CartesianImpedance(config)
+        self.controller = CartesianImpedance(self.model, self.data, config)
         self.speed_fraction = check_speed_fraction(speed_fraction)
         self.hold = Setpoint(np.zeros(3), np.eye(3))
         self.path: IdentificationPath | None = None
@@ -176,13 +176,18 @@ class Twin:
         """The commanded pose now: the path, else the hold pose; inside the workspace limit."""
         sp = self.hold if self.path is None else self.path.setpoint(self.time_s - self.motion_start_s)
         clamped = self.controller.clamp_to_workspace(sp.position_m)
-        if not np.array_equal(clamped, sp.position_m):
+        if clamped is not sp.position_m:
             sp = Setpoint(clamped, sp.rotation)
         return sp
 
     def step(self) -> None:
-        """One 1 ms controller cycle and physics step."""
-        d = self.data
+        """One 1 ms controller cycle and physics step.
+
+        mj_step1 brings positions and velocities up to date (the controller's inputs), the
+        controller sets the motor torques, mj_step2 integrates: the same physics as mj_step.
+        """
+        m, d = self.model, self.data
+        mujoco.mj_step1(m, d)
         sp = self.setpoint()
         if self.joint_overlay is not None:
             dq = self.joint_overlay(self.time_s)
@@ -196,9 +201,9 @@ class Twin:
                 mujoco.mju_quat2Mat(turn, quat)
                 position = self.controller.clamp_to_workspace(sp.position_m + dx[:3])
                 sp = Setpoint(position, turn.reshape(3, 3) @ sp.rotation, sp.velocity, sp.acceleration)
-        d.ctrl[:] = self.controller.torque(d.qpos[:N_ROBOT], d.qvel[:N_ROBOT], sp)
+        d.ctrl[:] = self.controller.torque(sp)
         self.last_setpoint = sp
-        mujoco.mj_step(self.model, d)
+        mujoco.mj_step2(m, d)
 
     def advance(self, duration_s: float, each_step: Callable[[Twin], None] | None = None) -> None:
         n = round(duration_s / self.model.opt.timestep)

@@ -1,0 +1,28 @@
+"""The LBR's robot application, as numbers: one place for the host, the twin and robot/sunrise/.
+
+The Sunrise application in `robot/sunrise/` holds the same values as Java constants
+(`tests/robot/test_sunrise_app.py` reads both and checks they agree); the twin's controller and
+motion take their defaults from here, and `dummyarm identify` plans with them.
+
+Frames: the Cartesian values are in the grasp (tool) frame, whose x runs along the forearm and
+whose y is normal to the sagittal plane S; the twin's world-frame values are the same numbers,
+because the grasp frame only turns about that normal during the lift (docs/robot.md).
+Rotations are listed as (about x, about y, about z); KUKA's CartDOF A, B, C are about z, y, x.
+"""
+
+from __future__ import annotations
+
+from dummyarm.robot.fri.messages import DEFAULT_PORT
+
+FRI_PORT = DEFAULT_PORT  # the client's port, and the controller's own (KUKA's setPortOnRemote)
+SEND_PERIOD_MS = 10  # FRI send period; the paper's streams are 100 Hz
+STIFFNESS_N_M = (100.0, 3000.0, 100.0)  # x, y (normal to S), z
+STIFFNESS_NM_RAD = (150.0, 8.0, 150.0)  # about x, y (normal to S: psi turns freely), z
+# Lehr's damping ratio; KUKA's setDamping accepts 0.1..1.0, so "overdamped" (Section IV-B) is
+# the most the controller allows: critically damped about each eigen-direction.
+DAMPING_RATIO = 1.0
+MAX_FORCE_N = (40.0, 60.0, 40.0)  # the spring's force limit per axis (setMaxControlForce)
+MAX_TORQUE_NM = (20.0, 2.0, 20.0)
+NULL_SPACE_STIFFNESS_NM_RAD = 10.0
+SPEED_FRACTION = 0.025  # 2.5 % of each joint's maximum speed (Section IV-B)
+GRASP_FORCE_LIMIT_N = 40.0  # external force at the grasp that ends the motion

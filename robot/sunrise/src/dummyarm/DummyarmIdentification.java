@@ -1,0 +1,147 @@
+package dummyarm;
+
+import static com.kuka.roboticsAPI.motionModel.BasicMotions.positionHold;
+
+import java.util.concurrent.TimeUnit;
+import java.util.concurrent.TimeoutException;
+
+import javax.inject.Inject;
+
+import com.kuka.common.ThreadUtil;
+import com.kuka.connectivity.fastRobotInterface.ClientCommandMode;
+import com.kuka.connectivity.fastRobotInterface.FRIChannelInformation;
+import com.kuka.connectivity.fastRobotInterface.FRIConfiguration;
+import com.kuka.connectivity.fastRobotInterface.FRIJointOverlay;
+import com.kuka.connectivity.fastRobotInterface.FRISession;
+import com.kuka.connectivity.fastRobotInterface.IFRISessionListener;
+import com.kuka.roboticsAPI.applicationModel.RoboticsAPIApplication;
+import com.kuka.roboticsAPI.conditionModel.ForceCondition;
+import com.kuka.roboticsAPI.deviceModel.JointPosition;
+import com.kuka.roboticsAPI.deviceModel.LBR;
+import com.kuka.roboticsAPI.geometricModel.CartDOF;
+import com.kuka.roboticsAPI.geometricModel.ObjectFrame;
+import com.kuka.roboticsAPI.geometricModel.Tool;
+import com.kuka.roboticsAPI.motionModel.IMotionContainer;
+import com.kuka.roboticsAPI.motionModel.controlModeModel.CartesianImpedanceControlMode;
+
+/**
+ * The robot side of `dummyarm identify`: the LBR holds the grasp in Cartesian impedance and
+ * follows the joint positions the host commands through an FRI joint overlay.
+ *
+ * Start it with the gripper closed on the dummy's ring. It opens an FRI session to the dummyarm
+ * computer, waits for the connection to be good, then holds the grasp pose under the impedance
+ * below; the host's commands move the spring's set point. The hold ends when the host stops
+ * commanding, when the force at the grasp exceeds GRASP_FORCE_LIMIT_N, when a joint moves faster
+ * than SPEED_FRACTION of its maximum, or when the FRI connection is lost.
+ */
+public class DummyarmIdentification extends RoboticsAPIApplication {
+    // The parameters. tests/robot/test_sunrise_app.py checks each against the host's values in
+    // host/dummyarm/robot/lbr_application.py: change both together.
+    private static final String CLIENT_IP = "192.170.10.1"; // the dummyarm computer on the KONI port
+    private static final int FRI_PORT = 30200; // client port; the controller sends from it too
+    private static final int SEND_PERIOD_MS = 10;
+    // Tool frame: x along the forearm, y normal to the sagittal plane. A, B, C turn about z, y, x.
+    private static final double[] STIFFNESS_XYZ_N_M = {100.0, 3000.0, 100.0};
+    private static final double[] STIFFNESS_ABC_NM_RAD = {150.0, 8.0, 150.0};
+    private static final double DAMPING_RATIO = 1.0;
+    private static final double[] MAX_FORCE_XYZ_N = {40.0, 60.0, 40.0};
+    private static final double[] MAX_TORQUE_ABC_NM = {20.0, 2.0, 20.0};
+    private static final double NULL_SPACE_STIFFNESS_NM_RAD = 10.0;
+    private static final double SPEED_FRACTION = 0.025;
+    private static final double GRASP_FORCE_LIMIT_N = 40.0;
+    // LBR iiwa 7 R800 axis speed limits, deg/s (A1..A7)
+    private static final double[] MAX_AXIS_SPEED_DEG_S = {98.0, 98.0, 100.0, 130.0, 140.0, 180.0, 180.0};
+    private static final double SPEED_MARGIN = 1.2; // the host plans at exactly 2.5 %; allow tracking ripple
+    private static final String GRIPPER_TEMPLATE = "Gripper"; // object template with a "/Grasp" frame
+    private static final int SESSION_WAIT_S = 60;
+
+    @Inject
+    private LBR lbr;
+    private Tool gripper;
+    private FRISession session;
+
+    @Override
+    public void initialize() {
+        gripper = getApplicationData().createFromTemplate(GRIPPER_TEMPLATE);
+        gripper.attachTo(lbr.getFlange());
+    }
+
+    private CartesianImpedanceControlMode impedance() {
+        CartesianImpedanceControlMode mode = new CartesianImpedanceControlMode();
+        mode.parametrize(CartDOF.X).setStiffness(STIFFNESS_XYZ_N_M[0]);
+        mode.parametrize(CartDOF.Y).setStiffness(STIFFNESS_XYZ_N_M[1]);
+        mode.parametrize(CartDOF.Z).setStiffness(STIFFNESS_XYZ_N_M[2]);
+        mode.parametrize(CartDOF.A).setStiffness(STIFFNESS_ABC_NM_RAD[0]);
+        mode.parametrize(CartDOF.B).setStiffness(STIFFNESS_ABC_NM_RAD[1]);
+        mode.parametrize(CartDOF.C).setStiffness(STIFFNESS_ABC_NM_RAD[2]);
+        mode.parametrize(CartDOF.ALL).setDamping(DAMPING_RATIO);
+        mode.setNullSpaceStiffness(NULL_SPACE_STIFFNESS_NM_RAD);
+        mode.setMaxControlForce(MAX_FORCE_XYZ_N[0], MAX_FORCE_XYZ_N[1], MAX_FORCE_XYZ_N[2],
+                MAX_TORQUE_ABC_NM[0], MAX_TORQUE_ABC_NM[1], MAX_TORQUE_ABC_NM[2], true);
+        return mode;
+    }
+
+    @Override
+    public void run() {
+        FRIConfiguration config = FRIConfiguration.createRemoteConfiguration(lbr, CLIENT_IP);
+        config.setPortOnRemote(FRI_PORT);
+        config.setSendPeriodMilliSec(SEND_PERIOD_MS);
+        session = new FRISession(config);
+        session.addFRISessionListener(new IFRISessionListener() {
+            @Override
+            public void onFRISessionStateChanged(FRIChannelInformation info) {
+                getLogger().info("FRI session " + info.getFRISessionState());
+            }
+
+            @Override
+            public void onFRIConnectionQualityChanged(FRIChannelInformation info) {
+                getLogger().info("FRI quality " + info.getQuality() + ", latency " + info.getLatency() + " ms");
+            }
+        });
+        try {
+            session.await(SESSION_WAIT_S, TimeUnit.SECONDS);
+        } catch (TimeoutException e) {
+            getLogger().error("no dummyarm client answered at " + CLIENT_IP + ":" + FRI_PORT);
+            return;
+        }
+        FRIJointOverlay overlay = new FRIJointOverlay(session, ClientCommandMode.POSITION);
+        ObjectFrame grasp = gripper.getFrame("/Grasp");
+        ForceCondition tooHard = ForceCondition.createSpatialForceCondition(grasp, GRASP_FORCE_LIMIT_N);
+        IMotionContainer hold = grasp.moveAsync(
+                positionHold(impedance(), -1, TimeUnit.SECONDS).addMotionOverlay(overlay).breakWhen(tooHard));
+        watchJointSpeed(hold);
+        if (hold.getFiredBreakConditionInfo() != null) {
+            getLogger().warn("force at the grasp above " + GRASP_FORCE_LIMIT_N + " N: hold ended");
+        }
+    }
+
+    /** Cancels the hold when any axis moves faster than SPEED_FRACTION of its maximum. */
+    private void watchJointSpeed(IMotionContainer hold) {
+        JointPosition last = lbr.getCurrentJointPosition();
+        long lastNs = System.nanoTime();
+        while (!hold.isFinished()) {
+            ThreadUtil.milliSleep(SEND_PERIOD_MS);
+            JointPosition now = lbr.getCurrentJointPosition();
+            long nowNs = System.nanoTime();
+            double dtS = (nowNs - lastNs) * 1e-9;
+            for (int i = 0; i < MAX_AXIS_SPEED_DEG_S.length; i++) {
+                double speedDegS = Math.toDegrees(Math.abs(now.get(i) - last.get(i))) / dtS;
+                if (speedDegS > SPEED_FRACTION * MAX_AXIS_SPEED_DEG_S[i] * SPEED_MARGIN) {
+                    getLogger().warn("A" + (i + 1) + " at " + speedDegS + " deg/s, above the speed limit");
+                    hold.cancel();
+                    return;
+                }
+            }
+            last = now;
+            lastNs = nowNs;
+        }
+    }
+
+    @Override
+    public void dispose() {
+        if (session != null) {
+            session.close();
+        }
+        super.dispose();
+    }
+}

@@ -74,6 +74,7 @@ class EmulatedBench:
         lockstep: bool = True,
         fri_client: tuple[str, int] | None = None,
         open_host_links: bool = True,
+        fri_local: tuple[str, int] = ("0.0.0.0", 0),
     ) -> None:
         options.validate()
         self.twin, self.options, self.lockstep = twin, options, lockstep
@@ -87,6 +88,10 @@ class EmulatedBench:
         self._wall_start = time.monotonic()
         self._next_robot_s = 0.0
         self._robot_sent = 0
+        self.fri_local = fri_local
+        # The interpolator's joints while a position hold runs (None: the measured joints, which is
+        # what the twin's own Cartesian motion reports): an FRI client's joint command is absolute.
+        self.ipo_hold_rad: np.ndarray | None = None
         if lockstep:
             clock.install(self.now_ns)
             self._stack.callback(clock.install, None)
@@ -132,10 +137,20 @@ class EmulatedBench:
         from dummyarm.robot.fri.emulator import JointState
 
         q = self.encoders.measure(self.twin.robot_q)
-        self.last_ipo_rad = q  # the interpolator position a joint-position client echoes
-        # the motors' torque, gravity compensation included (ctrl is eq. 12 less g)
-        torque = self.twin.data.qfrc_actuator[: len(q)].copy()
-        return JointState(position_rad=q, torque_nm=torque, timestamp_ns=self.now_ns())
+        ipo = q if self.ipo_hold_rad is None else self.ipo_hold_rad
+        self.last_ipo_rad = ipo  # the interpolator position a joint-position client echoes
+        d, n = self.twin.data, len(q)
+        # the motors' torque, gravity compensation included (ctrl is eq. 12 less g); the external
+        # torque of eq. 4 is what the grasp (and any applied load) exerts on the robot's joints
+        torque = d.qfrc_actuator[:n].copy()
+        external = d.qfrc_constraint[:n] + d.qfrc_applied[:n]
+        return JointState(
+            position_rad=q,
+            torque_nm=torque,
+            timestamp_ns=self.now_ns(),
+            ipo_position_rad=ipo,
+            external_torque_nm=external,
+        )
 
     def _open_fri(self, fri_client: tuple[str, int] | None, open_host_links: bool) -> None:
         from dummyarm.robot.fri.emulator import EmulatedFriController
@@ -152,6 +167,7 @@ class EmulatedBench:
             self._joint_state,
             client=fri_client or ("127.0.0.1", 30200),
             send_period_ms=self.options.fri_send_period_ms,
+            bind=self.fri_local,
             clock_ns=self.now_ns,
             on_command=self._on_fri_command,
         )
@@ -159,9 +175,12 @@ class EmulatedBench:
         self.fri.open_session()
         self.commanded_q: np.ndarray | None = None
         self.last_ipo_rad: np.ndarray | None = None
+        self.on_fri_command: Callable[[np.ndarray], None] | None = None
 
     def _on_fri_command(self, q: np.ndarray) -> None:
         self.commanded_q = np.asarray(q, float)
+        if self.on_fri_command is not None:
+            self.on_fri_command(self.commanded_q)
 
     def _open_can(self, open_host_links: bool) -> None:
         import can

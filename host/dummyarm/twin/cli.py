@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import socket
 import sys
+import threading
 from pathlib import Path
 
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
 from dummyarm.twin.bench import CAN_INTERFACES, DUMMY_LINKS, ROBOT_LINKS, BenchOptions
 from dummyarm.twin.motion import SPEED_FRACTION, check_speed_fraction
+
+MOTIONS = ("line", "hold")  # dummyarm.twin.serve's, named here so `--help` does not load MuJoCo
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -32,6 +36,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     serve.add_argument(
         "--fri-client", default="127.0.0.1:30200", metavar="HOST:PORT", help="where FRI messages go"
     )
+    serve.add_argument(
+        "--fri-local",
+        metavar="HOST:PORT",
+        help="the controller's own FRI address, which it sends from (default: port 30200 on "
+        "127.0.0.2 for a loopback client, else on every address)",
+    )
+    serve.add_argument(
+        "--motion",
+        choices=MOTIONS,
+        default="line",
+        help="line: the twin runs eq. 3 itself; hold: it holds the grasp and follows the client's "
+        "joint commands (robot/sunrise's application, for dummyarm identify)",
+    )
+    serve.add_argument("--hold-s", type=float, metavar="S", help="end a hold after S seconds")
     serve.set_defaults(func=_serve)
 
 
@@ -101,28 +119,45 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if result.capture.ended_cleanly else 1
 
 
-def _serve(args: argparse.Namespace) -> int:
-    from dummyarm.twin.serve import serve
-
-    host, _, port_text = args.fri_client.rpartition(":")
+def _address(text: str, option: str) -> tuple[str, int]:
+    host, _, port_text = text.rpartition(":")
     try:
         port = int(port_text)
     except ValueError:
         port = -1
-    if not 1 <= port <= 65535:
-        raise DummyarmError(f"--fri-client must be HOST:PORT with PORT 1..65535; got {args.fri_client!r}")
+    if not 0 <= port <= 65535 or (port == 0 and option == "--fri-client"):
+        raise DummyarmError(f"{option} must be HOST:PORT with PORT 1..65535; got {text!r}")
     try:  # resolved once here: an unknown name would otherwise fail on every datagram, unseen
-        client = (socket.gethostbyname(host or "127.0.0.1"), port)
+        return (socket.gethostbyname(host or "127.0.0.1"), port)
     except OSError as e:
-        raise DummyarmError(f"--fri-client {args.fri_client}: cannot resolve {host!r} ({e})") from None
-    seen = serve(
-        args.l1,
-        args.l2,
-        _options(args),
-        client,
-        announce=lambda s: print(s, flush=True),
-        speed_fraction=args.speed_fraction,
-    )
+        raise DummyarmError(f"{option} {text}: cannot resolve {host!r} ({e})") from None
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from dummyarm.twin.serve import serve
+
+    client = _address(args.fri_client, "--fri-client")
+    local = None if args.fri_local is None else _address(args.fri_local, "--fri-local")
+    if args.hold_s is not None and not args.hold_s > 0:
+        raise DummyarmError(f"--hold-s must be a positive number of seconds; got {args.hold_s:g}")
+    stop = threading.Event()  # Ctrl-C or SIGTERM: the session ends with its IDLE message
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        seen = serve(
+            args.l1,
+            args.l2,
+            _options(args),
+            client,
+            announce=lambda s: print(s, flush=True),
+            stop=stop,
+            speed_fraction=args.speed_fraction,
+            fri_local=local,
+            motion=args.motion,
+            hold_s=args.hold_s,
+        )
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     if seen:
         print("FRI session states: " + ", ".join(f"{k} ({v} cycles)" for k, v in seen.items()))
     return 0

@@ -131,6 +131,7 @@ class CartesianImpedance:
         self._damping = np.zeros((6, 6))
         self._mu = np.zeros(6)
         self._eye = np.eye(n)
+        self._h = np.zeros((6, n))
         self._x_e = np.zeros(6)
         self._kx = np.zeros(6)
         self._rot = np.zeros(9)
@@ -141,6 +142,7 @@ class CartesianImpedance:
         self._q = data.qpos[:n]
         self._qd = data.qvel[:n]
         self._cycle = 0
+        self._fk: tuple[mujoco.MjModel, mujoco.MjData] | None = None
 
     def damping(self, lam_inv: np.ndarray) -> np.ndarray:
         """Pose-dependent damping by double diagonalisation (ref. [47]): D = Q 2 zeta sqrt(K0) Q^T.
@@ -189,7 +191,7 @@ class CartesianImpedance:
         lam = np.linalg.inv(lam_inv)
         if slow:
             self._damping = self.damping(lam_inv)
-        h = lam @ jminv_r  # J#^T
+        h = self._h = lam @ jminv_r  # J#^T
         proj_t = self._eye - j.T @ h  # P^T, the dynamically consistent null-space projector
         a = cfg.null_stiffness_nm_rad * proj_t
         jt_d = j.T @ self._damping
@@ -224,10 +226,33 @@ class CartesianImpedance:
         mujoco.mj_comVel(m, d)
         return (self._rne_plus[:N_JOINTS] - self._rne_minus[:N_JOINTS]) * 0.25
 
+    def grasp_pose(self, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The grasp frame's position (m) and rotation at joints q_rad, from the robot's own model.
+
+        What the controller makes of a joint-position command in Cartesian impedance: the spring's
+        set point is the commanded joints' pose (an FRI joint overlay in CartesianImpedanceControlMode).
+        """
+        if self._fk is None:
+            model = mujoco.MjModel.from_xml_string(robot_only_mjcf())
+            self._fk = (model, mujoco.MjData(model))
+        model, data = self._fk
+        data.qpos[:] = q_rad
+        mujoco.mj_kinematics(model, data)
+        site = model.site("grasp").id
+        return data.site_xpos[site].copy(), data.site_xmat[site].reshape(3, 3).copy()
+
     @property
     def jacobian(self) -> np.ndarray:
         """The grasp-frame Jacobian at the last model refresh (6x7, world frame)."""
         return self._j.copy()
+
+    def grasp_force_n(self, tau_ext_nm: np.ndarray) -> np.ndarray:
+        """The wrench at the grasp that external joint torques amount to: J#^T tau_ext (eq. 6).
+
+        As a KUKA controller estimates the force at its TCP from its joint torque sensors; the
+        dynamically consistent inverse of the last model refresh. Returns (fx, fy, fz, tx, ty, tz).
+        """
+        return self._h @ tau_ext_nm
 
     def clamp_to_workspace(self, position_m: np.ndarray) -> np.ndarray:
         """The Cartesian workspace limit: the commanded position stays inside the configured box.

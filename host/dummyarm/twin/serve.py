@@ -1,28 +1,55 @@
 """`dummyarm twin serve`: the emulated bench alone, paced to the wall clock, for any lab tool.
 
 The dummy is on a pty (its path is printed); the robot sends FRI to a client address or PiPER
-frames on a CAN interface. The emulated controller plays a Sunrise application with an FRI
-overlay: it opens the session (MONITORING_WAIT; MONITORING_READY once the client answers well),
-starts commanding when the identification motion begins (COMMANDING_WAIT, then COMMANDING_ACTIVE
-once the client's joint command matches the interpolator), closes the session at the motion's end
-(IDLE). A commanding client's joint positions minus the interpolator position it was sent are a
-joint overlay: they shift the impedance controller's set point by J dq, inside the workspace and
-force limits (an echoing client, like the vendor's default one, changes nothing).
+frames on a CAN interface. Over FRI the twin is a Sunrise controller running an application
+with an FRI session: it sends from its own FRI port (`fri_local`, port 30200 as a controller
+does), so a client that connects its socket to the controller's address hears it, and it judges
+the client's replies by their latency against the send period. It opens the session
+(MONITORING_WAIT; MONITORING_READY once the client answers well), then runs one of two motions:
+
+- `line` (the twin's own identification, as a robot program running eq. 3 itself): commanding
+  starts when the line starts (COMMANDING_WAIT, then COMMANDING_ACTIVE once the client's joint
+  command matches the interpolator). A client's joints minus the interpolator position it was
+  sent are a joint overlay that shifts the impedance set point by J dq; an echoing client (like
+  the vendor's default one) changes nothing. The session closes at the motion's end (IDLE).
+- `hold` (robot/sunrise's application, what `dummyarm identify` drives): the grasp is held in
+  Cartesian impedance and commanding starts at MONITORING_READY. The interpolator's joints are
+  the held pose's; the client's joint command is absolute and the spring's set point is its
+  pose (FK of the commanded joints). The hold ends when the client stops answering (quality POOR
+  aborts commanding), when the force at the grasp exceeds `grasp_force_limit_n`, after
+  `hold_s`, or on `stop`; then the session closes (IDLE).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ipaddress
+import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
 from dummyarm import params as hw
+from dummyarm.errors import DummyarmError
+from dummyarm.robot import lbr_application
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
+from dummyarm.twin.controller import Setpoint
 from dummyarm.twin.sim import SETTLE_S, Twin
 
 OVERLAY_DEADBAND_RAD = 1e-4  # a command this close to the measured joints is an echo, not a move
 READY_WAIT_S = 30.0  # wall time the controller waits for a client before moving anyway
+MOTIONS = ("line", "hold")
+HOLD_CHUNK_S = 0.1  # the hold's end conditions are looked at this often (simulated time)
+
+
+def default_fri_local(fri_client: tuple[str, int]) -> tuple[str, int]:
+    """The controller's own FRI address: port 30200, on a loopback address of its own when the
+    client is on loopback (a controller is another host), else on every address."""
+    host = fri_client[0]
+    if ipaddress.ip_address(host).is_loopback:
+        return ("127.0.0.1" if host == "127.0.0.2" else "127.0.0.2", lbr_application.FRI_PORT)
+    return ("0.0.0.0", lbr_application.FRI_PORT)
 
 
 def serve(
@@ -33,43 +60,82 @@ def serve(
     announce: Callable[[str], None] = print,
     stop: threading.Event | None = None,
     speed_fraction: float | None = None,
+    fri_local: tuple[str, int] | None = None,
+    motion: str = "line",
+    hold_s: float | None = None,
+    grasp_force_limit_n: float = lbr_application.GRASP_FORCE_LIMIT_N,
 ) -> dict[str, int]:
-    """Run one identification on the wall clock; returns the FRI session's state transitions seen."""
+    """Run one session on the wall clock; returns the FRI session's states seen (cycles in each)."""
+    if motion not in MOTIONS:
+        raise DummyarmError(f"twin serve: motion must be one of {', '.join(MOTIONS)}; got {motion!r}")
     stop = stop or threading.Event()
     params = hw.load().with_lengths(l1_mm, l2_mm)
     twin = Twin(params) if speed_fraction is None else Twin(params, speed_fraction=speed_fraction)
+    fri_local = fri_local or default_fri_local(fri_client)
     seen: dict[str, int] = {}
-    with EmulatedBench(twin, options, lockstep=False, fri_client=fri_client, open_host_links=False) as bench:
+    with (
+        _real_time(),
+        EmulatedBench(
+            twin, options, lockstep=False, fri_client=fri_client, open_host_links=False, fri_local=fri_local
+        ) as bench,
+    ):
         announce(f"dummy: {bench.dummy_device.port}")
-        if bench.fri is not None:
-            announce(f"robot: FRI to {fri_client[0]}:{fri_client[1]} every {options.fri_send_period_ms} ms")
-            twin.joint_overlay = lambda t: _overlay(bench)
+        fri = bench.fri
+        if fri is not None:
+            host, port = fri.address
+            announce(
+                f"robot: FRI from {host}:{port} to {fri_client[0]}:{fri_client[1]} every "
+                f"{options.fri_send_period_ms} ms ({motion})"
+            )
         else:
             announce(f"robot: PiPER frames on {options.can_interface} {bench.can_channel_info}")
 
         def each(t: Twin) -> None:
             bench.step(t)
-            if bench.fri is not None:
-                _drive_session(bench, t, seen)
+            if fri is not None:
+                _drive_session(bench, t, seen, motion)
             if stop.is_set():
                 raise _Stopped
 
+        reason = "stopped"
         try:
             twin.advance(SETTLE_S, each)
             _wait_ready(bench, stop)
             bench.resync_wall()
-            twin.identify(each)
+            if motion == "hold" and fri is not None:
+                reason = _hold(bench, twin, each, hold_s, grasp_force_limit_n)
+            else:
+                twin.identify(each)
+                reason = "the motion ended"
         except _Stopped:
             pass
-        if bench.fri is not None:
-            bench.fri.stop_commanding()
-            bench.fri.close_session()
+        if fri is not None:
+            fri.stop_commanding()
+            fri.close_session()
             seen["IDLE"] = seen.get("IDLE", 0) + 1
+            announce(f"FRI session closed: {reason}")
     return seen
 
 
 class _Stopped(Exception):
     pass
+
+
+@contextlib.contextmanager
+def _real_time() -> Iterator[None]:
+    """A controller is a real-time system: this thread (and the devices' threads it starts) run at
+    the FRI client's low real-time priority while the session lasts, where the OS grants it. The
+    loop sleeps between 1 ms steps (the twin runs ~30x faster than real time), so it cannot starve
+    the machine."""
+    from dummyarm.robot.fri.responder import real_time_priority
+
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    granted = real_time_priority()
+    try:
+        yield
+    finally:
+        if granted:
+            os.sched_setscheduler(0, policy, param)
 
 
 def _wait_ready(bench: EmulatedBench, stop: threading.Event) -> None:
@@ -88,14 +154,50 @@ def _wait_ready(bench: EmulatedBench, stop: threading.Event) -> None:
         waited += period
 
 
-def _drive_session(bench: EmulatedBench, twin: Twin, seen: dict[str, int]) -> None:
+def _hold(
+    bench: EmulatedBench,
+    twin: Twin,
+    each: Callable[[Twin], None],
+    hold_s: float | None,
+    force_limit_n: float,
+) -> str:
+    """The Sunrise application's position hold with a joint overlay, until one of its ends."""
+    from dummyarm.robot.fri.emulator import COMMANDING
+    from dummyarm.robot.fri.messages import SessionState
+
+    fri = bench.fri
+    if fri.session_state != SessionState.MONITORING_READY:
+        return f"no FRI client brought the session to MONITORING_READY in {READY_WAIT_S:g} s"
+    bench.ipo_hold_rad = twin.robot_q  # the hold's joint set point, whose pose is twin.hold
+
+    def follow(q_cmd: np.ndarray) -> None:
+        position, rotation = twin.controller.grasp_pose(q_cmd)
+        twin.hold = Setpoint(twin.controller.clamp_to_workspace(position), rotation)
+
+    bench.on_fri_command = follow
+    fri.start_commanding()
+    end = None if hold_s is None else twin.time_s + hold_s
+    n = len(twin.robot_q)
+    while end is None or twin.time_s < end:
+        twin.advance(HOLD_CHUNK_S, each)
+        if fri.session_state not in COMMANDING:
+            return "commanding aborted (FRI connection quality POOR: the client stopped answering)"
+        tau_ext = twin.data.qfrc_constraint[:n] + twin.data.qfrc_applied[:n]
+        force_n = float(np.linalg.norm(twin.controller.grasp_force_n(tau_ext)[:3]))
+        if force_n > force_limit_n:
+            return f"force at the grasp {force_n:.1f} N above {force_limit_n:g} N"
+    return f"held for {hold_s:g} s"
+
+
+def _drive_session(bench: EmulatedBench, twin: Twin, seen: dict[str, int], motion: str) -> None:
     from dummyarm.robot.fri.messages import SessionState, state_name
 
     fri = bench.fri
     state = fri.session_state
     seen[state_name(state)] = seen.get(state_name(state), 0) + 1
-    if twin.path is not None and state == SessionState.MONITORING_READY:
+    if motion == "line" and twin.path is not None and state == SessionState.MONITORING_READY:
         fri.start_commanding()
+        twin.joint_overlay = lambda t: _overlay(bench)
 
 
 def _overlay(bench: EmulatedBench) -> np.ndarray | None:

@@ -1,9 +1,14 @@
 """An emulated KUKA Sunrise controller: the robot side of FRI, for the twin and the tests.
 
-It sends an FRIMonitoringMessage to the client every send period, from a pluggable joint-state
-source, and judges the client's replies as the controller does (FACTS.md §2): a reply must carry
-the LBR command identifier and reflect the sequence counter of a message it answers, and must
-arrive before the next message that expects one. Connection quality is the fraction of on-time
+It sends an FRIMonitoringMessage to the client every send period from its own FRI port (bind
+it to 30200, as a Sunrise controller does, and a client that `connect()`s its socket to the
+controller's address hears it), from a pluggable joint-state source, and judges the client's
+replies as the controller does: a reply must carry the LBR command identifier and reflect the
+sequence counter of a message it answers, and its latency - the kernel's receive time of the
+reply minus the send time of the message it answers - must not exceed the send period times the
+receive multiplier. The latency, not the moment this process gets round to reading the socket,
+decides: a simulation that reads the socket late, or sends two messages close together after a
+stall, does not make a healthy client look late. Connection quality is the fraction of on-time
 replies over the last `quality_window` expected replies; a session starts POOR and with an empty
 window, as after `FRISession` is opened on the robot:
 
@@ -26,6 +31,8 @@ import collections
 import logging
 import select
 import socket
+import struct
+import sys
 import threading
 import time
 from collections import Counter
@@ -55,6 +62,20 @@ _SEQ_MOD = 1 << 32
 COMMANDING = (SessionState.COMMANDING_WAIT, SessionState.COMMANDING_ACTIVE)
 # Replies to messages this far back are still recognised (as late); older ones are bad.
 _ANSWERABLE_MESSAGES = 1000
+# Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS; the socket module does not name it): the kernel
+# stamps each datagram with CLOCK_REALTIME as it arrives.
+_SO_TIMESTAMPNS = 35
+_KERNEL_STAMPS = sys.platform.startswith("linux")
+_TIMESPEC = struct.Struct("@qq")
+
+
+@dataclass(eq=False)
+class _Check:
+    """One expected reply: due `deadline_ns` (wall clock), answered on time or not, judged yet."""
+
+    deadline_ns: int
+    answered: bool = False
+    closed: bool = False
 
 
 @dataclass(frozen=True)
@@ -129,8 +150,12 @@ class EmulatedFriController:
         except OSError as e:
             self._sock.close()
             raise DummyarmError(
-                f"emulated FRI controller cannot bind UDP {bind[0]}:{bind[1]}: {e.strerror}"
+                f"emulated FRI controller cannot bind UDP {bind[0]}:{bind[1]} (its own FRI port): "
+                f"{e.strerror}; a client listening on all addresses at that port takes it from any "
+                "controller on this machine - give the client one address, or the controller another port"
             ) from None
+        if _KERNEL_STAMPS:
+            self._sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
         self._sock.setblocking(False)
         self.address: tuple[str, int] = self._sock.getsockname()
         self._lock = threading.RLock()
@@ -139,11 +164,14 @@ class EmulatedFriController:
         self._seq = 0
         self._client_seq: int | None = None
         self._ticks_in_check = 0
-        self._answered_in_check = False
+        self._checks: collections.deque[_Check] = collections.deque()  # not judged yet, oldest first
+        self._check = _Check(0, answered=True, closed=True)  # the one the latest message belongs to
         self._consistent = 0
-        # sequenceCounter -> (wall send time ns, interpolator joints, session state) of the messages
-        # still answerable: a reply is judged against the state of the message it answers.
-        self._sent: collections.OrderedDict[int, tuple[int, list[float], int]] = collections.OrderedDict()
+        # sequenceCounter -> (wall send time ns, interpolator joints, session state, its check) of
+        # the messages still answerable: a reply is judged against the message it answers.
+        self._sent: collections.OrderedDict[int, tuple[int, list[float], int, _Check]] = (
+            collections.OrderedDict()
+        )
         self._thread: threading.Thread | None = None
         self._running = threading.Event()
 
@@ -164,7 +192,7 @@ class EmulatedFriController:
             self._window.extend([False] * self._window.maxlen)
             self._quality = Quality.POOR
             self._ticks_in_check = 0
-            self._answered_in_check = False
+            self._checks.clear()
             self._set_state(SessionState.MONITORING_WAIT)
 
     def start_commanding(self) -> None:
@@ -214,13 +242,15 @@ class EmulatedFriController:
             self._wait_for_replies(time.monotonic() + wait_reply_s, until_answered=True)
 
     def _judge_period(self) -> None:
-        self._ticks_in_check += 1
-        if self._ticks_in_check > self.receive_multiplier:
-            self._window.append(self._answered_in_check)
-            if not self._answered_in_check:
+        """Close the expected replies that are answered or overdue, oldest first, into the window."""
+        now_ns = time.time_ns()
+        checks = self._checks
+        while checks and (checks[0].answered or checks[0].deadline_ns < now_ns):
+            check = checks.popleft()
+            check.closed = True
+            self._window.append(check.answered)
+            if not check.answered:
                 self.stats["missed_replies"] += 1
-            self._ticks_in_check = 1
-            self._answered_in_check = False
         quality = quality_from_on_time(sum(self._window) / len(self._window))
         if quality != self._quality:
             self.stats["quality_transitions"] += 1
@@ -277,13 +307,19 @@ class EmulatedFriController:
         ipo_data.clientCommandMode = self.client_command_mode
         ipo_data.overlayType = fri_pb2.JOINT if self._state in COMMANDING else fri_pb2.NO_OVERLAY
         ipo_data.trackingPerformance = 1.0
+        payload = msg.SerializeToString()
+        sent_ns = time.time_ns()  # the clock of the kernel's receive stamps
+        if self._ticks_in_check % self.receive_multiplier == 0:  # one reply due per multiplier messages
+            self._check = _Check(sent_ns + self.receive_multiplier * self.send_period_ms * 1_000_000)
+            self._checks.append(self._check)
+        self._ticks_in_check += 1
         try:
-            self._sock.sendto(msg.SerializeToString(), self.client)
+            self._sock.sendto(payload, self.client)
         except OSError as e:  # a client that is not there yet is a missed reply, not a failure
             self.stats["send_errors"] += 1
             log.debug("emulated FRI cannot send to %s:%d: %s", *self.client, e)
         self.stats["sent"] += 1
-        self._sent[self._seq] = (time.monotonic_ns(), ipo, self._state)
+        self._sent[self._seq] = (sent_ns, ipo, self._state, self._check)
         while len(self._sent) > _ANSWERABLE_MESSAGES:
             self._sent.popitem(last=False)
         self._seq = (self._seq + 1) % _SEQ_MOD
@@ -292,23 +328,32 @@ class EmulatedFriController:
     def _drain(self) -> None:
         while True:
             try:
-                data, _ = self._sock.recvfrom(MAX_DATAGRAM_BYTES + 1)
+                data, ancillary, _, _ = self._sock.recvmsg(MAX_DATAGRAM_BYTES + 1, 64)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:  # ICMP port unreachable from a closed client surfaces here
                 self.stats["receive_errors"] += 1
                 continue
-            self._on_reply(data, time.monotonic_ns())
+            arrived_ns = None
+            for level, kind, value in ancillary:
+                if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(value) >= _TIMESPEC.size:
+                    sec, nsec = _TIMESPEC.unpack_from(value)
+                    arrived_ns = sec * 1_000_000_000 + nsec
+            self._on_reply(data, time.time_ns() if arrived_ns is None else arrived_ns)
 
     def _wait_for_replies(self, deadline_s: float, until_answered: bool = False) -> None:
         while True:
             remaining = deadline_s - time.monotonic()
-            if remaining <= 0 or (until_answered and self._answered_in_check):
+            if remaining <= 0 or (until_answered and self._last_answered()):
                 return
             readable, _, _ = select.select([self._sock], [], [], remaining)
             if readable:
                 with self._lock:
                     self._drain()
+
+    def _last_answered(self) -> bool:
+        """The reply the last message expects has come (or no reply is expected)."""
+        return self._check.answered
 
     def _on_reply(self, data: bytes, t_ns: int) -> None:
         try:
@@ -325,11 +370,11 @@ class EmulatedFriController:
             self.stats["client_seq_jumps"] += 1
         self._client_seq = header.sequenceCounter
         self.stats["replies"] += 1
-        self.reply_latency_ns.append(t_ns - sent[0])
-        # Answering an older message than the ones since the last check counts as late.
-        newest = (self._seq - 1) % _SEQ_MOD
-        if (newest - header.reflectedSequenceCounter) % _SEQ_MOD < self.receive_multiplier:
-            self._answered_in_check = True
+        latency_ns = t_ns - sent[0]
+        self.reply_latency_ns.append(latency_ns)
+        check = sent[3]
+        if t_ns <= check.deadline_ns and not check.closed:
+            check.answered = True
         else:
             self.stats["late_replies"] += 1
         if self._state in COMMANDING and sent[2] in COMMANDING:

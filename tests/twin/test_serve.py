@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import socket
 import threading
+import time
 
 import numpy as np
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.fri.messages import LBR_COMMAND_MESSAGE_ID, SessionState
 from dummyarm.twin.bench import BenchOptions
-from dummyarm.twin.serve import serve
+from dummyarm.twin.serve import default_fri_local, serve
 
 
 class JointPositionClient:
@@ -58,9 +59,19 @@ def test_serve_runs_the_fri_session_through_its_states_for_a_commanding_client()
     thread.start()
     lines: list[str] = []
     try:
+        # an ephemeral controller port: port 30200 on 127.0.0.2 (the default) is one per machine
         serve(
-            300.0, 200.0, BenchOptions(fri_send_period_ms=5), client.address, lines.append, speed_fraction=1.0
+            300.0,
+            200.0,
+            BenchOptions(fri_send_period_ms=5),
+            client.address,
+            lines.append,
+            speed_fraction=1.0,
+            fri_local=("127.0.0.2", 0),
         )
+        deadline = time.monotonic() + 2.0  # the closing IDLE message may still be on its way
+        while not (client.states and client.states[-1] == SessionState.IDLE) and time.monotonic() < deadline:
+            time.sleep(0.01)
     finally:
         client.stop.set()
         thread.join(2)
@@ -77,3 +88,9 @@ def test_serve_runs_the_fri_session_through_its_states_for_a_commanding_client()
     # the identification motion really ran while commanding: the robot's joints moved
     moved = np.max(np.abs(client.measured[-2] - client.measured[0]))
     assert moved > 0.1
+
+
+def test_the_controller_takes_port_30200_on_a_host_of_its_own():
+    assert default_fri_local(("127.0.0.1", 30200)) == ("127.0.0.2", 30200)  # loopback: another address
+    assert default_fri_local(("127.0.0.2", 40000)) == ("127.0.0.1", 30200)
+    assert default_fri_local(("192.0.2.2", 30200)) == ("0.0.0.0", 30200)  # a client elsewhere

@@ -170,6 +170,7 @@ class EmulatedBench:
             bind=self.fri_local,
             clock_ns=self.now_ns,
             on_command=self._on_fri_command,
+            judge_clock_ns=self.now_ns if self.lockstep else None,
         )
         self._stack.callback(self.fri.close)
         self.fri.open_session()

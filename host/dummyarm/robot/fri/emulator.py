@@ -71,11 +71,12 @@ _TIMESPEC = struct.Struct("@qq")
 
 @dataclass(eq=False)
 class _Check:
-    """One expected reply: due `deadline_ns` (wall clock), answered on time or not, judged yet."""
+    """One expected reply: due `deadline_ns`, come at all, answered on time, judged yet."""
 
     deadline_ns: int
     answered: bool = False
     closed: bool = False
+    replied: bool = False
 
 
 @dataclass(frozen=True)
@@ -123,6 +124,7 @@ class EmulatedFriController:
         commanding_wait_cycles: int = 10,
         start_tolerance_rad: float = 0.01,
         on_command: Callable[[np.ndarray], None] | None = None,
+        judge_clock_ns: Callable[[], int] | None = None,
     ) -> None:
         if not 1 <= send_period_ms <= 100 or int(send_period_ms) != send_period_ms:
             raise DummyarmError(
@@ -139,6 +141,9 @@ class EmulatedFriController:
         self.commanding_wait_cycles = commanding_wait_cycles
         self.start_tolerance_rad = start_tolerance_rad
         self.on_command = on_command
+        # None: replies are judged on the kernel's receive stamps; a simulation in lock-step, which
+        # waits for each reply before it moves on, passes its own clock (a reply then takes no time).
+        self.judge_clock_ns = judge_clock_ns
         self.stats: Counter[str] = Counter()
         # Round trip from sending a monitoring message to receiving its reply, ns.
         self.reply_latency_ns: collections.deque[int] = collections.deque(maxlen=200_000)
@@ -165,7 +170,7 @@ class EmulatedFriController:
         self._client_seq: int | None = None
         self._ticks_in_check = 0
         self._checks: collections.deque[_Check] = collections.deque()  # not judged yet, oldest first
-        self._check = _Check(0, answered=True, closed=True)  # the one the latest message belongs to
+        self._check = _Check(0, answered=True, closed=True, replied=True)  # the latest message's
         self._consistent = 0
         # sequenceCounter -> (wall send time ns, interpolator joints, session state, its check) of
         # the messages still answerable: a reply is judged against the message it answers.
@@ -243,7 +248,7 @@ class EmulatedFriController:
 
     def _judge_period(self) -> None:
         """Close the expected replies that are answered or overdue, oldest first, into the window."""
-        now_ns = time.time_ns()
+        now_ns = self._judge_now_ns()
         checks = self._checks
         while checks and (checks[0].answered or checks[0].deadline_ns < now_ns):
             check = checks.popleft()
@@ -308,7 +313,7 @@ class EmulatedFriController:
         ipo_data.overlayType = fri_pb2.JOINT if self._state in COMMANDING else fri_pb2.NO_OVERLAY
         ipo_data.trackingPerformance = 1.0
         payload = msg.SerializeToString()
-        sent_ns = time.time_ns()  # the clock of the kernel's receive stamps
+        sent_ns = self._judge_now_ns()
         if self._ticks_in_check % self.receive_multiplier == 0:  # one reply due per multiplier messages
             self._check = _Check(sent_ns + self.receive_multiplier * self.send_period_ms * 1_000_000)
             self._checks.append(self._check)
@@ -339,21 +344,23 @@ class EmulatedFriController:
                 if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(value) >= _TIMESPEC.size:
                     sec, nsec = _TIMESPEC.unpack_from(value)
                     arrived_ns = sec * 1_000_000_000 + nsec
-            self._on_reply(data, time.time_ns() if arrived_ns is None else arrived_ns)
+            if self.judge_clock_ns is not None or arrived_ns is None:
+                arrived_ns = self._judge_now_ns()
+            self._on_reply(data, arrived_ns)
+
+    def _judge_now_ns(self) -> int:
+        """The clock replies are judged on: the kernel's (CLOCK_REALTIME), or `judge_clock_ns`."""
+        return time.time_ns() if self.judge_clock_ns is None else self.judge_clock_ns()
 
     def _wait_for_replies(self, deadline_s: float, until_answered: bool = False) -> None:
         while True:
             remaining = deadline_s - time.monotonic()
-            if remaining <= 0 or (until_answered and self._last_answered()):
+            if remaining <= 0 or (until_answered and self._check.replied):
                 return
             readable, _, _ = select.select([self._sock], [], [], remaining)
             if readable:
                 with self._lock:
                     self._drain()
-
-    def _last_answered(self) -> bool:
-        """The reply the last message expects has come (or no reply is expected)."""
-        return self._check.answered
 
     def _on_reply(self, data: bytes, t_ns: int) -> None:
         try:
@@ -373,6 +380,7 @@ class EmulatedFriController:
         latency_ns = t_ns - sent[0]
         self.reply_latency_ns.append(latency_ns)
         check = sent[3]
+        check.replied = True
         if t_ns <= check.deadline_ns and not check.closed:
             check.answered = True
         else:

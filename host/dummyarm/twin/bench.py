@@ -140,17 +140,10 @@ class EmulatedBench:
         ipo = q if self.ipo_hold_rad is None else self.ipo_hold_rad
         self.last_ipo_rad = ipo  # the interpolator position a joint-position client echoes
         d, n = self.twin.data, len(q)
-        # the motors' torque, gravity compensation included (ctrl is eq. 12 less g); the external
-        # torque of eq. 4 is what the grasp (and any applied load) exerts on the robot's joints
-        torque = d.qfrc_actuator[:n].copy()
+        # the motors' torque with gravity compensation (ctrl is eq. 12 less g); the external torque
+        # of eq. 4: what the grasp (and any applied load) exerts on the robot's joints
         external = d.qfrc_constraint[:n] + d.qfrc_applied[:n]
-        return JointState(
-            position_rad=q,
-            torque_nm=torque,
-            timestamp_ns=self.now_ns(),
-            ipo_position_rad=ipo,
-            external_torque_nm=external,
-        )
+        return JointState(q, d.qfrc_actuator[:n].copy(), self.now_ns(), ipo, external)
 
     def _open_fri(self, fri_client: tuple[str, int] | None, open_host_links: bool) -> None:
         from dummyarm.robot.fri.emulator import EmulatedFriController

@@ -20,9 +20,10 @@ window, as after `FRISession` is opened on the robot:
 - POOR quality while commanding aborts it (→ MONITORING_WAIT, counted in `stats["aborts"]`);
 - `stop_commanding()` → MONITORING_READY; `close_session()` sends one IDLE message and stops.
 
-Run it paced to the wall clock (`start()`/`stop()`, a thread) or step it from a simulation
-(`step()`, one message per call). Joint commands a client sends while COMMANDING_ACTIVE are in
-`commanded_joint_position_rad` and passed to `on_command`.
+One module (~440 lines) because the session's states, the judging of replies and the pacing all
+work on the one socket under one lock. Run it paced to the wall clock (`start()`/`stop()`, a
+thread) or step it from a simulation (`step()`, one message per call). Joint commands a client
+sends while COMMANDING_ACTIVE are in `commanded_joint_position_rad` and passed to `on_command`.
 """
 
 from __future__ import annotations

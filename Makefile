@@ -8,7 +8,11 @@ PY := $(VENV)/bin/python
 VENV_STAMP := $(VENV)/.installed
 PYTHON_DIRS := host tests hardware tools
 
-.PHONY: help deps venv lint format test pytest demo bench clean
+# DEPS installs the Debian packages. tools/fresh-machine-check.sh runs the real first run; to
+# watch the order without removing packages, point DEPS at a step that creates ARDUINO_AVR.
+DEPS ?= tools/deps.sh
+
+.PHONY: help deps clean
 
 help:
 	@echo "make demo   run the paper's experiment on the twin (no hardware needed)"
@@ -16,7 +20,24 @@ help:
 	@echo "make bench  print the benchmark tables"
 
 deps:
-	@tools/deps.sh
+	@$(DEPS)
+
+clean:
+	rm -rf build
+
+# Every goal that needs the Debian packages runs tools/deps.sh first and then make again. This
+# first pass reads nothing of an installed package (the Arduino core's file list, simavr's
+# pkg-config flags): on a fresh machine those only exist once deps.sh has run.
+NEEDS_DEPS := venv lint format pytest test demo bench firmware sim native-test fuzz
+ifndef DUMMYARM_DEPS_DONE
+.PHONY: $(NEEDS_DEPS) deps-then-make
+$(NEEDS_DEPS): deps-then-make
+	@:
+deps-then-make:
+	@$(DEPS)
+	@$(MAKE) --no-print-directory DUMMYARM_DEPS_DONE=1 $(filter $(NEEDS_DEPS),$(MAKECMDGOALS))
+else
+.PHONY: venv lint format test pytest demo bench
 
 $(VENV_STAMP): pyproject.toml
 	@test -x $(PY) || python3 -m venv $(VENV)
@@ -42,13 +63,11 @@ format: venv
 pytest: venv firmware sim
 	$(PY) -m pytest -q
 
-test: deps lint native-test fuzz pytest
+test: lint native-test fuzz pytest
 
-demo: deps venv firmware sim
+demo: venv firmware sim
 	$(VENV)/bin/dummyarm reproduce --out build/demo --force
 
-bench: deps venv firmware sim
+bench: venv firmware sim
 	$(PY) tests/bench/run.py
-
-clean:
-	rm -rf build
+endif

@@ -21,7 +21,7 @@ NATIVE_SRC := $(wildcard tests/native/*.c)
 C_SOURCES := $(DALINK_SRC) $(DALINK_HDR) $(FW_SRC) $(FW_HDR) $(LEGACY_SRC) $(SIM_SRC) \
              $(NATIVE_SRC)
 
-# Flags as in platformio.ini (FACTS.md section 5).
+# Flags as in platformio.ini; why each is there: docs/sources.md, "Toolchain".
 AVR_FLAGS := -mmcu=atmega2560 -DF_CPU=16000000L -DARDUINO=10807 -DARDUINO_AVR_MEGA2560 \
              -DARDUINO_ARCH_AVR -DSERIAL_TX_BUFFER_SIZE=128 -DSERIAL_RX_BUFFER_SIZE=128 -DDECIMAL_DIG=17 \
              -Os -ffunction-sections -fdata-sections -flto

@@ -1,11 +1,32 @@
 #!/usr/bin/env bash
-# Install the Debian packages that build and test dummyarm, when any is missing.
-# Without apt (or without root) it prints the exact command instead; under CI a missing
-# package is a failure, never a skip.
+# Install the Debian 12 packages that build and test dummyarm, when any is missing.
+# Without apt (or without root) it prints the exact command instead and fails: a missing
+# package is never a skip. `tools/deps.sh --list` prints the package names, one a line
+# (tools/fresh-machine-check.sh removes them to try a first run).
 set -euo pipefail
 
-PKGS=(gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev pkg-config
-      clang libclang-rt-14-dev clang-format socat python3-venv)
+# One package a line, with what needs it; add new ones here.
+PKGS=(
+    gcc-avr            # avr-gcc 5.4: the firmware
+    avr-libc           # the AVR C library and headers
+    arduino-core-avr   # the Arduino core and the Mega's pin variant
+    simavr             # the ATmega2560 emulator ...
+    libsimavr-dev      # ... and its library and headers, for the harness (firmware/sim)
+    libelf-dev         # the harness loads ELF files
+    pkg-config         # simavr's compiler flags
+    clang              # the harness, native tests and libFuzzer
+    libclang-rt-14-dev # clang's sanitizer and fuzzer runtimes
+    libc6-dev          # C headers and libm for the host programs
+    clang-format       # make lint
+    socat              # pty pairs: the twin's slcan CAN path
+    python3-venv       # python3 and the .venv
+    git                # the firmware's build id; cloning
+)
+
+if [ "${1:-}" = "--list" ]; then
+    printf '%s\n' "${PKGS[@]}"
+    exit 0
+fi
 
 missing=()
 for p in "${PKGS[@]}"; do
@@ -17,11 +38,11 @@ cmd="apt-get install -y --no-install-recommends ${missing[*]}"
 if command -v apt-get >/dev/null && [ "$(id -u)" -eq 0 ]; then
     echo "deps: installing ${missing[*]}"
     export DEBIAN_FRONTEND=noninteractive
-    apt-get update -qq
-    $cmd -qq >/dev/null
+    # Wait for another apt run (an unattended upgrade) rather than fail on its lock.
+    apt-get -o DPkg::Lock::Timeout=600 update -qq
+    $cmd -o DPkg::Lock::Timeout=600 -qq >/dev/null
     exit 0
 fi
 echo "deps: missing Debian packages: ${missing[*]}" >&2
 echo "deps: install them with:  sudo $cmd" >&2
-[ "${CI:-}" = "true" ] && exit 1
 exit 1

@@ -1,4 +1,8 @@
-"""The hardware parameter file (hardware/params.toml): one source for CAD, twin and calibration."""
+"""The hardware parameter file: one source for CAD, twin and calibration.
+
+It ships inside the package (dummyarm/data/params.toml, read through importlib.resources, so a
+wheel has it too); in a checkout hardware/params.toml is a link to that same file.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +11,13 @@ import math
 import os
 import tomllib
 from dataclasses import dataclass
+from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 
 from dummyarm.errors import DummyarmError
 
-DEFAULT_PATH = Path(__file__).resolve().parents[2] / "hardware" / "params.toml"
+PACKAGED: Traversable = resources.files("dummyarm").joinpath("data", "params.toml")
 
 
 @dataclass(frozen=True)
@@ -91,8 +97,9 @@ class HardwareParams:
 
 
 def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
-    """Read the parameter file: `path`, else $DUMMYARM_PARAMS, else hardware/params.toml."""
-    p = Path(path or os.environ.get("DUMMYARM_PARAMS") or DEFAULT_PATH)
+    """Read the parameter file: `path`, else $DUMMYARM_PARAMS, else the packaged one."""
+    chosen = path or os.environ.get("DUMMYARM_PARAMS")
+    p = Path(chosen) if chosen else PACKAGED
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -128,7 +135,7 @@ def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
             joints=joints,
             potentiometer=dict(doc["potentiometer"]),
             print=dict(doc["print"]),
-            source=p,
+            source=Path(str(p)),  # a real file: pip installs packages unzipped
             mount=dict(doc.get("mount", {})),
             weights=dict(doc.get("weights", {})),
         )

@@ -192,7 +192,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="calibration file (default: the device's own, its EEPROM, nominal)",
     )
-    p.add_argument("--params", metavar="FILE", help="hardware parameter file (default hardware/params.toml)")
+    p.add_argument(
+        "--params",
+        metavar="FILE",
+        help="hardware parameter file (default: $DUMMYARM_PARAMS, else the packaged params.toml)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
     p.set_defaults(func=cmd_capture)
 

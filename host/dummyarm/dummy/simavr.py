@@ -2,8 +2,8 @@
 
 Where the harness and the ELF are, and the one function that starts them: the twin's
 firmware-in-the-loop dummy, the tests and the benchmarks all go through `launch_harness`.
-The harness is the path given, else $DUMMYARM_SIM, else the checkout's build/sim/dummyarm-sim;
-the ELF is the path given, else the checkout's build/firmware/dummyarm.elf.
+Both are the paths given, else the firmware build that dummyarm.firmware_build finds
+($DUMMYARM_FIRMWARE_BUILD, else the checkout's build/).
 """
 
 from __future__ import annotations
@@ -14,22 +14,17 @@ from pathlib import Path
 from typing import Any
 
 from dummyarm.errors import DummyarmError
-
-SIM_ENV = "DUMMYARM_SIM"
-CHECKOUT = Path(__file__).resolve().parents[3]  # host/dummyarm/dummy/ -> the repository
+from dummyarm.firmware_build import HOW_TO_BUILD, firmware_build
 
 
 def harness_path(sim: str | os.PathLike[str] | None = None) -> Path:
-    """The harness executable: `sim`, else $DUMMYARM_SIM, else the checkout's build."""
-    if sim is not None:
-        return Path(sim)
-    env = os.environ.get(SIM_ENV)
-    return Path(env) if env else CHECKOUT / "build" / "sim" / "dummyarm-sim"
+    """The harness executable: `sim`, else the firmware build's."""
+    return Path(sim) if sim is not None else firmware_build().sim
 
 
 def firmware_elf(elf: str | os.PathLike[str] | None = None) -> Path:
-    """The firmware ELF the harness runs: `elf`, else the checkout's build."""
-    return Path(elf) if elf is not None else CHECKOUT / "build" / "firmware" / "dummyarm.elf"
+    """The firmware ELF the harness runs: `elf`, else the firmware build's dummyarm.elf."""
+    return Path(elf) if elf is not None else firmware_build().elf()
 
 
 def missing_binaries(
@@ -50,5 +45,5 @@ def launch_harness(
     missing = missing_binaries(sim, elf)
     if missing:
         names = " and ".join(str(p) for p in missing)
-        raise DummyarmError(f"the simavr firmware harness needs {names}: build them with `make firmware sim`")
+        raise DummyarmError(f"the simavr firmware harness needs {names}: {HOW_TO_BUILD}")
     return subprocess.Popen([str(harness_path(sim)), str(firmware_elf(elf)), *args], **popen)

@@ -27,7 +27,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument(
         "--paper-set", type=Path, metavar="DIR", help="write the paper's six configurations' STL set into DIR"
     )
-    b.add_argument("--params", type=Path, help="hardware parameter file (default: hardware/params.toml)")
+    b.add_argument(
+        "--params",
+        type=Path,
+        help="hardware parameter file (default: $DUMMYARM_PARAMS, else the packaged params.toml)",
+    )
     b.set_defaults(func=run_build)
 
 

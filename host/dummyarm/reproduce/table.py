@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 import math
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from dummyarm.estimate.metrics import TABLE1_COLUMNS
 
-PAPER_TABLE = Path(__file__).with_name("paper_table1.json")
+PAPER_TABLE = resources.files(__package__).joinpath("paper_table1.json")
 
 
 def paper_rows() -> list[dict[str, Any]]:

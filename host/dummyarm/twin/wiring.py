@@ -28,6 +28,7 @@ import numpy as np
 
 from dummyarm.dummy.simavr import launch_harness, missing_binaries
 from dummyarm.errors import DummyarmError
+from dummyarm.firmware_build import HOW_TO_BUILD
 
 SCHEDULE_PERIOD_S = 0.001  # one voltage line per controller cycle
 
@@ -68,9 +69,7 @@ class FirmwareDummyDevice:
         missing = missing_binaries(sim, elf)
         if missing:
             names = " and ".join(str(p) for p in missing)
-            raise DummyarmError(
-                f"the firmware-in-the-loop dummy needs {names}; build them with `make firmware sim`"
-            )
+            raise DummyarmError(f"the firmware-in-the-loop dummy needs {names}: {HOW_TO_BUILD}")
         self.millivolts_of = millivolts_of
         self._dir = tempfile.TemporaryDirectory(prefix="dummyarm-fw-")
         pty_file = Path(self._dir.name) / "pty"

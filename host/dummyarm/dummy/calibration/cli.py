@@ -40,7 +40,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--set-device-id", type=int, metavar="N", help="give the dummy this id first (kept in EEPROM)"
     )
-    p.add_argument("--params", metavar="FILE", help="hardware parameter file (default hardware/params.toml)")
+    p.add_argument(
+        "--params",
+        metavar="FILE",
+        help="hardware parameter file (default: $DUMMYARM_PARAMS, else the packaged params.toml)",
+    )
     p.set_defaults(func=run)
 
 

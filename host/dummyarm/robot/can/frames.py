@@ -17,6 +17,7 @@ import struct
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +28,9 @@ from scipy.spatial.transform import Rotation
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.stream import PoseDecoder, RobotSample
 
-DBC_DIR = Path(__file__).resolve().parent / "dbc"
+# Package data, through importlib.resources: an installed package is a real directory (pip never
+# installs zipped), and cantools and the session's meta.json want a file name.
+DBC_DIR = Path(str(resources.files(__package__).joinpath("dbc")))
 
 # Raw CAN frames are recorded as Linux SocketCAN `struct can_frame` (16 bytes, little-endian
 # id word with the EFF/RTR/ERR flag bits), the layout candump and Wireshark already read.

@@ -5,13 +5,13 @@
    (eqs. 22-27), scikit-image's CircleModel, scipy's least_squares on the geometric circle.
 2. The fast Hough transform's growth with the number of points.
 3. Whole identifications (HT, LS, fit) on synthetic paths shaped like the paper's six experiments
-   (noise 0.5 mm, 0.003 rad, 10-bit truth), Table 1's metrics beside paper_table1.csv.
+   (noise 0.5 mm, 0.003 rad, 10-bit truth), Table 1's metrics beside the paper's
+   (dummyarm/reproduce/paper_table1.json).
 4. Runtime for 300 points beside the paper's (HT 1.7334 s, LS 0.0051 s; MATLAB on an i7-3630).
 """
 
 from __future__ import annotations
 
-import csv
 import sys
 import time
 import warnings
@@ -21,6 +21,7 @@ import numpy as np
 from dummyarm.estimate import estimate, table1_row
 from dummyarm.estimate.circle import hough_circle, ls_circle
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path
+from dummyarm.reproduce.table import paper_rows
 from scipy import optimize
 from skimage.measure import CircleModel
 
@@ -28,7 +29,6 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))  # the repository root: the reference is a test helper
 from tests.support.reference_ht import hough_reference  # noqa: E402
 
-PAPER_CSV = Path("/work/shared/paper_table1.csv")
 PAPER_S = {"ht": 1.7334, "ls": 0.0051}
 EXPERIMENTS = [(1, 330, 200), (2, 330, 180), (3, 300, 200), (4, 300, 180), (5, 270, 200), (6, 270, 180)]
 
@@ -113,12 +113,8 @@ def scaling_table() -> None:
         print(f"{n:>7} {_fmt_s(t):>10} {t / n * 1e6:>8.2f} us")
 
 
-def _paper_rows() -> dict[tuple[int, str], dict[str, str]]:
-    if not PAPER_CSV.exists():
-        return {}
-    with open(PAPER_CSV) as f:
-        lines = [ln for ln in f if not ln.startswith("#")]
-    return {(int(r["exp"]), r["method"]): r for r in csv.DictReader(lines)}
+def _paper_rows() -> dict[tuple[int, str], dict[str, float]]:
+    return {(int(r["exp"]), r["method"]): r for r in paper_rows()}
 
 
 def table1(seeds: int = 5) -> dict[str, list[float]]:

@@ -1,4 +1,4 @@
-"""The CAN pose stream: FACTS.md §4's vectors, grouping, and real python-can transports."""
+"""The CAN pose stream: the PiPER vectors of docs/sources.md, grouping, real python-can transports."""
 
 import re
 import subprocess

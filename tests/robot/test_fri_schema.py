@@ -1,4 +1,4 @@
-"""The committed FRI schema and generated code: in sync, with FACTS.md §2's tags and wire form."""
+"""The committed FRI schema and generated code: in sync, with docs/sources.md's FRI tags and wire form."""
 
 import filecmp
 import struct
@@ -20,8 +20,8 @@ def test_committed_fri_pb2_matches_protoc_output(tmp_path):
     )
 
 
-# (message, field name, tag, required) straight from FACTS.md §2.
-FACTS_TAGS = [
+# (message, field name, tag, required) straight from docs/sources.md, FRI.
+SOURCE_TAGS = [
     ("FRIMonitoringMessage", "header", 1, True),
     ("FRIMonitoringMessage", "robotInfo", 2, False),
     ("FRIMonitoringMessage", "monitorData", 3, False),
@@ -85,7 +85,7 @@ FACTS_TAGS = [
 ]
 
 
-@pytest.mark.parametrize(("message", "field", "tag", "required"), FACTS_TAGS)
+@pytest.mark.parametrize(("message", "field", "tag", "required"), SOURCE_TAGS)
 def test_field_tags_as_in_facts(message, field, tag, required):
     descriptor = getattr(fri_pb2, message).DESCRIPTOR.fields_by_name[field]
     assert descriptor.number == tag

@@ -91,7 +91,7 @@ class Potentiometers:
 
     @classmethod
     def nominal(cls, params: hw.HardwareParams | None = None) -> Potentiometers:
-        """The original firmware's two-point constants (FACTS §1) as the wiring of this dummy."""
+        """The original firmware's two-point constants (docs/sources.md) as the wiring of this dummy."""
         p = params or hw.load()
         return cls(
             tuple(j.nominal_gain_rad_per_count for j in p.joints),

@@ -1,4 +1,4 @@
-"""Table 1's metrics against the dummy's ground truth, and a row shaped like paper_table1.csv.
+"""Table 1's metrics against the dummy's ground truth, and a row shaped like the paper's Table 1.
 
 "Mean and std of the RMSE" (the paper is terse): for each sample k the error is the root of the
 squared error of that sample, |q_est(k) - q_true(k)| for a joint, the Euclidean distance for the
@@ -62,7 +62,7 @@ def table1_metrics(est: EstimateResult, truth: Truth) -> Table1Metrics:
 
 
 def table1_row(exp: int | str, est: EstimateResult, truth: Truth) -> dict[str, object]:
-    """One row with the columns of paper_table1.csv (for `dummyarm reproduce` and the bench)."""
+    """One row with the columns of the paper's Table 1 (for `dummyarm reproduce` and the bench)."""
     m = table1_metrics(est, truth)
     return {
         "exp": exp,

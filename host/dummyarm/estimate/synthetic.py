@@ -30,7 +30,7 @@ class PathSpec:
     turn_fraction: float = 0.6  # share of the samples with the elbow on the table
     turn_end_deg: float = 70.0  # forearm angle when the elbow starts to lift
     lift_end_deg: float = 25.0  # humerus angle q_h1 at the end
-    psi_end_deg: float = 88.0  # forearm angle at the end (near vertical, FACTS §1)
+    psi_end_deg: float = 88.0  # forearm angle at the end (near vertical, as the paper's path ends)
     noise_mm: float = 0.5  # robot position noise, per axis
     psi_noise_rad: float = 0.003  # robot orientation noise
     quantise_bits: int | None = 10  # the dummy's ADC (ground truth); None: exact

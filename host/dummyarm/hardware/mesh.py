@@ -1,7 +1,7 @@
 """Solid -> triangle mesh for printing, checked closed and manifold.
 
 build123d's own STL export can leave open edges (degenerate triangles at poles and seams,
-FACTS.md section 5), so the mesh is built from the solid's tessellation, vertices shared by
+docs/sources.md, Toolchain), so the mesh is built from the solid's tessellation, vertices shared by
 position, zero-area triangles dropped, and then checked: a part that does not give a
 watertight, consistently wound mesh is an error, never a file.
 """

@@ -1,4 +1,4 @@
-"""Table 1 of the twin beside the paper's: table1.json (paper_table1.csv's columns) and table1.md."""
+"""Table 1 of the twin beside the paper's: table1.json (paper_table1.json's columns) and table1.md."""
 
 from __future__ import annotations
 

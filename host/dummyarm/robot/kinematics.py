@@ -1,6 +1,6 @@
 """Forward kinematics of the KUKA LBR iiwa 7 R800 and the flange-to-TCP transform.
 
-The joint chain is the public lbr_description URDF as tabulated in FACTS.md section 3: each
+The joint chain is the public lbr_description URDF as tabulated in docs/sources.md: each
 joint is a pure translation from its parent followed by a rotation about one body axis. The
 robot's TCP is the centre of the gripper's grasp (the dummy's ring), which the estimators take
 as the wrist point of the paper's Section III-A; the paper's robot path is this pose.
@@ -19,7 +19,7 @@ from dummyarm.errors import DummyarmError
 
 N_JOINTS = 7
 
-# Joint origin in the parent link frame (m) and rotation axis in the joint frame (FACTS.md §3).
+# Joint origin in the parent link frame (m) and rotation axis in the joint frame (docs/sources.md).
 JOINT_ORIGINS_M = np.array(
     [
         [0.0, 0.0, 0.1475],

@@ -1,4 +1,4 @@
-"""The KUKA LBR iiwa 7 R800 as MJCF, from the public lbr_description URDF (lbr-stack project).
+"""The KUKA LBR iiwa 7 R800 as MJCF, from the public lbr_description URDF (tabulated in docs/sources.md).
 
 All joints revolute; the zero configuration is the arm pointing straight up. Torque limits are the
 manufacturer's (176/176/110/110/110/40/40 Nm); speed limits feed the 2.5 % safety limit. Every

@@ -146,7 +146,7 @@ def test_angles_through_the_potentiometer_model():
     device.tx.clear()
     device.advance(0.01)
     (s,) = [i for i in p.Deframer().feed(bytes(device.tx)) if isinstance(i, p.Accepted)]
-    assert s.frame.adc == (444, 83, 176, 537, 180, 335)  # FACTS §1 counts at those angles
+    assert s.frame.adc == (444, 83, 176, 537, 180, 335)  # the original dummy's counts (docs/sources.md)
 
 
 def test_stepped_by_a_simulation_clock():

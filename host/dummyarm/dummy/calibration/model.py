@@ -3,7 +3,7 @@
 `counts10` is the ADC value scaled to 10 bits, so one table serves every oversampling setting.
 A calibration comes from a versioned TOML file per device id, from the table in the device's
 EEPROM (a CAL frame), or, by default, from the original firmware's two-point constants in
-hardware/params.toml (FACTS §1).
+params.toml (the original dummy's, docs/sources.md).
 """
 
 from __future__ import annotations

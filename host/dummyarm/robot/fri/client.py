@@ -6,7 +6,7 @@ send period (tests/bench/fri_bench.py). A thread here reads what it received, tr
 state and connection quality, and queues the datagram; `recv()` then turns it into a
 RobotSample (forward kinematics runs on the consumer's side, off the reply path).
 
-What the reply contains follows the vendor's client (FACTS.md §2): nothing while IDLE; one reply
+What the reply contains follows the vendor's client (docs/sources.md, FRI): nothing while IDLE; one reply
 per `receiveMultiplier` messages; header only while monitoring; in COMMANDING_WAIT/ACTIVE the
 interpolator's joint positions echoed back so a running robot application is not disturbed.
 A datagram that is not a valid LBR monitoring message is counted by kind, logged once per kind,
@@ -91,7 +91,7 @@ class FriPoseDecoder(PoseDecoder):
         self.tcp = tcp or TcpTransform()
         self.use_measured_cartesian_pose = use_measured_cartesian_pose
         # measuredCartesianPose element order x, y, z, qw, qx, qy, qz assumed; position unit
-        # taken as mm (scale 0.001) — neither is verified (FACTS.md §2), hence off by default.
+        # taken as mm (scale 0.001) — neither is verified (docs/sources.md, FRI), hence off by default.
         self.measured_pose_position_scale = measured_pose_position_scale
         self.stats: Counter[str] = Counter()
 

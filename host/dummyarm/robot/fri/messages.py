@@ -1,7 +1,7 @@
 """FRI message identifiers, size limits and the checked decoding both ends of the link share.
 
 A datagram is accepted only when it parses, carries every proto2 required field and has the
-expected `messageIdentifier` (FACTS.md §2); anything else is a `FriRejected` with a kind that
+expected `messageIdentifier` (docs/sources.md, FRI); anything else is a `FriRejected` with a kind that
 the receiver counts (`oversized`, `undecodable`, `incomplete`, `wrong_identifier`).
 """
 

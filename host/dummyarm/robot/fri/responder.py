@@ -57,7 +57,7 @@ def command_for(monitoring: fri_pb2.FRIMonitoringMessage, sequence_counter: int)
 
     Header only while monitoring; in COMMANDING_WAIT/ACTIVE the interpolator's joint positions
     echoed back (zero torque or wrench on top for those command modes), or its Cartesian pose
-    for a Cartesian client — so a running robot application is not disturbed (FACTS.md §2).
+    for a Cartesian client — so a running robot application is not disturbed (docs/sources.md, FRI).
     """
     cmd = fri_pb2.FRICommandMessage()
     cmd.header.messageIdentifier = LBR_COMMAND_MESSAGE_ID

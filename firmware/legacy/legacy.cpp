@@ -1,4 +1,4 @@
-/* The original TaISLab DAQ's timing, rebuilt for the benchmark (docs/sources.md, "The method and the original dummy"): a
+/* The original TaISLab DAQ's timing, rebuilt for the benchmark (docs/sources.md): a
  * millis() busy-wait loop at 100 Hz, blocking analogRead, calibration compiled in, one CSV
  * line of six angles in degrees at 250000 baud, no framing, checksum or sequence number.
  * Not shipped: it exists so tests/bench/firmware_bench.py can time it in the same harness. */

@@ -14,9 +14,8 @@ PKGS=(
     libsimavr-dev      # ... and its library and headers, for the harness (firmware/sim)
     libelf-dev         # the harness loads ELF files
     pkg-config         # simavr's compiler flags
-    clang              # the harness, native tests and libFuzzer
+    clang              # the harness, native tests and libFuzzer (pulls in libc6-dev)
     libclang-rt-14-dev # clang's sanitizer and fuzzer runtimes
-    libc6-dev          # C headers and libm for the host programs
     clang-format       # make lint
     socat              # pty pairs: the twin's slcan CAN path
     python3-venv       # python3 and the .venv

@@ -64,10 +64,12 @@ if [ "$keep_packages" -eq 0 ]; then
         dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" && installed+=("$p")
     done
     if [ ${#installed[@]} -gt 0 ]; then
-        echo "== apt-get remove ${installed[*]}"
-        echo "   apt also removes what depends on them:"
-        apt-get -s remove "${installed[@]}" | awk '/^Remv/ {print "     " $2}'
-        DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 remove -y -qq "${installed[@]}" >/dev/null
+        # --auto-remove also takes the dependencies they alone pulled in (simavr's libraries,
+        # binutils-avr, python3.11-venv), as on a machine that never had them.
+        echo "== apt-get remove --auto-remove ${installed[*]}"
+        echo "   removes: $(apt-get -s remove --auto-remove "${installed[@]}" | awk '/^Remv/ {printf "%s ", $2}')"
+        DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 remove --auto-remove -y -qq \
+            "${installed[@]}" >/dev/null
     fi
     still=$(dpkg-query -W -f='${Package} ${Status}\n' "${pkgs[@]}" 2>/dev/null | grep -c ' installed$' || true)
     results+=("$(printf '%-10s %s' removal "$([ "$still" -eq 0 ] && echo "done (${#installed[@]} packages)" \

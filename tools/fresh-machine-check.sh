@@ -96,8 +96,8 @@ step() {  # step NAME COMMAND...: run it once, log to $work, record pass/fail, t
     rc=$?
     set -e
     verdict=$([ "$rc" -eq 0 ] && echo pass || echo "FAIL (exit $rc)")
-    # pytest's closing line ("== 480 passed, 1 skipped in ... =="), not the native tests' one
-    counts=$(grep -E '^=+ .*[0-9]+ (passed|failed)' "$log" | tail -1 | tr -d '=')
+    # pytest's closing line ("480 passed, 1 skipped in 300.1s"), not the native tests' one
+    counts=$(grep -E '[0-9]+ (passed|failed).* in [0-9.]+s' "$log" | tail -1 | tr -d '=')
     record "$name" "$(printf '%-16s %5d s  %s' "$verdict" $(($(date +%s) - start)) "$counts")"
     [ "$rc" -eq 0 ] || { echo "-- last lines of $log:"; tail -25 "$log"; }
     return "$rc"

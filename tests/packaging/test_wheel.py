@@ -23,9 +23,9 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 DATA_FILES = (
     "dummyarm/data/params.toml",
-    "dummyarm/robot/dbc/piper.dbc",
-    "dummyarm/robot/dbc/generic_pose.dbc",
-    "dummyarm/robot/fri.proto",
+    "dummyarm/robot/can/dbc/piper.dbc",
+    "dummyarm/robot/can/dbc/generic_pose.dbc",
+    "dummyarm/robot/fri/fri.proto",
     "dummyarm/reproduce/paper_table1.json",
 )
 

@@ -3,8 +3,8 @@
 It sends an FRIMonitoringMessage to the client every send period from its own FRI port (bind
 it to 30200, as a Sunrise controller does, and a client that `connect()`s its socket to the
 controller's address hears it), from a pluggable joint-state source, and judges the client's
-replies as the controller does (docs/sources.md, FRI): a reply must carry the LBR command
-identifier and reflect the sequence counter of a message it answers, and its latency - the kernel's receive time of the
+replies as the controller does: a reply must carry the LBR command identifier and reflect the
+sequence counter of a message it answers, and its latency - the kernel's receive time of the
 reply minus the send time of the message it answers - must not exceed the send period times the
 receive multiplier. The latency, not the moment this process gets round to reading the socket,
 decides: a simulation that reads the socket late, or sends two messages close together after a

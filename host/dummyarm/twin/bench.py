@@ -66,6 +66,8 @@ class BenchOptions:
 class EmulatedBench:
     """Devices of `twin` on the wire, and the host links a capture reads (`dummy`, `robot`)."""
 
+    fri_commanding = False  # the host's FRI client commands joint positions (dummyarm identify)
+
     def __init__(
         self,
         twin: Twin,
@@ -151,7 +153,9 @@ class EmulatedBench:
         if open_host_links:
             from dummyarm.robot.fri.client import FriStream
 
-            stream = self._stack.enter_context(FriStream(port=0, host="127.0.0.1", silence_timeout_s=5.0))
+            stream = self._stack.enter_context(
+                FriStream(port=0, host="127.0.0.1", silence_timeout_s=5.0, commanding=self.fri_commanding)
+            )
             fri_client = stream.address
             # The FRI client stamps in its reply process with the monotonic clock; in lock-step
             # the controller's timestamp is the simulation time the host received it at.

@@ -65,14 +65,14 @@ class Layout:
         return q1, max(forearm - q1, 0.0)
 
 
-def layout(params: HardwareParams) -> Layout:
+def layout(params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOULDER_XY_M) -> Layout:
     return Layout(
         l1_m=params.l1_mm / 1000,
         l2_m=params.l2_mm / 1000,
         forearm_m=params.forearm_length_mm / 1000,
         hand_m=params.hand_length_mm / 1000,
         bone_radius_m=params.bone_diameter_mm / 2000,
-        shoulder_pos_m=(*SHOULDER_XY_M, params.shoulder_height_mm / 1000),
+        shoulder_pos_m=(*shoulder_xy_m, params.shoulder_height_mm / 1000),
         block_radius_m=params.elbow_rest_height_mm / 1000,
         ring_radius_m=params.ring["diameter_mm"] / 2000,
         ring_half_width_m=params.ring["width_mm"] / 2000,
@@ -104,7 +104,7 @@ def _joint(params: HardwareParams, name: str, cad: dict, body_mm: tuple[float, f
     )
 
 
-def dummy_body(params: HardwareParams) -> str:
+def dummy_body(params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOULDER_XY_M) -> str:
     """The dummy: a fixed shoulder mount, humerus (3 shoulder hinges), forearm (flexion, pronation), hand.
 
     Inside the arm the coordinates are the CAD's assembly frame (dummyarm.hardware.layout:
@@ -115,7 +115,7 @@ def dummy_body(params: HardwareParams) -> str:
     from dummyarm.hardware.layout import key_dimensions
 
     cad = key_dimensions(params)
-    g = layout(params)
+    g = layout(params, shoulder_xy_m)
     r, rb = g.bone_radius_m, g.block_radius_m
     m_fore, m_hand = FOREARM_SHARE * params.m2_kg, (1 - FOREARM_SHARE) * params.m2_kg
     xs, ys, zs = g.shoulder_pos_m
@@ -154,7 +154,7 @@ def dummy_body(params: HardwareParams) -> str:
 </body>"""
 
 
-def scene(params: HardwareParams) -> str:
+def scene(params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOULDER_XY_M) -> str:
     """The whole scene as an MJCF string: table, dummy, LBR iiwa 7 with gripper, and the grasp weld."""
     return f"""<mujoco model="dummyarm_twin">
   <compiler angle="degree" autolimits="true"/>
@@ -174,7 +174,7 @@ def scene(params: HardwareParams) -> str:
     <geom name="table" type="box" size="1.2 1.0 0.02" pos="0.2 -0.3 -0.02" contype="2" conaffinity="0"
           friction="{TABLE_FRICTION} 0.005 0.0001" rgba="0.6 0.5 0.4 1"/>
     {lbr.mjcf_body((0.0, 0.0, 0.0))}
-    {dummy_body(params)}
+    {dummy_body(params, shoulder_xy_m)}
   </worldbody>
   <equality>
     <weld name="grasp" site1="grasp" site2="ring" solref="0.002 1" solimp="0.99 0.999 0.001"/>

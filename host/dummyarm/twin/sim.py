@@ -61,10 +61,11 @@ class Twin:
         params: HardwareParams,
         config: ImpedanceConfig | None = None,
         speed_fraction: float = SPEED_FRACTION,
+        shoulder_xy_m: tuple[float, float] = mjcf.SHOULDER_XY_M,
     ) -> None:
         self.params = params
-        self.layout = mjcf.layout(params)
-        self.model = mujoco.MjModel.from_xml_string(mjcf.scene(params))
+        self.layout = mjcf.layout(params, shoulder_xy_m)
+        self.model = mujoco.MjModel.from_xml_string(mjcf.scene(params, shoulder_xy_m))
         self.data = mujoco.MjData(self.model)
         self.dummy_qpos = np.array([self.model.joint(j.name).qposadr[0] for j in params.joints])
         self.dummy_dof = np.array([self.model.joint(j.name).dofadr[0] for j in params.joints])

@@ -8,7 +8,9 @@ RobotSample (forward kinematics runs on the consumer's side, off the reply path)
 
 What the reply contains follows the vendor's client (docs/sources.md, FRI): nothing while IDLE; one reply
 per `receiveMultiplier` messages; header only while monitoring; in COMMANDING_WAIT/ACTIVE the
-interpolator's joint positions echoed back so a running robot application is not disturbed.
+interpolator's joint positions echoed back so a running robot application is not disturbed —
+unless the host commands: `FriStream(commanding=True)` and `command_joints(q)` hand joint
+positions to the reply process (`fri_responder.CommandSlot`), sent from the next reply on.
 A datagram that is not a valid LBR monitoring message is counted by kind, logged once per kind,
 recorded, and never answered: a real controller then sees one missed reply, not a wrong one.
 """
@@ -44,6 +46,7 @@ from dummyarm.robot.fri.messages import (
 )
 from dummyarm.robot.fri.responder import (
     RECORD_HEADER,
+    CommandSlot,
     REPLY_FAILED,
     REPLY_SENT,
     VERDICT_DROPPED,
@@ -159,8 +162,11 @@ class FriStream(RobotStream):
         use_measured_cartesian_pose: bool = False,
         silence_timeout_s: float = 0.5,
         queue_datagrams: int = DEFAULT_QUEUE_DATAGRAMS,
+        commanding: bool = False,
     ) -> None:
         super().__init__()
+        # The host's joint command, shared with the reply process; None: a passive client.
+        self._command = CommandSlot() if commanding else None
         self.decoder = FriPoseDecoder(tcp, use_measured_cartesian_pose)
         self.decoder.stats = self.stats  # one set of counters: samples, no_joints, ...
         self.silence_timeout_s = silence_timeout_s
@@ -207,8 +213,12 @@ class FriStream(RobotStream):
         ]
         if self._controller_host is not None:
             cmd += ["--controller-host", self._controller_host]
+        fds = (fd,)
+        if self._command is not None:
+            cmd += ["--command-fd", str(self._command.fd)]
+            fds = (fd, self._command.fd)
         try:
-            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, pass_fds=(fd,))
+            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, pass_fds=fds)
         except OSError as e:
             self._sock.close()
             raise DummyarmError(f"cannot start the FRI reply process: {e}") from None
@@ -358,6 +368,18 @@ class FriStream(RobotStream):
             return None
         return self.decoder.sample(msg, raw.t_host_ns)
 
+    def command_joints(self, joints_rad: np.ndarray | None) -> None:
+        """Command these joint positions (rad) while the session commands; None: echo the interpolator."""
+        if self._command is None:
+            raise DummyarmError("this FRI client was opened without commanding=True")
+        if joints_rad is None:
+            self._command.write(None)
+            return
+        q = np.asarray(joints_rad, dtype=float)
+        if q.shape != (N_JOINTS,) or not np.all(np.isfinite(q)):
+            raise DummyarmError(f"a joint command needs {N_JOINTS} finite angles; got {q.tolist()}")
+        self._command.write(q.tolist())
+
     def status(self) -> FriStatus:
         age = None if self._last_rx_s is None else time.monotonic() - self._last_rx_s
         return FriStatus(
@@ -385,3 +407,5 @@ class FriStream(RobotStream):
                 self._proc.wait()
             self._proc.stdout.close()
             self._sock.close()
+            if self._command is not None:
+                self._command.close()

@@ -10,6 +10,10 @@ system-wide, so the child's receive times are on the parent's host clock.
 
 The pipe never stalls the reply: records queue in the child while the parent is slow, and if
 more than `MAX_PENDING_RECORDS` wait, further ones are dropped and their number reported.
+
+A commanding client (`dummyarm identify`) hands the child its joint command through a
+`CommandSlot`, a few bytes of shared memory: the parent writes whenever it has a new command,
+the child reads the latest at each reply, so the reply never waits for the parent.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import argparse
 import collections
 import contextlib
 import fcntl
+import mmap
 import os
 import select
 import signal
@@ -50,14 +55,66 @@ REPLY_NONE, REPLY_SENT, REPLY_FAILED = 0, 1, 2
 MAX_PENDING_RECORDS = 120_000  # two minutes at 1 kHz while the parent does not read
 _PIPE_BYTES = 1 << 20
 RT_PRIORITY = 10  # SCHED_FIFO 1..99: above normal tasks, below the kernel's own threads
+N_JOINTS = 7
 
 
-def command_for(monitoring: fri_pb2.FRIMonitoringMessage, sequence_counter: int) -> fri_pb2.FRICommandMessage:
-    """The reply a client that does not move the robot sends to `monitoring`.
+class CommandSlot:
+    """The host's joint-position command in shared memory (a memfd), written by one side, read by the other.
+
+    Layout: sequence (uint64, odd while a write is under way), active flag (uint64), 7 doubles
+    (rad). A seqlock: the reader retries when the sequence was odd or changed under it, so it
+    never sees half of one command and half of another, and the writer never waits.
+    """
+
+    _HEADER = struct.Struct("<QQ")
+    _BODY = struct.Struct(f"<{N_JOINTS}d")
+    SIZE = _HEADER.size + _BODY.size
+
+    def __init__(self, fd: int | None = None) -> None:
+        if fd is None:
+            fd = os.memfd_create("dummyarm-fri-command", 0)
+            os.ftruncate(fd, self.SIZE)
+        self.fd = fd
+        self._map = mmap.mmap(fd, self.SIZE)
+        self._seq = self._HEADER.unpack_from(self._map, 0)[0]
+
+    def write(self, joints_rad: list[float] | None) -> None:
+        """Command these joint positions from the next reply on (None: echo the interpolator again)."""
+        self._seq += 1
+        struct.pack_into("<Q", self._map, 0, self._seq)  # odd: a write is under way
+        if joints_rad is not None:
+            self._BODY.pack_into(self._map, self._HEADER.size, *joints_rad)
+        struct.pack_into("<Q", self._map, 8, int(joints_rad is not None))
+        self._seq += 1
+        struct.pack_into("<Q", self._map, 0, self._seq)
+
+    def read(self) -> tuple[float, ...] | None:
+        """The latest command, or None when the host commands nothing (or is mid-write 100 times)."""
+        for _ in range(100):
+            seq, active = self._HEADER.unpack_from(self._map, 0)
+            if seq % 2:
+                continue
+            joints = self._BODY.unpack_from(self._map, self._HEADER.size)
+            if self._HEADER.unpack_from(self._map, 0)[0] == seq:
+                return joints if active else None
+        return None
+
+    def close(self) -> None:
+        self._map.close()
+        os.close(self.fd)
+
+
+def command_for(
+    monitoring: fri_pb2.FRIMonitoringMessage,
+    sequence_counter: int,
+    joints_rad: tuple[float, ...] | None = None,
+) -> fri_pb2.FRICommandMessage:
+    """The reply to `monitoring`: the host's `joints_rad` when it commands, else what a passive client sends.
 
     Header only while monitoring; in COMMANDING_WAIT/ACTIVE the interpolator's joint positions
     echoed back (zero torque or wrench on top for those command modes), or its Cartesian pose
     for a Cartesian client — so a running robot application is not disturbed (docs/sources.md, FRI).
+    A joint-position command from the host replaces the echo in a JOINT_POSITION session only.
     """
     cmd = fri_pb2.FRICommandMessage()
     cmd.header.messageIdentifier = LBR_COMMAND_MESSAGE_ID
@@ -71,6 +128,9 @@ def command_for(monitoring: fri_pb2.FRIMonitoringMessage, sequence_counter: int)
         cmd.commandData.cartesianPose.CopyFrom(ipo.cartesianPose)
         if ipo.HasField("redundancyInformation"):
             cmd.commandData.redundancyInformation.CopyFrom(ipo.redundancyInformation)
+        return cmd
+    if joints_rad is not None and mode == fri_pb2.JOINT_POSITION:
+        cmd.commandData.jointPosition.value.extend(joints_rad)
         return cmd
     joints = monitoring.monitorData.measuredJointPosition
     if ipo.HasField("jointPosition"):
@@ -86,9 +146,10 @@ def command_for(monitoring: fri_pb2.FRIMonitoringMessage, sequence_counter: int)
 class Replier:
     """The client's side of the session counters: when to answer, and with what."""
 
-    def __init__(self) -> None:
+    def __init__(self, command: CommandSlot | None = None) -> None:
         self.sequence_counter = 0
         self._since_reply = 0
+        self.command = command
 
     def reply(self, msg: fri_pb2.FRIMonitoringMessage) -> bytes | None:
         """The reply to send for `msg`, or None: nothing while IDLE, one per receiveMultiplier."""
@@ -99,7 +160,8 @@ class Replier:
         if self._since_reply < max(1, msg.connectionInfo.receiveMultiplier):
             return None
         self._since_reply = 0
-        payload = command_for(msg, self.sequence_counter).SerializeToString()
+        joints = self.command.read() if self.command is not None else None
+        payload = command_for(msg, self.sequence_counter, joints).SerializeToString()
         self.sequence_counter = (self.sequence_counter + 1) % _SEQ_MOD
         return payload
 
@@ -135,9 +197,15 @@ def real_time_priority() -> bool:
     return True
 
 
-def serve(sock: socket.socket, out_fd: int, controller_host: str | None, parent_pid: int) -> None:
+def serve(
+    sock: socket.socket,
+    out_fd: int,
+    controller_host: str | None,
+    parent_pid: int,
+    command: CommandSlot | None = None,
+) -> None:
     """Answer and forward datagrams until the parent goes away."""
-    replier = Replier()
+    replier = Replier(command)
     ready = pack_record(time.monotonic_ns(), VERDICT_READY, int(real_time_priority()), ("0.0.0.0", 0), b"")
     pending = collections.deque([ready])
     dropped = 0
@@ -192,13 +260,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("fd", type=int, help="bound UDP socket inherited from the parent")
     parser.add_argument("--controller-host", default=None)
     parser.add_argument("--parent-pid", type=int, required=True)
+    parser.add_argument("--command-fd", type=int, default=None, help="the host's CommandSlot (memfd)")
     args = parser.parse_args(argv)
     # Ctrl-C in the terminal reaches the whole process group: the parent decides when the reply
     # path ends (it terminates us on close), so a capture finishing cleanly keeps answering.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     sock = socket.socket(fileno=args.fd)
     sock.setblocking(True)  # select() says when; the parent's copy may have been non-blocking
-    serve(sock, sys.stdout.fileno(), args.controller_host, args.parent_pid)
+    command = None if args.command_fd is None else CommandSlot(args.command_fd)
+    serve(sock, sys.stdout.fileno(), args.controller_host, args.parent_pid, command)
     return 0
 
 

@@ -1,0 +1,86 @@
+"""Where along the line the robot is commanded, moment by moment: lift, stop, lower, rest.
+
+The command is the line's joint positions at path parameter s (`path.LiftPath`). s moves at
+up to the line's limit rate (every joint within 2.5 % of its maximum speed), with ramps of
+constant acceleration at either end, so the overlay never jumps. `stop(reason)` brakes to rest on
+the line and then lowers: s runs back to 0, the grasp pose the arm rested at, along the path it
+came. The line's end is a stop like any other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dummyarm.identify.path import LiftPath
+
+RAMP_S = 1.0  # time to reach (or leave) the limit rate
+RATE_MARGIN = 0.98  # the commanded rate stays this share below the limit (interpolation between grid poses)
+
+LIFTING, STOPPING, LOWERING, REST = "lifting", "stopping", "lowering", "rest"
+
+
+@dataclass
+class StopRecord:
+    reason: str  # "determined", "force", "joint_range", "workspace", "speed", "session", "line_end", "operator"
+    detail: str
+    s: float  # path parameter when the stop was decided
+    t_s: float  # time since the lift began
+
+
+class Commander:
+    """Advance with `step(dt_s)`; it returns the joint command for now."""
+
+    def __init__(self, path: LiftPath, ramp_s: float = RAMP_S) -> None:
+        self.path = path
+        self.rate_max = path.max_rate_per_s * RATE_MARGIN
+        self.accel = self.rate_max / ramp_s
+        self.s = 0.0
+        self.rate = 0.0  # ds/dt
+        self.t_s = 0.0
+        self.phase = LIFTING
+        self.stopped: StopRecord | None = None
+        self.s_max = 0.0  # the furthest point commanded
+
+    def stop(self, reason: str, detail: str = "") -> None:
+        """Brake and lower; the first stop decides the reason."""
+        if self.stopped is None:
+            self.stopped = StopRecord(reason, detail, self.s, self.t_s)
+        if self.phase == LIFTING:
+            self.phase = STOPPING
+
+    def _toward(self, target_rate: float, dt_s: float) -> None:
+        step = self.accel * dt_s
+        self.rate = min(max(target_rate, self.rate - step), self.rate + step)
+
+    def step(self, dt_s: float) -> np.ndarray:
+        """Move the command on by dt_s seconds; the joint positions to command now."""
+        dt_s = min(max(dt_s, 0.0), 0.1)  # a stalled host never makes the command jump
+        self.t_s += dt_s
+        if self.phase == LIFTING:
+            braking = self.rate**2 / (2.0 * self.accel)
+            if 1.0 - self.s <= braking:  # the line's end: brake so as to stop on it
+                self.stop("line_end", "the whole eq. 3 line was run")
+            else:
+                self._toward(self.rate_max, dt_s)
+        if self.phase == STOPPING:
+            self._toward(0.0, dt_s)
+            if self.rate <= 0.0:
+                self.rate = 0.0
+                self.phase = LOWERING
+        elif self.phase == LOWERING:
+            braking = self.rate**2 / (2.0 * self.accel)
+            if self.s <= braking:
+                self._toward(0.0, dt_s)
+                if self.rate >= 0.0 or self.s <= 0.0:
+                    self.rate, self.s, self.phase = 0.0, 0.0, REST
+            else:
+                self._toward(-self.rate_max, dt_s)
+        self.s = min(max(self.s + self.rate * dt_s, 0.0), 1.0)
+        self.s_max = max(self.s_max, self.s)
+        return self.path.joints_at(self.s)
+
+    @property
+    def done(self) -> bool:
+        return self.phase == REST

@@ -1,0 +1,142 @@
+"""The stop rules of `dummyarm identify`: determined, or any safety limit reached.
+
+Every robot sample is checked, in this order (the first that holds names the stop):
+
+- force: FRI's measured external joint torques mapped to a wrench at the grasp,
+  f = (J^T)^+ tau_ext at the measured joints; the force's magnitude against `max_force_n`;
+- joint_range: the arm's shoulder and elbow flexion, from the online estimate (eq. 29), within
+  `joint_margin_deg` of the safe range in params.toml (only once the estimate knows the shoulder:
+  before that q_h1 cannot be told from the path);
+- workspace: the measured grasp in S outside the box spanned by eq. 3's line plus a margin, or
+  further than `plane_margin_mm` out of S;
+- speed: a measured joint faster than `speed_factor` times its 2.5 % limit (averaged over 0.1 s);
+- session: FRI leaving COMMANDING_ACTIVE, or its quality below GOOD;
+- determined: l_h1's 95 % half-width <= `target_mm` and both lengths determined.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dummyarm.estimate.result import EstimateResult
+from dummyarm.params import HardwareParams
+from dummyarm.robot import kinematics
+from dummyarm.robot.kinematics import TcpTransform
+
+SPEED_WINDOW_S = 0.1
+# Before the elbow has left its rest the path cannot tell l_h1 (the fit may still report a tight
+# interval about a nonsense length), so "determined" also asks for elbow travel and lengths a
+# human arm can have.
+MIN_ELBOW_TRAVEL_MM = 20.0
+L1_PLAUSIBLE_MM = (150.0, 500.0)
+L2_PLAUSIBLE_MM = (100.0, 400.0)
+
+
+@dataclass(frozen=True)
+class StopRules:
+    target_mm: float = 5.0  # l_h1's 95 % half-width that ends the lift
+    l2_target_mm: float = 5.0  # l_h2 counts as determined within this half-width
+    max_force_n: float = 40.0
+    joint_margin_deg: float = 5.0
+    workspace_margin_mm: float = 50.0
+    plane_margin_mm: float = 30.0
+    speed_factor: float = 1.5
+    q1_range_deg: tuple[float, float] = (-10.0, 180.0)
+    q2_range_deg: tuple[float, float] = (0.0, 145.0)
+
+    @classmethod
+    def for_arm(cls, params: HardwareParams, **overrides: float) -> StopRules:
+        """The rules with the shoulder and elbow flexion ranges of params.toml."""
+        ranges = {j.name: tuple(j.range_deg) for j in params.joints}
+        return cls(
+            q1_range_deg=ranges["shoulder_flexion"], q2_range_deg=ranges["elbow_flexion"], **overrides
+        )
+
+
+def grasp_force_n(joints_rad: np.ndarray, external_torque_nm: np.ndarray, tcp: TcpTransform) -> np.ndarray:
+    """The force (3,) at the grasp that the measured external joint torques correspond to (N, base frame)."""
+    jac = kinematics.jacobian(joints_rad, tcp)
+    wrench = np.linalg.lstsq(jac.T, np.asarray(external_torque_nm, float), rcond=None)[0]
+    return wrench[:3]
+
+
+def half_width(ci: tuple[float, float] | None) -> float:
+    return float("inf") if ci is None else (ci[1] - ci[0]) / 2.0
+
+
+def elbow_travel_mm(est: EstimateResult) -> float:
+    """How far the estimated elbow has moved from where it rested (mm)."""
+    elbow = np.asarray(est.elbow_xz_mm, float)
+    return float(np.max(np.linalg.norm(elbow - elbow[0], axis=1))) if elbow.size else 0.0
+
+
+def determined(est: EstimateResult | None, rules: StopRules) -> bool:
+    """l_h1 within +-target_mm and l_h2 within +-l2_target_mm (95 %), the estimator's own flag, and
+    an elbow that has moved and lengths a human arm can have."""
+    if est is None or not est.l1_determined:
+        return False
+    return (
+        half_width(est.l1_ci95_mm) <= rules.target_mm
+        and half_width(est.l2_ci95_mm) <= rules.l2_target_mm
+        and L1_PLAUSIBLE_MM[0] <= est.l1_mm <= L1_PLAUSIBLE_MM[1]
+        and L2_PLAUSIBLE_MM[0] <= est.l2_mm <= L2_PLAUSIBLE_MM[1]
+        and elbow_travel_mm(est) >= MIN_ELBOW_TRAVEL_MM
+    )
+
+
+def joint_range_violation(est: EstimateResult | None, rules: StopRules) -> str | None:
+    """What leaves the safe range at the latest sample of `est`, or None."""
+    if est is None or not est.l1_determined or est.q1_rad.size == 0:
+        return None
+    if not L1_PLAUSIBLE_MM[0] <= est.l1_mm <= L1_PLAUSIBLE_MM[1]:
+        return None  # no shoulder known yet: q_h1 cannot be told
+    m = rules.joint_margin_deg
+    q1, q2 = np.degrees(est.q1_rad[-1]), np.degrees(est.q2_rad[-1])
+    lo1, hi1 = rules.q1_range_deg
+    lo2, hi2 = rules.q2_range_deg
+    # The arm rests on its extension stop, so the low ends are limits only when passed.
+    if q1 > hi1 - m or q1 < lo1 - m:
+        return f"shoulder flexion {q1:.1f} deg (safe range {lo1:g}..{hi1:g} deg, margin {m:g})"
+    if q2 > hi2 - m or q2 < lo2 - m:
+        return f"elbow flexion {q2:.1f} deg (safe range {lo2:g}..{hi2:g} deg, margin {m:g})"
+    return None
+
+
+def workspace_violation(xyz_s_mm: np.ndarray, offset_s_mm: tuple[float, float], rules: StopRules) -> str | None:
+    """The grasp (x, y, z in S, mm) outside the line's box plus margins, or None."""
+    x, y, z = xyz_s_mm
+    m = rules.workspace_margin_mm
+    x_lo, x_hi = sorted((0.0, offset_s_mm[0]))
+    z_lo, z_hi = sorted((0.0, offset_s_mm[1]))
+    if abs(y) > rules.plane_margin_mm:
+        return f"grasp {y:.0f} mm out of the sagittal plane (limit {rules.plane_margin_mm:g})"
+    if not (x_lo - m <= x <= x_hi + m and z_lo - m <= z <= z_hi + m):
+        return f"grasp at x {x:.0f}, z {z:.0f} mm in S, outside the line's box by more than {m:g} mm"
+    return None
+
+
+class SpeedWatch:
+    """Joint speeds over the last SPEED_WINDOW_S of measured joints, against the limit."""
+
+    def __init__(self, limit_rad_s: np.ndarray, factor: float) -> None:
+        self.base = np.asarray(limit_rad_s, float)
+        self.limit = self.base * factor
+        self._history: list[tuple[float, np.ndarray]] = []
+        self.peak_share = 0.0  # the fastest joint seen, as a share of its 2.5 % limit
+
+    def check(self, t_s: float, joints_rad: np.ndarray) -> str | None:
+        self._history.append((t_s, np.asarray(joints_rad, float)))
+        while len(self._history) > 2 and t_s - self._history[1][0] >= SPEED_WINDOW_S:
+            self._history.pop(0)
+        t0, q0 = self._history[0]
+        if t_s - t0 < SPEED_WINDOW_S * 0.9:
+            return None
+        speed = np.abs(joints_rad - q0) / (t_s - t0)
+        ratio = speed / self.limit
+        self.peak_share = max(self.peak_share, float(np.max(speed / self.base)))
+        if np.max(ratio) > 1.0:
+            j = int(np.argmax(ratio))
+            return f"joint A{j + 1} at {np.degrees(speed[j]):.2f} deg/s, over {np.degrees(self.limit[j]):.2f}"
+        return None

@@ -1,0 +1,290 @@
+"""The identification loop: lift over FRI, estimate every sample, stop once determined, lower.
+
+`identify()` takes an opened commanding FRI stream (`FriStream(commanding=True)`, possibly
+wrapped by the twin) and the dummy's link, and records both with `dummyarm.capture.record`
+exactly as `capture` does. The robot stream is handed to record() through `_Tee`, which passes
+every pose together with its FRI message to this loop as well. Per robot sample the loop tracks
+the session, feeds the grasp pose in S to the online estimator, checks the stop rules
+(`limits`), advances the command (`commander`) and writes it to the reply process.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dummyarm.capture.record import CaptureConfig, CaptureResult, record
+from dummyarm.errors import DummyarmError
+from dummyarm.estimate.online import OnlineEstimator
+from dummyarm.estimate.result import EstimateResult
+from dummyarm.identify import limits
+from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
+from dummyarm.identify.path import LiftPath, plan
+from dummyarm.identify.result import Outcome
+from dummyarm.robot import fri_pb2
+from dummyarm.robot.fri_messages import Quality, SessionState
+from dummyarm.robot.kinematics import TcpTransform
+from dummyarm.sagittal import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
+from dummyarm.streams import RawRecord, RobotSample, RobotStream
+from dummyarm.twin.motion import SPEED_FRACTION
+
+REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends
+REPLAN_TOLERANCE_RAD = 1e-3  # the robot's held position moved: plan the line again
+COMMANDING = (SessionState.COMMANDING_WAIT, SessionState.COMMANDING_ACTIVE)
+
+
+@dataclass
+class IdentifyConfig:
+    rules: limits.StopRules = field(default_factory=limits.StopRules)
+    speed_fraction: float = SPEED_FRACTION
+    tcp: TcpTransform = field(default_factory=TcpTransform)
+    forearm_axis: tuple[float, float, float] = DEFAULT_FOREARM_AXIS
+    estimate_every: int = 10  # samples between full estimates (the update itself runs every sample)
+    capture: CaptureConfig = field(default_factory=CaptureConfig)
+    wait_s: float = 60.0  # how long to wait for the robot application to start commanding
+    silence_s: float = 2.0  # no robot sample for this long while commanding: the link is lost
+    on_processed: Callable[[int], None] | None = None  # the twin's lock-step: sequenceCounter handled
+    on_status: Callable[[dict[str, Any]], None] | None = None
+    view: Any = None  # identify.view.IdentifyView, or None
+
+
+class _Tee(RobotStream):
+    """The robot stream record() reads; every pose also goes to the loop with its FRI message."""
+
+    def __init__(self, inner: RobotStream, out: queue.SimpleQueue) -> None:
+        super().__init__()
+        self.inner, self.stats, self._out = inner, inner.stats, out
+        self._last: bytes | None = None
+        inner.raw_tap = self._raw
+
+    def _raw(self, r: RawRecord) -> None:
+        self._last = r.data if r.ok else None
+        self._tap(r)
+
+    def _recv_internal(self, timeout: float | None) -> RobotSample | None:
+        sample = self.inner.recv(timeout)
+        if sample is not None and self._last is not None:
+            self._out.put((sample, self._last))
+        return sample
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def close(self) -> None:
+        super().close()  # the inner stream belongs to the caller
+
+
+class _Loop:
+    """The loop's state between samples."""
+
+    def __init__(self, robot: Any, cfg: IdentifyConfig) -> None:
+        self.robot, self.cfg, self.rules = robot, cfg, cfg.rules
+        self.path: LiftPath | None = None
+        self.commander: Commander | None = None
+        self.estimator = OnlineEstimator("fit", every=cfg.estimate_every)
+        self.estimate: EstimateResult | None = None
+        self.speed: limits.SpeedWatch | None = None
+        self.state = SessionState.IDLE
+        self.quality = Quality.POOR
+        self.t_lift0_ns: int | None = None
+        self.t_last_ns: int | None = None
+        self.psi_prev: float | None = None
+        self.psi0: float | None = None
+        self.psi_at_stop: float | None = None
+        self.peak_force_n = 0.0
+        self.force_at_stop_n: float | None = None
+        self.lowered = False
+        self.rest_since_ns: int | None = None
+        self.t_stop_ns: int | None = None
+        self.t_rest_ns: int | None = None
+
+    # --- one sample ------------------------------------------------------------------------------
+
+    def handle(self, sample: RobotSample, data: bytes) -> None:
+        msg = fri_pb2.FRIMonitoringMessage.FromString(data)
+        info = msg.connectionInfo
+        was_active = self.state == SessionState.COMMANDING_ACTIVE
+        self.state, self.quality = info.sessionState, info.quality
+        ipo = np.array(msg.ipoData.jointPosition.value, float)
+        if self.commander is None:
+            self._before_lift(ipo, sample)
+        if self.commander is not None:
+            self._during_lift(sample, msg, was_active)
+        if self.cfg.on_processed is not None:
+            self.cfg.on_processed(msg.header.sequenceCounter)
+
+    def _before_lift(self, ipo: np.ndarray, sample: RobotSample) -> None:
+        start = ipo if ipo.shape == (7,) else sample.joints_rad
+        if self.path is None or np.max(np.abs(self.path.joints_rad[0] - start)) > REPLAN_TOLERANCE_RAD:
+            self.path = plan(start, self.cfg.tcp, self.cfg.forearm_axis, self.cfg.speed_fraction)
+        if self.state in COMMANDING:
+            self.robot.command_joints(self.path.joints_rad[0])
+        if self.state == SessionState.COMMANDING_ACTIVE:
+            self.commander = Commander(self.path)
+            self.speed = limits.SpeedWatch(self.path.speed_limit_rad_s, self.rules.speed_factor)
+            self.t_lift0_ns = self.t_last_ns = sample.t_robot_ns
+
+    def _during_lift(self, sample: RobotSample, msg: fri_pb2.FRIMonitoringMessage, was_active: bool) -> None:
+        cmd = self.commander
+        assert cmd is not None and self.path is not None and self.speed is not None
+        t_ns = sample.t_robot_ns
+        dt_s = (t_ns - self.t_last_ns) * 1e-9
+        self.t_last_ns = t_ns
+        t_s = (t_ns - self.t_lift0_ns) * 1e-9
+        xyz = points_in_plane(self.path.frame, sample.position_m[None, :])[0]
+        x, z, psi = (float(v[0]) for v in grasp_path(self.path.frame, sample.position_m[None], sample.quaternion_wxyz[None]))
+        if self.psi_prev is not None:  # one sample at a time: unwrap against the last one
+            psi += 2 * math.pi * round((self.psi_prev - psi) / (2 * math.pi))
+        self.psi_prev = psi
+        if self.psi0 is None:
+            self.psi0 = psi
+        tau = np.array(msg.monitorData.externalTorque.value, float)
+        force = float(np.linalg.norm(limits.grasp_force_n(sample.joints_rad, tau, self.cfg.tcp))) if tau.shape == (7,) else 0.0
+        self.peak_force_n = max(self.peak_force_n, force)
+        if cmd.phase == LIFTING:
+            new = self.estimator.update(t_s, x, z, psi)
+            if new is not None:
+                self.estimate = new
+                if self.cfg.view is not None:
+                    self.cfg.view.estimate(t_s, new, self.rules.target_mm)
+            reason = self._check(force, xyz, t_s, sample.joints_rad, was_active)
+            if reason is not None:
+                cmd.stop(*reason)
+                self.t_stop_ns, self.psi_at_stop, self.force_at_stop_n = t_ns, psi, force
+                self._final_estimate()
+        elif self.state != SessionState.COMMANDING_ACTIVE and cmd.phase in (STOPPING, LOWERING):
+            raise _SessionLost(self._session_lost(was_active) or "")
+        if self.state != SessionState.COMMANDING_ACTIVE:
+            return  # the robot no longer listens: nothing to command
+        q = cmd.step(dt_s)
+        self.robot.command_joints(q)
+        if self.cfg.view is not None:
+            self.cfg.view.sample(t_s, x, z, cmd.phase)
+        if cmd.done and self.t_rest_ns is None:
+            self.t_rest_ns, self.lowered = t_ns, True
+        if self.cfg.on_status is not None:
+            self.cfg.on_status(self.status(t_s, force))
+
+    def _session_lost(self, was_active: bool) -> str | None:
+        if self.state != SessionState.COMMANDING_ACTIVE:
+            return f"the FRI session left COMMANDING_ACTIVE (now {SessionState(self.state).name})"
+        if self.quality < Quality.GOOD:
+            return f"FRI connection quality fell to {Quality(self.quality).name}"
+        return None
+
+    def _check(
+        self, force_n: float, xyz_s_mm: np.ndarray, t_s: float, joints: np.ndarray, was_active: bool
+    ) -> tuple[str, str] | None:
+        rules = self.rules
+        if force_n > rules.max_force_n:
+            return "force", f"{force_n:.1f} N at the grasp (limit {rules.max_force_n:g} N)"
+        detail = limits.joint_range_violation(self.estimate, rules)
+        if detail:
+            return "joint_range", detail
+        detail = limits.workspace_violation(xyz_s_mm, self.path.offset_s_mm, rules)
+        if detail:
+            return "workspace", detail
+        detail = self.speed.check(t_s, joints)
+        if detail:
+            return "speed", detail
+        detail = self._session_lost(was_active)
+        if detail:
+            return "session", detail
+        if limits.determined(self.estimate, rules):
+            half = limits.half_width(self.estimate.l1_ci95_mm)
+            return "determined", f"l_h1 95 % half-width {half:.2f} mm <= {rules.target_mm:g} mm"
+        return None
+
+    def _final_estimate(self) -> None:
+        try:
+            self.estimate = self.estimator.estimate()
+        except DummyarmError:
+            pass  # too little path for any estimate: the last one (or none) stands
+
+    def status(self, t_s: float, force_n: float) -> dict[str, Any]:
+        est, cmd = self.estimate, self.commander
+        return {
+            "t_s": t_s,
+            "phase": cmd.phase if cmd else "waiting",
+            "lift_deg": self.path.lift_deg(cmd.s) if cmd and self.path else 0.0,
+            "l1_mm": None if est is None else est.l1_mm,
+            "l1_halfwidth_mm": None if est is None else limits.half_width(est.l1_ci95_mm),
+            "l2_mm": None if est is None else est.l2_mm,
+            "force_n": force_n,
+        }
+
+
+class _SessionLost(DummyarmError):
+    pass
+
+
+def identify(robot: Any, dummy: Any, out_dir: Path, cfg: IdentifyConfig, stop: threading.Event) -> Outcome:
+    """Run one identification; `stop` set by the operator (Ctrl-C) stops and lowers.
+
+    `robot` is a commanding FRI stream (it has `command_joints`); both streams stay open.
+    """
+    items: queue.SimpleQueue = queue.SimpleQueue()
+    tee = _Tee(robot, items)
+    record_stop = threading.Event()
+    captured: dict[str, Any] = {}
+
+    def capture() -> None:
+        try:
+            captured["result"] = record(dummy, tee, out_dir, cfg.capture, stop=record_stop)
+        except BaseException as e:  # reported by the caller once the arm is down
+            captured["error"] = e
+            stop.set()
+
+    thread = threading.Thread(target=capture, name="identify-capture", daemon=True)
+    thread.start()
+    loop = _Loop(robot, cfg)
+    problem: str | None = None
+    wall0 = time.monotonic()
+    last_sample = time.monotonic()
+    try:
+        while True:
+            try:
+                sample, data = items.get(timeout=0.1)
+            except queue.Empty:
+                if "error" in captured:
+                    problem = f"recording failed: {captured['error']}"
+                    break
+                idle = time.monotonic() - last_sample
+                if loop.commander is None and time.monotonic() - wall0 > cfg.wait_s:
+                    problem = f"the robot application did not start commanding within {cfg.wait_s:g} s"
+                    break
+                if loop.commander is not None and idle > cfg.silence_s:
+                    problem = f"no FRI message for {idle:.1f} s: the robot link is lost"
+                    break
+                continue
+            last_sample = time.monotonic()
+            if stop.is_set() and loop.commander is not None:
+                loop.commander.stop("operator", "stopped by the operator (Ctrl-C or SIGTERM)")
+                if loop.t_stop_ns is None:
+                    loop.t_stop_ns, loop.psi_at_stop = sample.t_robot_ns, loop.psi_prev
+                    loop._final_estimate()
+            elif stop.is_set():
+                problem = "stopped by the operator before the lift began"
+                break
+            try:
+                loop.handle(sample, data)
+            except _SessionLost as e:
+                problem = f"{e}; the arm could not be lowered: the robot holds its last commanded position"
+                break
+            if loop.t_rest_ns is not None and sample.t_robot_ns - loop.t_rest_ns >= REST_HOLD_S * 1e9:
+                break
+    finally:
+        record_stop.set()
+        thread.join(timeout=30.0)
+    if "error" in captured:
+        raise DummyarmError(f"identify: {captured['error']}")
+    capture_result: CaptureResult = captured["result"]
+    return Outcome.of(loop, cfg, out_dir, problem, capture_result)

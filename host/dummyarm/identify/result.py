@@ -1,0 +1,109 @@
+"""What `dummyarm identify` reports: the estimate at the stop, why it stopped, the lift and time used.
+
+Saved as identify.json in the session directory (the schema is in docs/identify.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dummyarm.capture.record import CaptureResult
+from dummyarm.identify import limits
+from dummyarm.identify.commander import RAMP_S
+
+RESULT_NAME = "identify.json"
+
+
+@dataclass
+class Outcome:
+    doc: dict[str, Any]
+    out_dir: Path
+    capture: CaptureResult
+
+    @property
+    def reason(self) -> str | None:
+        return self.doc["stop"]["reason"]
+
+    @classmethod
+    def of(cls, loop: Any, cfg: Any, out_dir: Path, problem: str | None, capture: CaptureResult) -> Outcome:
+        cmd, path, est = loop.commander, loop.path, loop.estimate
+        stop = cmd.stopped if cmd is not None else None
+        line_s = path.line_duration_s(RAMP_S) if path is not None else None
+        turn = None
+        if loop.psi_at_stop is not None and loop.psi0 is not None:
+            turn = math.degrees(loop.psi_at_stop - loop.psi0)
+        lowering_s = None
+        if loop.t_rest_ns is not None and loop.t_stop_ns is not None:
+            lowering_s = (loop.t_rest_ns - loop.t_stop_ns) * 1e-9
+        doc: dict[str, Any] = {
+            "stop": {
+                "reason": None if stop is None else stop.reason,
+                "detail": problem if stop is None else stop.detail,
+                "time_s": None if stop is None else stop.t_s,
+                "commanded_lift_deg": None if stop is None or path is None else path.lift_deg(stop.s),
+                "measured_forearm_turn_deg": turn,
+                "elbow_arc_deg": None if est is None else est.diagnostics.get("elbow_arc_deg"),
+                "force_n": loop.force_at_stop_n,
+            },
+            "full_line": {
+                "lift_deg": None if path is None else path.lift_deg(1.0),
+                "time_s": line_s,
+            },
+            "determined": limits.determined(est, cfg.rules),
+            "target_mm": cfg.rules.target_mm,
+            "estimate": None if est is None else est.to_json(),
+            "lowered": bool(loop.lowered),
+            "lowering_time_s": lowering_s,
+            "problem": problem,
+            "peak_force_n": loop.peak_force_n,
+            "peak_joint_speed_share": None if loop.speed is None else loop.speed.peak_share,
+            "speed_fraction": cfg.speed_fraction,
+            "sagittal": None if path is None else path.frame.to_json(),
+            "rules": {k: getattr(cfg.rules, k) for k in cfg.rules.__dataclass_fields__},
+            "session_ended_cleanly": capture.ended_cleanly,
+        }
+        (out_dir / RESULT_NAME).write_text(json.dumps(doc, indent=1, default=_jsonable), encoding="utf-8")
+        return cls(doc, out_dir, capture)
+
+    def summary(self) -> str:
+        """Lines for the terminal."""
+        d, st = self.doc, self.doc["stop"]
+        lines = []
+        if st["reason"] is None:
+            lines.append(f"identify: no lift ({st['detail']})")
+        else:
+            lines.append(
+                f"stopped: {st['reason']} ({st['detail']}) after {st['time_s']:.1f} s and "
+                f"{st['commanded_lift_deg']:.1f} deg of the line's {d['full_line']['lift_deg']:.0f} deg "
+                f"(the whole line takes {d['full_line']['time_s']:.1f} s)"
+            )
+        est = d["estimate"]
+        if est is not None:
+            ci1, ci2 = est["l1_ci95_mm"] or [None, None], est["l2_ci95_mm"] or [None, None]
+            lines.append(
+                f"l_h1 {_num(est['l1_mm'])} mm [{_num(ci1[0])}, {_num(ci1[1])}], "
+                f"l_h2 {_num(est['l2_mm'])} mm [{_num(ci2[0])}, {_num(ci2[1])}] (95 %); "
+                f"{'determined' if d['determined'] else 'NOT determined'}"
+            )
+        lines.append(
+            "lowered to rest" + (f" in {d['lowering_time_s']:.1f} s" if d["lowering_time_s"] is not None else "")
+            if d["lowered"]
+            else f"NOT lowered: {d['problem']}"
+        )
+        return "\n".join(lines)
+
+
+def _num(v: float | None) -> str:
+    return "-" if v is None else f"{v:.1f}"
+
+
+def _jsonable(v: Any) -> Any:
+    if hasattr(v, "tolist"):
+        return v.tolist()
+    if isinstance(v, tuple):
+        return list(v)
+    raise TypeError(f"not JSON: {type(v).__name__}")

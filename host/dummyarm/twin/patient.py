@@ -1,0 +1,45 @@
+"""An active patient for the twin: an elbow torque that resists or helps the robot's lift.
+
+The paper assumes a passive arm (tau_h = 0, Sec. II-A) and warns that a resisting subject breaks
+the method (Sec. V); its robot limits force for that case. `resist:NM` and `help:NM` apply NM
+about the dummy's elbow flexion axis against or with flexion, ramped in over `RAMP_S` once the
+lift starts (a person tensing up), so `dummyarm identify` can be seen to stop on force.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from dummyarm.errors import DummyarmError
+
+RAMP_S = 2.0
+KINDS = ("resist", "help")
+
+
+@dataclass(frozen=True)
+class ActivePatient:
+    kind: str
+    torque_nm: float
+
+    @classmethod
+    def parse(cls, text: str) -> ActivePatient:
+        """`resist:NM` or `help:NM`, NM a torque in 0..20 Nm."""
+        kind, _, value = text.partition(":")
+        try:
+            torque = float(value)
+        except ValueError:
+            torque = float("nan")
+        if kind not in KINDS or not 0.0 <= torque <= 20.0:
+            raise DummyarmError(f"--active-patient takes resist:NM or help:NM with NM in 0..20; got {text!r}")
+        return cls(kind, torque)
+
+    def elbow_torque_nm(self, t_since_lift_s: float | None) -> float:
+        """The torque about elbow flexion (positive flexes) at this time since the lift began."""
+        if t_since_lift_s is None or t_since_lift_s <= 0.0:
+            return 0.0
+        share = min(t_since_lift_s / RAMP_S, 1.0)
+        sign = -1.0 if self.kind == "resist" else 1.0
+        return sign * share * self.torque_nm
+
+    def describe(self) -> str:
+        return f"{self.kind}:{self.torque_nm:g} Nm at the elbow"

@@ -1,0 +1,180 @@
+"""`dummyarm identify`: lift the arm over FRI, estimate online, stop once determined, lower."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from dummyarm.errors import DummyarmError
+
+# The lock-step twin hands every FRI message through four threads; at Python's default 5 ms
+# switch interval each hand-over can wait that long for the GIL.
+TWIN_SWITCH_INTERVAL_S = 2e-4
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "identify", help="lift the arm over FRI, estimate online, stop once it is determined, lower"
+    )
+    link = p.add_mutually_exclusive_group(required=True)
+    link.add_argument("--fri", metavar="[HOST:]PORT", help="the FRI client's UDP port (the robot sends here)")
+    link.add_argument("--twin", action="store_true", help="run against the twin (FRI over UDP, dummy on a pty)")
+    p.add_argument("--serial", metavar="PORT", help="the dummy's serial port (ground truth; recorded)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="session directory to create")
+    p.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
+    p.add_argument("--target-mm", type=float, default=5.0, help="stop at this 95 %% half-width of l_h1 (mm)")
+    p.add_argument("--max-force", type=float, default=40.0, metavar="N", help="force limit at the grasp (N)")
+    p.add_argument(
+        "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum (0.025)"
+    )
+    p.add_argument("--tcp", metavar="X,Y,Z", help="flange-to-TCP offset in mm (default 0,0,150)")
+    p.add_argument("--forearm-axis", default="1,0,0", metavar="X,Y,Z", help="TCP axis along the forearm")
+    p.add_argument("--view", choices=("spawn", "serve"), help="live rerun viewer")
+    p.add_argument("--no-rrd", action="store_true", help="skip the rerun recordings")
+    p.add_argument("--params", metavar="FILE", help="hardware parameter file (default hardware/params.toml)")
+    twin = p.add_argument_group("with --twin")
+    twin.add_argument("--l1", type=float, default=300.0, metavar="MM", help="the twin's humerus l_h1")
+    twin.add_argument("--l2", type=float, default=200.0, metavar="MM", help="the twin's grasp distance l_h2")
+    twin.add_argument("--seed", type=int, default=0)
+    twin.add_argument("--fri-period-ms", type=int, default=10)
+    twin.add_argument(
+        "--active-patient", metavar="resist:NM|help:NM", help="the twin's arm resists or helps at the elbow"
+    )
+    p.set_defaults(func=cmd_identify)
+
+
+@contextlib.contextmanager
+def _stop_on_signals(stop: threading.Event) -> Iterator[None]:
+    """Ctrl-C and SIGTERM ask for a controlled stop and lowering; the session stays readable."""
+
+    def handler(signum: int, _frame: Any) -> None:
+        stop.set()
+        print(f"\n{signal.Signals(signum).name}: stopping and lowering the arm", file=sys.stderr, flush=True)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _status_printer() -> Any:
+    tty = sys.stderr.isatty()
+    shown = {"t": -math.inf, "phase": None}
+
+    def show(st: dict[str, Any]) -> None:
+        if st["t_s"] - shown["t"] < 0.5 and st["phase"] == shown["phase"]:
+            return
+        shown["t"], shown["phase"] = st["t_s"], st["phase"]
+        l1 = "-" if st["l1_mm"] is None else f"{st['l1_mm']:.1f} ± {st['l1_halfwidth_mm']:.1f}"
+        l2 = "-" if st["l2_mm"] is None else f"{st['l2_mm']:.1f}"
+        line = (
+            f"{st['t_s']:6.1f} s  {st['phase']:<9} lift {st['lift_deg']:5.1f} deg  "
+            f"l_h1 {l1} mm  l_h2 {l2} mm  force {st['force_n']:5.1f} N"
+        )
+        print(line.ljust(100) if tty else line, end="\r" if tty else "\n", file=sys.stderr, flush=True)
+
+    return show
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from dummyarm.capture.cli import _forearm_axis, _fri_address, _vector
+    from dummyarm.capture.record import CaptureConfig, prepare_out_dir
+    from dummyarm.identify.limits import StopRules
+    from dummyarm.identify.loop import IdentifyConfig
+    from dummyarm.params import load as load_params
+    from dummyarm.robot.kinematics import TcpTransform
+    from dummyarm.twin.motion import check_speed_fraction
+    from dummyarm.twin.patient import ActivePatient
+
+    # every option is checked before a port or a directory is opened
+    if not 0.0 < args.target_mm <= 50.0:
+        raise DummyarmError(f"--target-mm must be in (0, 50]; got {args.target_mm:g}")
+    if not 0.0 < args.max_force <= 150.0:
+        raise DummyarmError(f"--max-force must be in (0, 150] N; got {args.max_force:g}")
+    check_speed_fraction(args.speed_fraction)
+    forearm_axis = _forearm_axis(args.forearm_axis)
+    tcp = TcpTransform(tuple(v / 1000.0 for v in _vector(args.tcp, "--tcp"))) if args.tcp else TcpTransform()
+    patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
+    if args.twin and (args.serial or args.tcp):
+        raise DummyarmError("--twin brings its own dummy and gripper: leave out --serial and --tcp")
+    if not args.twin and patient is not None:
+        raise DummyarmError("--active-patient is a property of the twin's arm; use it with --twin")
+    address = None if args.twin else _fri_address(args.fri)
+    params = load_params(args.params)
+    out = prepare_out_dir(args.out, force=args.force, create=False)
+    rules = StopRules.for_arm(params, target_mm=args.target_mm, max_force_n=args.max_force)
+    out = prepare_out_dir(out, force=args.force)  # from here on the directory is ours
+    view = None
+    if args.view or not args.no_rrd:
+        from dummyarm.identify.view import IdentifyView
+
+        view = IdentifyView(None if args.no_rrd else out / "identify.rrd", args.view)
+    icfg = IdentifyConfig(
+        rules=rules,
+        speed_fraction=args.speed_fraction,
+        tcp=tcp,
+        forearm_axis=forearm_axis,
+        capture=CaptureConfig(params=params, forearm_axis=forearm_axis, write_rrd=not args.no_rrd),
+        on_status=_status_printer(),
+        view=view,
+    )
+    stop = threading.Event()
+    with _stop_on_signals(stop):
+        if args.twin:
+            outcome = _run_twin(args, icfg, patient, stop)
+        else:
+            outcome = _run_bench(args, address, icfg, stop)
+    if view is not None:
+        view.close()
+    print(file=sys.stderr)
+    print(outcome.summary())
+    print(f"{outcome.out_dir}: session.mcap, identify.json")
+    return 0 if outcome.doc["lowered"] and outcome.capture.ended_cleanly else 1
+
+
+def _run_twin(args: argparse.Namespace, icfg: Any, patient: Any, stop: threading.Event) -> Any:
+    from dummyarm.identify.twin import TwinConfig, run_twin
+    from dummyarm.twin.bench import BenchOptions
+
+    cfg = TwinConfig(
+        l1_mm=args.l1,
+        l2_mm=args.l2,
+        bench=BenchOptions(fri_send_period_ms=args.fri_period_ms, seed=args.seed),
+        speed_fraction=max(args.speed_fraction, 0.025),
+        patient=patient,
+    )
+    cfg.bench.validate()
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(TWIN_SWITCH_INTERVAL_S)
+    try:
+        outcome, truth = run_twin(cfg, args.out, icfg, stop, force=True)
+    finally:
+        sys.setswitchinterval(previous)
+    (args.out / "truth.json").write_text(json.dumps(truth), encoding="utf-8")
+    return outcome
+
+
+def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, stop: threading.Event) -> Any:
+    from dummyarm.identify.loop import identify
+    from dummyarm.robot.fri_client import FriStream
+    from dummyarm.streams import open_dummy
+
+    if not args.serial:
+        raise DummyarmError("--serial PORT is needed: the session records the dummy (its sensors are the truth)")
+    host, port = address
+    with contextlib.ExitStack() as stack:
+        dummy = stack.enter_context(open_dummy("serial", port=args.serial))
+        robot = stack.enter_context(FriStream(port=port, host=host, tcp=icfg.tcp, commanding=True))
+        icfg.capture.robot_config = {"link": "fri", "listen": [host, port], "tcp_mm": args.tcp, "commanding": True}
+        print(f"identify: FRI on {host}:{port}; start the robot application (Ctrl-C stops and lowers)", file=sys.stderr)
+        return identify(robot, dummy, args.out, icfg, stop)

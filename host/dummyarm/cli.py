@@ -18,6 +18,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "dummyarm.hardware.cli",
     "dummyarm.twin.cli",
     "dummyarm.reproduce.cli",
+    "dummyarm.identify.cli",
 )
 
 

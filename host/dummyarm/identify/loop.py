@@ -47,7 +47,7 @@ class IdentifyConfig:
     speed_fraction: float = SPEED_FRACTION
     tcp: TcpTransform = field(default_factory=TcpTransform)
     forearm_axis: tuple[float, float, float] = DEFAULT_FOREARM_AXIS
-    estimate_every: int = 10  # samples between full estimates (the update itself runs every sample)
+    estimate_every: int = 25  # samples between full estimates (the update itself runs every sample)
     capture: CaptureConfig = field(default_factory=CaptureConfig)
     wait_s: float = 60.0  # how long to wait for the robot application to start commanding
     silence_s: float = 2.0  # no robot sample for this long while commanding: the link is lost

@@ -107,12 +107,13 @@ def _application(bench: HoldBench, twin: Twin, patient: ActivePatient | None, er
 
     fri = bench.fri
     lift_start: list[float] = []
-    elbow = int(twin.dummy_dof[[j.name for j in twin.params.joints].index("elbow_flexion")])
+    names = [j.name for j in twin.params.joints]
+    flexion = [int(twin.dummy_dof[names.index(n)]) for n in ("shoulder_flexion", "elbow_flexion")]
 
     def each(t: Twin) -> None:
         if patient is not None:
             t_lift = t.time_s - lift_start[0] if lift_start else None
-            t.data.qfrc_applied[elbow] = patient.elbow_torque_nm(t_lift)
+            t.data.qfrc_applied[flexion] = patient.flexion_torque_nm(t_lift)
         bench.follow_command(t.model.opt.timestep)
         bench.step(t)
         if not lift_start and fri.session_state == SessionState.COMMANDING_ACTIVE:

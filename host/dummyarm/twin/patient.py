@@ -1,9 +1,12 @@
-"""An active patient for the twin: an elbow torque that resists or helps the robot's lift.
+"""An active patient for the twin: joint torques that resist or help the robot's lift.
 
 The paper assumes a passive arm (tau_h = 0, Sec. II-A) and warns that a resisting subject breaks
 the method (Sec. V); its robot limits force for that case. `resist:NM` and `help:NM` apply NM
-about the dummy's elbow flexion axis against or with flexion, ramped in over `RAMP_S` once the
-lift starts (a person tensing up), so `dummyarm identify` can be seen to stop on force.
+about the dummy's elbow flexion axis against or with flexion, and the same about the shoulder's,
+ramped in over `RAMP_S` once the lift starts (a person tensing up and holding the arm down).
+An elbow torque alone only stiffens the arm, which the robot then lifts about the shoulder with
+less force than the passive forearm needs (the twin shows it, and identify stops on workspace);
+holding at the shoulder too is what loads the grasp, so `dummyarm identify` stops on force.
 """
 
 from __future__ import annotations
@@ -33,8 +36,8 @@ class ActivePatient:
             raise DummyarmError(f"--active-patient takes resist:NM or help:NM with NM in 0..20; got {text!r}")
         return cls(kind, torque)
 
-    def elbow_torque_nm(self, t_since_lift_s: float | None) -> float:
-        """The torque about elbow flexion (positive flexes) at this time since the lift began."""
+    def flexion_torque_nm(self, t_since_lift_s: float | None) -> float:
+        """The torque about shoulder and elbow flexion (positive flexes) at this time since the lift began."""
         if t_since_lift_s is None or t_since_lift_s <= 0.0:
             return 0.0
         share = min(t_since_lift_s / RAMP_S, 1.0)
@@ -42,4 +45,4 @@ class ActivePatient:
         return sign * share * self.torque_nm
 
     def describe(self) -> str:
-        return f"{self.kind}:{self.torque_nm:g} Nm at the elbow"
+        return f"{self.kind}:{self.torque_nm:g} Nm at the shoulder and the elbow"

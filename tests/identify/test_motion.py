@@ -1,0 +1,95 @@
+"""The host's motion: IK against FK, the eq. 3 line in joint space, the commander's speed and lowering."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dummyarm.errors import DummyarmError
+from dummyarm.identify import ik
+from dummyarm.identify import path as lift
+from dummyarm.identify.commander import LOWERING, REST, Commander
+from dummyarm.robot import kinematics
+from dummyarm.twin.motion import x_r_offset_m
+from scipy.spatial.transform import Rotation
+
+# A grasp posture from which the LBR reaches the whole line (the twin's identify placement, 300/200).
+GRASP_Q = np.radians([-99.0, 40.0, 10.0, -102.0, 12.0, 36.0, -99.0])
+
+
+@pytest.fixture(scope="module")
+def grasp_q():
+    from dummyarm import params as hw
+    from dummyarm.identify.twin import SHOULDER_XY_M
+    from dummyarm.twin.sim import Twin
+
+    return Twin(hw.load().with_lengths(300.0, 200.0), shoulder_xy_m=SHOULDER_XY_M).robot_q
+
+
+@pytest.fixture(scope="module")
+def line(grasp_q):
+    return lift.plan(grasp_q, grid_points=101)
+
+
+def test_ik_reaches_poses_that_fk_made_and_keeps_the_posture():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q_true = GRASP_Q + rng.uniform(-0.3, 0.3, 7)
+        target = kinematics.tcp_pose(q_true)
+        q = ik.solve(target, GRASP_Q, GRASP_Q)
+        err = ik.pose_error(kinematics.tcp_pose(q), target)
+        assert np.max(np.abs(err)) < 1e-6
+    # the same pose from the posture itself: the null-space term leaves the posture alone
+    q = ik.solve(kinematics.tcp_pose(GRASP_Q), GRASP_Q, GRASP_Q)
+    assert np.allclose(q, GRASP_Q, atol=1e-9)
+
+
+def test_ik_refuses_an_unreachable_pose_with_a_clear_error():
+    target = kinematics.tcp_pose(GRASP_Q)
+    target[:3, 3] = [2.0, 0.0, 0.5]  # beyond the 0.8 m arm
+    with pytest.raises(DummyarmError, match="cannot reach"):
+        ik.solve(target, GRASP_Q, GRASP_Q)
+
+
+def test_joint_line_is_eq3_in_the_sagittal_plane(grasp_q, line):
+    start = kinematics.tcp_pose(grasp_q)
+    dx, dz, dpsi = x_r_offset_m()
+    frame = line.frame
+    for s, q in zip(line.s, line.joints_rad, strict=True):
+        pose = kinematics.tcp_pose(q)
+        d = pose[:3, 3] - start[:3, 3]
+        # towards the elbow (-x of S) and up, l_h0 (cos q_hf + 1), l_h0 (sin q_hf + 1) at the end
+        assert np.allclose(frame.rotation @ d, s * np.array([-dx, 0.0, dz]), atol=1e-6)
+        turn = Rotation.from_matrix(pose[:3, :3] @ start[:3, :3].T).as_rotvec()
+        assert np.allclose(turn, s * dpsi * np.cross(frame.x_hat, frame.z_hat), atol=1e-6)
+    assert np.all(np.abs(line.joints_rad) < kinematics.JOINT_LIMITS_RAD - ik.JOINT_LIMIT_MARGIN_RAD)
+
+
+def test_commander_keeps_every_joint_within_its_limit_and_lowers_along_the_line(line):
+    cmd = Commander(line)
+    dt = 0.01
+    previous = cmd.step(dt)
+    peak = 0.0
+    for _ in range(int(3.0 / dt)):  # lift for 3 s
+        q = cmd.step(dt)
+        peak = max(peak, float(np.max(np.abs(q - previous) / dt / line.speed_limit_rad_s)))
+        previous = q
+    s_stop = cmd.s
+    cmd.stop("operator")
+    seen_lowering = False
+    while not cmd.done:
+        q = cmd.step(dt)
+        peak = max(peak, float(np.max(np.abs(q - previous) / dt / line.speed_limit_rad_s)))
+        previous = q
+        seen_lowering |= cmd.phase == LOWERING
+        assert cmd.s <= s_stop + 0.01  # braking goes on a little, never far
+    assert seen_lowering and cmd.phase == REST
+    assert peak <= 1.0 + 1e-6  # joint speed never above 2.5 % of its maximum
+    assert np.allclose(q, line.joints_rad[0])  # back at the grasp
+    assert cmd.stopped.reason == "operator"
+
+
+def test_the_line_end_is_a_stop(line):
+    cmd = Commander(line)
+    while not cmd.done:
+        cmd.step(0.05)
+    assert cmd.stopped.reason == "line_end" and cmd.s_max == pytest.approx(1.0, abs=1e-3)

@@ -5,8 +5,8 @@ Every robot sample is checked, in this order (the first that holds names the sto
 - force: FRI's measured external joint torques mapped to a wrench at the grasp,
   f = (J^T)^+ tau_ext at the measured joints; the force's magnitude against `max_force_n`;
 - joint_range: the arm's shoulder and elbow flexion, from the online estimate (eq. 29), within
-  `joint_margin_deg` of the safe range in params.toml (only once the estimate knows the shoulder:
-  before that q_h1 cannot be told from the path);
+  `joint_margin_deg` of the safe range in params.toml (only once the estimate knows the shoulder,
+  l_h1 within +-20 mm and the elbow moved: before that q_h1 cannot be told from the path);
 - workspace: the measured grasp in S outside the box spanned by eq. 3's line plus a margin, or
   further than `plane_margin_mm` out of S;
 - speed: a measured joint faster than `speed_factor` times its 2.5 % limit (averaged over 0.1 s);
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dummyarm.estimate.result import EstimateResult
+from dummyarm.identify.online import Snapshot
 from dummyarm.params import HardwareParams
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import TcpTransform
@@ -62,38 +62,30 @@ def grasp_force_n(joints_rad: np.ndarray, external_torque_nm: np.ndarray, tcp: T
     return wrench[:3]
 
 
-def half_width(ci: tuple[float, float] | None) -> float:
-    return float("inf") if ci is None else (ci[1] - ci[0]) / 2.0
-
-
-def elbow_travel_mm(est: EstimateResult) -> float:
-    """How far the estimated elbow has moved from where it rested (mm)."""
-    elbow = np.asarray(est.elbow_xz_mm, float)
-    return float(np.max(np.linalg.norm(elbow - elbow[0], axis=1))) if elbow.size else 0.0
-
-
-def determined(est: EstimateResult | None, rules: StopRules) -> bool:
+def determined(snap: Snapshot | None, rules: StopRules) -> bool:
     """l_h1 within +-target_mm and l_h2 within +-l2_target_mm (95 %), the estimator's own flag, and
     an elbow that has moved and lengths a human arm can have."""
-    if est is None or not est.l1_determined:
+    if snap is None or not snap.flagged_determined:
         return False
     return (
-        half_width(est.l1_ci95_mm) <= rules.target_mm
-        and half_width(est.l2_ci95_mm) <= rules.l2_target_mm
-        and L1_PLAUSIBLE_MM[0] <= est.l1_mm <= L1_PLAUSIBLE_MM[1]
-        and L2_PLAUSIBLE_MM[0] <= est.l2_mm <= L2_PLAUSIBLE_MM[1]
-        and elbow_travel_mm(est) >= MIN_ELBOW_TRAVEL_MM
+        snap.l1_halfwidth_mm <= rules.target_mm
+        and snap.l2_halfwidth_mm <= rules.l2_target_mm
+        and L1_PLAUSIBLE_MM[0] <= snap.l1_mm <= L1_PLAUSIBLE_MM[1]
+        and L2_PLAUSIBLE_MM[0] <= snap.l2_mm <= L2_PLAUSIBLE_MM[1]
+        and snap.elbow_travel_mm >= MIN_ELBOW_TRAVEL_MM
     )
 
 
-def joint_range_violation(est: EstimateResult | None, rules: StopRules) -> str | None:
-    """What leaves the safe range at the latest sample of `est`, or None."""
-    if est is None or not est.l1_determined or est.q1_rad.size == 0:
+def joint_range_violation(snap: Snapshot | None, rules: StopRules) -> str | None:
+    """What leaves the safe range at the snapshot's sample, or None (also while no shoulder is known)."""
+    if snap is None or not snap.flagged_determined or snap.l1_halfwidth_mm > 20.0:
         return None
-    if not L1_PLAUSIBLE_MM[0] <= est.l1_mm <= L1_PLAUSIBLE_MM[1]:
+    if snap.elbow_travel_mm < MIN_ELBOW_TRAVEL_MM:
+        return None  # the elbow has not moved: the shoulder, and so q_h1, is not known yet
+    if not L1_PLAUSIBLE_MM[0] <= snap.l1_mm <= L1_PLAUSIBLE_MM[1]:
         return None  # no shoulder known yet: q_h1 cannot be told
     m = rules.joint_margin_deg
-    q1, q2 = np.degrees(est.q1_rad[-1]), np.degrees(est.q2_rad[-1])
+    q1, q2 = snap.q1_deg, snap.q2_deg
     lo1, hi1 = rules.q1_range_deg
     lo2, hi2 = rules.q2_range_deg
     # The arm rests on its extension stop, so the low ends are limits only when passed.

@@ -23,10 +23,10 @@ import numpy as np
 
 from dummyarm.capture.record import CaptureConfig, CaptureResult, record
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.online import OnlineEstimator
 from dummyarm.estimate.result import EstimateResult
 from dummyarm.identify import limits
 from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
+from dummyarm.identify.online import OnlineFit, Snapshot
 from dummyarm.identify.path import LiftPath, plan
 from dummyarm.identify.result import Outcome
 from dummyarm.robot import fri_pb2
@@ -47,11 +47,12 @@ class IdentifyConfig:
     speed_fraction: float = SPEED_FRACTION
     tcp: TcpTransform = field(default_factory=TcpTransform)
     forearm_axis: tuple[float, float, float] = DEFAULT_FOREARM_AXIS
-    estimate_every: int = 25  # samples between full estimates (the update itself runs every sample)
     capture: CaptureConfig = field(default_factory=CaptureConfig)
     wait_s: float = 60.0  # how long to wait for the robot application to start commanding
     silence_s: float = 2.0  # no robot sample for this long while commanding: the link is lost
     on_processed: Callable[[int], None] | None = None  # the twin's lock-step: sequenceCounter handled
+    fit_period_s: float = 0.1  # robot time between full fits, at least
+    fit_share: float = 0.25  # of the robot's time full fits may take (inf: the twin's lock-step waits)
     on_status: Callable[[dict[str, Any]], None] | None = None
     view: Any = None  # identify.view.IdentifyView, or None
 
@@ -89,8 +90,9 @@ class _Loop:
         self.robot, self.cfg, self.rules = robot, cfg, cfg.rules
         self.path: LiftPath | None = None
         self.commander: Commander | None = None
-        self.estimator = OnlineEstimator("fit", every=cfg.estimate_every)
-        self.estimate: EstimateResult | None = None
+        self.fit = OnlineFit(cfg.fit_period_s, cfg.fit_share)
+        self.snapshot: Snapshot | None = None
+        self.estimate: EstimateResult | None = None  # the batch fit at the stop
         self.speed: limits.SpeedWatch | None = None
         self.state = SessionState.IDLE
         self.quality = Quality.POOR
@@ -150,11 +152,11 @@ class _Loop:
         force = float(np.linalg.norm(limits.grasp_force_n(sample.joints_rad, tau, self.cfg.tcp))) if tau.shape == (7,) else 0.0
         self.peak_force_n = max(self.peak_force_n, force)
         if cmd.phase == LIFTING:
-            new = self.estimator.update(t_s, x, z, psi)
+            new = self.fit.update(t_s, x, z, psi)
             if new is not None:
-                self.estimate = new
+                self.snapshot = new
                 if self.cfg.view is not None:
-                    self.cfg.view.estimate(t_s, new, self.rules.target_mm)
+                    self.cfg.view.estimate(new, self.path.frame, self.rules.target_mm)
             reason = self._check(force, xyz, t_s, sample.joints_rad, was_active)
             if reason is not None:
                 cmd.stop(*reason)
@@ -165,6 +167,9 @@ class _Loop:
         if self.state != SessionState.COMMANDING_ACTIVE:
             return  # the robot no longer listens: nothing to command
         q = cmd.step(dt_s)
+        if cmd.stopped is not None and self.t_stop_ns is None:  # the line's end stops from within
+            self.t_stop_ns, self.psi_at_stop, self.force_at_stop_n = t_ns, psi, force
+            self._final_estimate()
         self.robot.command_joints(q)
         if self.cfg.view is not None:
             self.cfg.view.sample(t_s, x, z, cmd.phase)
@@ -186,7 +191,7 @@ class _Loop:
         rules = self.rules
         if force_n > rules.max_force_n:
             return "force", f"{force_n:.1f} N at the grasp (limit {rules.max_force_n:g} N)"
-        detail = limits.joint_range_violation(self.estimate, rules)
+        detail = limits.joint_range_violation(self.snapshot, rules)
         if detail:
             return "joint_range", detail
         detail = limits.workspace_violation(xyz_s_mm, self.path.offset_s_mm, rules)
@@ -198,26 +203,23 @@ class _Loop:
         detail = self._session_lost(was_active)
         if detail:
             return "session", detail
-        if limits.determined(self.estimate, rules):
-            half = limits.half_width(self.estimate.l1_ci95_mm)
+        if limits.determined(self.snapshot, rules):
+            half = self.snapshot.l1_halfwidth_mm
             return "determined", f"l_h1 95 % half-width {half:.2f} mm <= {rules.target_mm:g} mm"
         return None
 
     def _final_estimate(self) -> None:
-        try:
-            self.estimate = self.estimator.estimate()
-        except DummyarmError:
-            pass  # too little path for any estimate: the last one (or none) stands
+        self.estimate = self.fit.final()
 
     def status(self, t_s: float, force_n: float) -> dict[str, Any]:
-        est, cmd = self.estimate, self.commander
+        snap, cmd = self.snapshot, self.commander
         return {
             "t_s": t_s,
             "phase": cmd.phase if cmd else "waiting",
             "lift_deg": self.path.lift_deg(cmd.s) if cmd and self.path else 0.0,
-            "l1_mm": None if est is None else est.l1_mm,
-            "l1_halfwidth_mm": None if est is None else limits.half_width(est.l1_ci95_mm),
-            "l2_mm": None if est is None else est.l2_mm,
+            "l1_mm": None if snap is None else snap.l1_mm,
+            "l1_halfwidth_mm": None if snap is None else snap.l1_halfwidth_mm,
+            "l2_mm": None if snap is None else snap.l2_mm,
             "force_n": force_n,
         }
 
@@ -279,6 +281,7 @@ def identify(robot: Any, dummy: Any, out_dir: Path, cfg: IdentifyConfig, stop: t
             except _SessionLost as e:
                 problem = f"{e}; the arm could not be lowered: the robot holds its last commanded position"
                 break
+            last_sample = time.monotonic()  # a long full fit is not a silent robot
             if loop.t_rest_ns is not None and sample.t_robot_ns - loop.t_rest_ns >= REST_HOLD_S * 1e9:
                 break
     finally:

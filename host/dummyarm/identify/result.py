@@ -5,6 +5,7 @@ Saved as identify.json in the session directory (the schema is in docs/identify.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -53,7 +54,8 @@ class Outcome:
                 "lift_deg": None if path is None else path.lift_deg(1.0),
                 "time_s": line_s,
             },
-            "determined": limits.determined(est, cfg.rules),
+            "determined": limits.determined(loop.snapshot, cfg.rules),
+            "snapshot_at_stop": None if loop.snapshot is None else dataclasses.asdict(loop.snapshot),
             "target_mm": cfg.rules.target_mm,
             "estimate": None if est is None else est.to_json(),
             "lowered": bool(loop.lowered),

@@ -34,7 +34,7 @@ from dummyarm.identify.loop import IdentifyConfig, identify
 from dummyarm.identify.result import Outcome
 from dummyarm.robot import kinematics
 from dummyarm.twin import lbr
-from dummyarm.twin.bench import LOCKSTEP_TIMEOUT_S, BenchOptions, EmulatedBench, _wait_until
+from dummyarm.twin.bench import BenchOptions, EmulatedBench, _wait_until
 from dummyarm.twin.controller import Setpoint
 from dummyarm.twin.motion import SPEED_FRACTION
 from dummyarm.twin.patient import ActivePatient
@@ -43,6 +43,7 @@ from dummyarm.twin.sim import SETTLE_S, Twin
 SHOULDER_XY_M = (0.05, -0.60)
 READY_TIMEOUT_S = 30.0  # simulated time the application waits for the client to answer well
 MAX_SESSION_S = 900.0  # simulated time after which the application ends the session anyway
+HOST_TIMEOUT_S = 30.0  # wall time the simulation waits for the host's loop (planning, a full fit)
 
 
 @dataclass
@@ -88,7 +89,12 @@ class HoldBench(EmulatedBench):
         target = self.hold_q
         if self.fri.session_state == SessionState.COMMANDING_ACTIVE and self.commanded_q is not None:
             target = self.commanded_q
-        step = np.clip(target - self.setpoint_q, -self.rate_limit * dt_s, self.rate_limit * dt_s)
+        # one scale for every joint, so a set point that lags the command catches up along the
+        # joint-space chord instead of each joint on its own
+        step = target - self.setpoint_q
+        over = float(np.max(np.abs(step) / (self.rate_limit * dt_s)))
+        if over > 1.0:
+            step = step / over
         if np.any(step):
             self.setpoint_q = self.setpoint_q + step
             pose = kinematics.tcp_pose(self.setpoint_q)
@@ -97,8 +103,8 @@ class HoldBench(EmulatedBench):
     def _step_robot(self) -> None:
         super()._step_robot()
         sent = self.fri.stats["sent"] - 1  # the emulator's sequenceCounter starts at 0
-        if self.host_seq >= 0 and not self.host_gone.is_set():
-            _wait_until(lambda: self.host_seq >= sent or self.host_gone.is_set(), LOCKSTEP_TIMEOUT_S)
+        if not self.host_gone.is_set():
+            _wait_until(lambda: self.host_seq >= sent or self.host_gone.is_set(), HOST_TIMEOUT_S)
 
 
 def _application(bench: HoldBench, twin: Twin, patient: ActivePatient | None, errors: list) -> None:
@@ -154,6 +160,7 @@ def run_twin(cfg: TwinConfig, out_dir: str | Path, icfg: IdentifyConfig, stop: t
             peak["q2"] = max(peak["q2"], q[3])
 
         icfg.on_processed = processed
+        icfg.fit_period_s, icfg.fit_share = 0.25, float("inf")  # the simulation waits for the fits
         icfg.capture = CaptureConfig(
             params=params,
             robot_config={"link": "fri", "tcp_m": list(icfg.tcp.offset_m), "twin": True, "commanding": True},

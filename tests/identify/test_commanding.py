@@ -44,7 +44,10 @@ def test_commanding_client_moves_the_controller_over_udp():
     received = []
     with FriStream(port=0, host="127.0.0.1", commanding=True) as client:
         ctl = EmulatedFriController(
-            lambda: JointState(position_rad=HOLD), client=client.address, send_period_ms=2, on_command=received.append
+            lambda: JointState(position_rad=HOLD),
+            client=client.address,
+            send_period_ms=2,
+            on_command=received.append,
         )
         try:
             ctl.open_session()

@@ -26,7 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     link = p.add_mutually_exclusive_group(required=True)
     link.add_argument("--fri", metavar="[HOST:]PORT", help="the FRI client's UDP port (the robot sends here)")
-    link.add_argument("--twin", action="store_true", help="run against the twin (FRI over UDP, dummy on a pty)")
+    link.add_argument(
+        "--twin", action="store_true", help="run against the twin (FRI over UDP, dummy on a pty)"
+    )
     p.add_argument("--serial", metavar="PORT", help="the dummy's serial port (ground truth; recorded)")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="session directory to create")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
@@ -130,10 +132,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     )
     stop = threading.Event()
     with _stop_on_signals(stop):
-        if args.twin:
-            outcome = _run_twin(args, icfg, patient, stop)
-        else:
-            outcome = _run_bench(args, address, icfg, stop)
+        outcome = _run_twin(args, icfg, patient, stop) if args.twin else _run_bench(args, address, icfg, stop)
     if view is not None:
         view.close()
     print(file=sys.stderr)
@@ -170,11 +169,21 @@ def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, st
     from dummyarm.streams import open_dummy
 
     if not args.serial:
-        raise DummyarmError("--serial PORT is needed: the session records the dummy (its sensors are the truth)")
+        raise DummyarmError(
+            "--serial PORT is needed: the session records the dummy (its sensors are the truth)"
+        )
     host, port = address
     with contextlib.ExitStack() as stack:
         dummy = stack.enter_context(open_dummy("serial", port=args.serial))
         robot = stack.enter_context(FriStream(port=port, host=host, tcp=icfg.tcp, commanding=True))
-        icfg.capture.robot_config = {"link": "fri", "listen": [host, port], "tcp_mm": args.tcp, "commanding": True}
-        print(f"identify: FRI on {host}:{port}; start the robot application (Ctrl-C stops and lowers)", file=sys.stderr)
+        icfg.capture.robot_config = {
+            "link": "fri",
+            "listen": [host, port],
+            "tcp_mm": args.tcp,
+            "commanding": True,
+        }
+        print(
+            f"identify: FRI on {host}:{port}; start the robot application (Ctrl-C stops and lowers)",
+            file=sys.stderr,
+        )
         return identify(robot, dummy, args.out, icfg, stop)

@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from dummyarm.identify.path import LiftPath
 
 RAMP_S = 1.0  # time to reach (or leave) the limit rate
@@ -23,7 +22,9 @@ LIFTING, STOPPING, LOWERING, REST = "lifting", "stopping", "lowering", "rest"
 
 @dataclass
 class StopRecord:
-    reason: str  # "determined", "force", "joint_range", "workspace", "speed", "session", "line_end", "operator"
+    reason: (
+        str  # "determined", "force", "joint_range", "workspace", "speed", "session", "line_end", "operator"
+    )
     detail: str
     s: float  # path parameter when the stop was decided
     t_s: float  # time since the lift began

@@ -11,11 +11,10 @@ Forward kinematics and the Jacobian are `dummyarm.robot.kinematics`'.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import JOINT_LIMITS_RAD, N_JOINTS, TcpTransform
+from scipy.spatial.transform import Rotation
 
 DAMPING = 1e-3  # lambda of the damped least squares (m, rad): small next to any pose step here
 NULL_GAIN = 0.5  # share of the posture error removed per iteration, in the null space
@@ -68,9 +67,7 @@ def solve(
     return q
 
 
-def track(
-    targets: np.ndarray, start_rad: np.ndarray, tcp: TcpTransform | None = None
-) -> np.ndarray:
+def track(targets: np.ndarray, start_rad: np.ndarray, tcp: TcpTransform | None = None) -> np.ndarray:
     """Joint angles (N, 7) for a sequence of 4x4 poses (N, 4, 4), each solved from the last.
 
     The posture kept is the start's, so the robot's swivel does not drift along the path.

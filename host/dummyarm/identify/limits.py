@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from dummyarm.identify.online import Snapshot
 from dummyarm.params import HardwareParams
 from dummyarm.robot import kinematics
@@ -50,9 +49,7 @@ class StopRules:
     def for_arm(cls, params: HardwareParams, **overrides: float) -> StopRules:
         """The rules with the shoulder and elbow flexion ranges of params.toml."""
         ranges = {j.name: tuple(j.range_deg) for j in params.joints}
-        return cls(
-            q1_range_deg=ranges["shoulder_flexion"], q2_range_deg=ranges["elbow_flexion"], **overrides
-        )
+        return cls(q1_range_deg=ranges["shoulder_flexion"], q2_range_deg=ranges["elbow_flexion"], **overrides)
 
 
 def grasp_force_n(joints_rad: np.ndarray, external_torque_nm: np.ndarray, tcp: TcpTransform) -> np.ndarray:
@@ -96,7 +93,9 @@ def joint_range_violation(snap: Snapshot | None, rules: StopRules) -> str | None
     return None
 
 
-def workspace_violation(xyz_s_mm: np.ndarray, offset_s_mm: tuple[float, float], rules: StopRules) -> str | None:
+def workspace_violation(
+    xyz_s_mm: np.ndarray, offset_s_mm: tuple[float, float], rules: StopRules
+) -> str | None:
     """The grasp (x, y, z in S, mm) outside the line's box plus margins, or None."""
     x, y, z = xyz_s_mm
     m = rules.workspace_margin_mm

@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from dummyarm.capture.record import CaptureConfig, CaptureResult, record
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.result import EstimateResult
@@ -142,14 +141,21 @@ class _Loop:
         self.t_last_ns = t_ns
         t_s = (t_ns - self.t_lift0_ns) * 1e-9
         xyz = points_in_plane(self.path.frame, sample.position_m[None, :])[0]
-        x, z, psi = (float(v[0]) for v in grasp_path(self.path.frame, sample.position_m[None], sample.quaternion_wxyz[None]))
+        x, z, psi = (
+            float(v[0])
+            for v in grasp_path(self.path.frame, sample.position_m[None], sample.quaternion_wxyz[None])
+        )
         if self.psi_prev is not None:  # one sample at a time: unwrap against the last one
             psi += 2 * math.pi * round((self.psi_prev - psi) / (2 * math.pi))
         self.psi_prev = psi
         if self.psi0 is None:
             self.psi0 = psi
         tau = np.array(msg.monitorData.externalTorque.value, float)
-        force = float(np.linalg.norm(limits.grasp_force_n(sample.joints_rad, tau, self.cfg.tcp))) if tau.shape == (7,) else 0.0
+        force = (
+            float(np.linalg.norm(limits.grasp_force_n(sample.joints_rad, tau, self.cfg.tcp)))
+            if tau.shape == (7,)
+            else 0.0
+        )
         self.peak_force_n = max(self.peak_force_n, force)
         if cmd.phase == LIFTING:
             new = self.fit.update(t_s, x, z, psi)

@@ -12,6 +12,7 @@ from the lengths and the shoulder by eqs. 29-30.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass
@@ -67,8 +68,15 @@ class OnlineFit:
             if state is None or not math.isfinite(state.l1_mm):
                 return None
             return self._snapshot(
-                t_s, (x_mm, z_mm, psi_rad), state.l1_mm, state.l1_halfwidth_mm, state.l2_mm,
-                state.l2_halfwidth_mm, state.shoulder_x_mm, state.shoulder_z_mm, bool(state.l1_determined),
+                t_s,
+                (x_mm, z_mm, psi_rad),
+                state.l1_mm,
+                state.l1_halfwidth_mm,
+                state.l2_mm,
+                state.l2_halfwidth_mm,
+                state.shoulder_x_mm,
+                state.shoulder_z_mm,
+                bool(state.l1_determined),
             )
         if t_s < self._next_fit_s:
             return None
@@ -82,13 +90,28 @@ class OnlineFit:
             self._next_fit_s = t_s + max(self.min_period_s, cost / self.max_share)
         self.result = res
         return self._snapshot(
-            t_s, (x_mm, z_mm, psi_rad), res.l1_mm, _ci_half(res.l1_ci95_mm), res.l2_mm,
-            _ci_half(res.l2_ci95_mm), res.shoulder_x_mm, res.shoulder_z_mm, res.l1_determined,
+            t_s,
+            (x_mm, z_mm, psi_rad),
+            res.l1_mm,
+            _ci_half(res.l1_ci95_mm),
+            res.l2_mm,
+            _ci_half(res.l2_ci95_mm),
+            res.shoulder_x_mm,
+            res.shoulder_z_mm,
+            res.l1_determined,
         )
 
     def _snapshot(
-        self, t_s: float, now: tuple[float, float, float], l1: float, h1: float, l2: float, h2: float,
-        sx: float, sz: float, flag: bool,
+        self,
+        t_s: float,
+        now: tuple[float, float, float],
+        l1: float,
+        h1: float,
+        l2: float,
+        h2: float,
+        sx: float,
+        sz: float,
+        flag: bool,
     ) -> Snapshot:
         x, z, psi = now
         ex, ez = x - l2 * math.cos(psi), z - l2 * math.sin(psi)
@@ -97,14 +120,22 @@ class OnlineFit:
         q1 = math.atan2(ez - sz, ex - sx)
         q2 = math.remainder(psi - q1, 2 * math.pi)
         return Snapshot(
-            t_s, l1, h1, l2, h2, flag, math.hypot(ex - rx, ez - rz), math.degrees(q1), math.degrees(q2),
-            (sx, sz), (ex, ez), (x, z),
+            t_s,
+            l1,
+            h1,
+            l2,
+            h2,
+            flag,
+            math.hypot(ex - rx, ez - rz),
+            math.degrees(q1),
+            math.degrees(q2),
+            (sx, sz),
+            (ex, ez),
+            (x, z),
         )
 
     def final(self) -> EstimateResult | None:
         """The batch fit on every sample so far (None when the path is too short for any)."""
-        try:
+        with contextlib.suppress(DummyarmError):
             self.result = self.estimator.result() if self.cheap else self.estimator.estimate()
-        except DummyarmError:
-            pass
         return self.result

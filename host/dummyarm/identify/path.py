@@ -17,14 +17,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
 from dummyarm.identify import ik
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.sagittal import DEFAULT_FOREARM_AXIS, SagittalFrame, frame_at_grasp
 from dummyarm.twin.lbr import MAX_SPEED_RAD_S
 from dummyarm.twin.motion import L_H0_M, Q_HF_RAD, SPEED_FRACTION, x_r_offset_m
+from scipy.spatial.transform import Rotation
 
 GRID_POINTS = 401  # 1.8 mm and 0.23 deg of line between grid poses; joints are interpolated between
 
@@ -59,7 +58,11 @@ class LiftPath:
 
 
 def line_poses(
-    start_pose: np.ndarray, frame: SagittalFrame, s: np.ndarray, l_h0_m: float = L_H0_M, q_hf_rad: float = Q_HF_RAD
+    start_pose: np.ndarray,
+    frame: SagittalFrame,
+    s: np.ndarray,
+    l_h0_m: float = L_H0_M,
+    q_hf_rad: float = Q_HF_RAD,
 ) -> np.ndarray:
     """Poses (M, 4, 4) of eq. 3's line at each s, from the 4x4 grasp pose `start_pose`."""
     dx, dz, dpsi = x_r_offset_m(l_h0_m, q_hf_rad)

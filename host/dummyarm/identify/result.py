@@ -92,7 +92,8 @@ class Outcome:
                 f"{'determined' if d['determined'] else 'NOT determined'}"
             )
         lines.append(
-            "lowered to rest" + (f" in {d['lowering_time_s']:.1f} s" if d["lowering_time_s"] is not None else "")
+            "lowered to rest"
+            + (f" in {d['lowering_time_s']:.1f} s" if d["lowering_time_s"] is not None else "")
             if d["lowered"]
             else f"NOT lowered: {d['problem']}"
         )

@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from dummyarm import params as hw
 from dummyarm.capture.record import CaptureConfig, prepare_out_dir
 from dummyarm.errors import DummyarmError
@@ -142,7 +141,9 @@ def _application(bench: HoldBench, twin: Twin, patient: ActivePatient | None, er
         errors.append(e)
 
 
-def run_twin(cfg: TwinConfig, out_dir: str | Path, icfg: IdentifyConfig, stop: threading.Event, force: bool = False) -> tuple[Outcome, dict[str, Any]]:
+def run_twin(
+    cfg: TwinConfig, out_dir: str | Path, icfg: IdentifyConfig, stop: threading.Event, force: bool = False
+) -> tuple[Outcome, dict[str, Any]]:
     """Identify the twin's arm of `cfg`'s lengths; returns the outcome and the twin's truth at the stop."""
     params = hw.load().with_lengths(cfg.l1_mm, cfg.l2_mm)
     out = prepare_out_dir(out_dir, force)
@@ -164,14 +165,22 @@ def run_twin(cfg: TwinConfig, out_dir: str | Path, icfg: IdentifyConfig, stop: t
         icfg.capture = CaptureConfig(
             params=params,
             robot_config={"link": "fri", "tcp_m": list(icfg.tcp.offset_m), "twin": True, "commanding": True},
-            extra_meta={"twin": {"l1_mm": cfg.l1_mm, "l2_mm": cfg.l2_mm, "seed": cfg.bench.seed,
-                                 "shoulder_xy_m": list(SHOULDER_XY_M),
-                                 "active_patient": None if cfg.patient is None else cfg.patient.describe()}},
+            extra_meta={
+                "twin": {
+                    "l1_mm": cfg.l1_mm,
+                    "l2_mm": cfg.l2_mm,
+                    "seed": cfg.bench.seed,
+                    "shoulder_xy_m": list(SHOULDER_XY_M),
+                    "active_patient": None if cfg.patient is None else cfg.patient.describe(),
+                }
+            },
             write_rrd=icfg.capture.write_rrd,
             view=icfg.capture.view,
         )
         errors: list[BaseException] = []
-        app = threading.Thread(target=_application, args=(bench, twin, cfg.patient, errors), name="twin-app", daemon=True)
+        app = threading.Thread(
+            target=_application, args=(bench, twin, cfg.patient, errors), name="twin-app", daemon=True
+        )
         app.start()
         try:
             outcome = identify(robot, bench.dummy, out, icfg, stop)

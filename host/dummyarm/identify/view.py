@@ -13,7 +13,6 @@ import os
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
-
 from dummyarm.identify.online import Snapshot
 from dummyarm.sagittal import SagittalFrame
 

@@ -24,8 +24,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"robot joint speed limit as a fraction of the maximum (default {REPRODUCE_SPEED_FRACTION:g}; "
         "the paper: 0.025; docs/reproduction.md says why)",
     )
+    p.add_argument(
+        "--identify",
+        default="3",
+        metavar="EXPS",
+        help="experiments to run `dummyarm identify --twin` on, e.g. 3, 1,4 or all; none to skip (default 3)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
     p.set_defaults(func=_run)
+
+
+def _identify_experiments(text: str) -> tuple[int, ...]:
+    if text == "none":
+        return ()
+    if text == "all":
+        return (1, 2, 3, 4, 5, 6)
+    try:
+        exps = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        exps = (0,)
+    if not all(1 <= e <= 6 for e in exps):
+        raise DummyarmError(
+            f"--identify takes experiment numbers 1..6 (e.g. 3 or 1,4), all or none; got {text!r}"
+        )
+    return exps
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -36,6 +58,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise DummyarmError(f"--workers must be 1 or more; got {args.workers}")
     speed = check_speed_fraction(args.speed_fraction)  # before the output directory and the workers
+    identify_exps = _identify_experiments(args.identify)
     out: Path = args.out
     if out.is_dir() and any(out.iterdir()) and not args.force:
         raise DummyarmError(f"{out} is not empty; choose another --out or pass --force to overwrite it")
@@ -68,6 +91,16 @@ def _run(args: argparse.Namespace) -> int:
     figures.fig6(six, out / "fig6_paths.png")
     figures.rerun_recording(six, out / "reproduction.rrd")
     (out / "paths.json").write_text(json.dumps({str(k): v for k, v in paths.items()}), encoding="utf-8")
+    if identify_exps:
+        from dummyarm.reproduce import identify_row
+
+        id_rows = identify_row.run(out / "sessions", identify_exps)
+        md += (
+            "\n## identify: the host lifts and stops once l_h1 is within +-5 mm\n\n"
+            + identify_row.markdown(id_rows)
+        )
+        (out / "table1.md").write_text(md, encoding="utf-8")
+        (out / "identify.json").write_text((out / "sessions" / "identify.json").read_text(), encoding="utf-8")
     print(md)
     elapsed = time.perf_counter() - t0
     print(f"{out}: table1.json, table1.md, fig4-6 PNG, reproduction.rrd, sessions/ ({elapsed:.0f} s)")

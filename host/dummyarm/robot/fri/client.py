@@ -46,13 +46,13 @@ from dummyarm.robot.fri.messages import (
 )
 from dummyarm.robot.fri.responder import (
     RECORD_HEADER,
-    CommandSlot,
     REPLY_FAILED,
     REPLY_SENT,
     VERDICT_DROPPED,
     VERDICT_FOREIGN,
     VERDICT_OK,
     VERDICT_READY,
+    CommandSlot,
     unpack_records,
 )
 from dummyarm.robot.kinematics import JOINT_LIMITS_RAD, N_JOINTS, TcpTransform

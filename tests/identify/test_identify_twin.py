@@ -1,0 +1,101 @@
+"""`dummyarm identify --twin` end to end: FRI over UDP, the dummy on a pty, the CLI in a subprocess.
+
+The motion is quasi-static (docs/twin.md), so the suite runs it at 10 % of joint speed instead of
+2.5 %; `tests/bench/identify_bench.py` runs the paper's six sizes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from dummyarm import params as hw
+from dummyarm.capture import session as session_io
+
+SPEED = "0.1"
+
+
+def _identify(out: Path, *extra: str, timeout_s: float = 600.0) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "dummyarm.cli", "identify", "--twin", "--out", str(out), "--no-rrd"]
+    return subprocess.run(
+        [*cmd, "--speed-fraction", SPEED, *extra], capture_output=True, text=True, timeout=timeout_s
+    )
+
+
+def _check_session(out: Path) -> dict:
+    doc = json.loads((out / "identify.json").read_text())
+    session = session_io.load(out)
+    assert session.complete and session.robot is not None and session.dummy is not None
+    assert len(session.robot.t_ns) > 100 and len(session.dummy.t_ns) > 100
+    return doc
+
+
+def _within_limits(doc: dict, truth: dict) -> None:
+    ranges = {j.name: j.range_deg for j in hw.load().joints}
+    assert truth["shoulder_flexion_max_deg"] <= ranges["shoulder_flexion"][1]
+    assert truth["elbow_flexion_max_deg"] <= ranges["elbow_flexion"][1]
+    assert doc["peak_joint_speed_share"] <= 1.5
+    assert doc["lowered"] and truth["robot_rest_error_rad"] < 0.01
+
+
+@pytest.mark.parametrize(("l1", "l2"), [(300.0, 200.0), (270.0, 180.0)])
+def test_identify_stops_once_determined_with_the_accuracy_and_less_than_the_whole_line(tmp_path, l1, l2):
+    out = tmp_path / "s"
+    run = _identify(out, "--l1", str(l1), "--l2", str(l2))
+    assert run.returncode == 0, run.stderr[-2000:]
+    doc = _check_session(out)
+    truth = json.loads((out / "truth.json").read_text())
+    stop, est = doc["stop"], doc["estimate"]
+    assert stop["reason"] == "determined", stop
+    assert abs(est["l1_mm"] - l1) <= 3.0 and abs(est["l2_mm"] - l2) <= 1.0, est
+    assert stop["commanded_lift_deg"] < doc["full_line"]["lift_deg"]
+    assert stop["time_s"] < doc["full_line"]["time_s"]
+    assert doc["peak_force_n"] <= 40.0
+    _within_limits(doc, truth)
+    assert "stopped: determined" in run.stdout and "lowered to rest" in run.stdout
+
+
+def test_a_resisting_patient_stops_the_lift_on_force(tmp_path):
+    out = tmp_path / "s"
+    run = _identify(out, "--active-patient", "resist:15")
+    assert run.returncode == 0, run.stderr[-2000:]
+    doc = _check_session(out)
+    assert doc["stop"]["reason"] == "force", doc["stop"]
+    assert doc["stop"]["force_n"] > 40.0 and doc["lowered"]
+    assert "stopped: force" in run.stdout
+
+
+def test_ctrl_c_mid_lift_lowers_the_arm_and_leaves_a_readable_session(tmp_path):
+    out = tmp_path / "s"
+    cmd = [sys.executable, "-m", "dummyarm.cli", "identify", "--twin", "--out", str(out), "--no-rrd"]
+    proc = subprocess.Popen(
+        [*cmd, "--speed-fraction", SPEED],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    lifted = False
+    deadline = time.monotonic() + 300.0
+    for line in proc.stderr:  # the status lines: wait until the forearm is 20 deg up the line
+        parts = line.split()
+        if "lifting" in parts and float(parts[parts.index("lift") + 1]) >= 20.0:
+            lifted = True
+            break
+        if time.monotonic() > deadline:
+            break
+    assert lifted
+    proc.send_signal(signal.SIGINT)
+    stdout, _ = proc.communicate(timeout=300.0)
+    assert proc.returncode == 0, stdout
+    doc = _check_session(out)
+    assert doc["stop"]["reason"] == "operator" and doc["lowered"], doc["stop"]
+    assert 20.0 <= doc["stop"]["commanded_lift_deg"] < 60.0
+    truth = json.loads((out / "truth.json").read_text())
+    _within_limits(doc, truth)

@@ -5,11 +5,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from dummyarm.devices.fri import EmulatedFriController, JointState
-from dummyarm.robot import fri_pb2
-from dummyarm.robot.fri_client import FriStream
-from dummyarm.robot.fri_messages import SessionState
-from dummyarm.robot.fri_responder import CommandSlot, command_for
+from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.client import FriStream
+from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
+from dummyarm.robot.fri.messages import SessionState
+from dummyarm.robot.fri.responder import CommandSlot, command_for
 
 HOLD = np.radians([-99.0, 40.0, 10.0, -102.0, 12.0, 36.0, -99.0])
 

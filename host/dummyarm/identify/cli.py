@@ -164,9 +164,9 @@ def _run_twin(args: argparse.Namespace, icfg: Any, patient: Any, stop: threading
 
 
 def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, stop: threading.Event) -> Any:
+    from dummyarm.dummy.link import open_dummy
     from dummyarm.identify.loop import identify
-    from dummyarm.robot.fri_client import FriStream
-    from dummyarm.streams import open_dummy
+    from dummyarm.robot.fri.client import FriStream
 
     if not args.serial:
         raise DummyarmError(

@@ -28,11 +28,12 @@ from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
 from dummyarm.identify.online import OnlineFit, Snapshot
 from dummyarm.identify.path import LiftPath, plan
 from dummyarm.identify.result import Outcome
-from dummyarm.robot import fri_pb2
-from dummyarm.robot.fri_messages import Quality, SessionState
+from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.messages import Quality, SessionState
 from dummyarm.robot.kinematics import TcpTransform
-from dummyarm.sagittal import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
-from dummyarm.streams import RawRecord, RobotSample, RobotStream
+from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
+from dummyarm.timeline.streams import RawRecord
 from dummyarm.twin.motion import SPEED_FRACTION
 
 REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends

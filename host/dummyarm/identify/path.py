@@ -1,7 +1,7 @@
 """The identification line of eq. 3 as robot joint positions, and the speed it may be run at.
 
 From the grasp pose x_G the line goes to x_R = x_G + l_h0 (cos q_hf + 1, sin q_hf + 1) in the
-sagittal plane S while the forearm axis turns by +pi/2 (eq. 3). S is `dummyarm.sagittal`'s: x̂
+sagittal plane S while the forearm axis turns by +pi/2 (eq. 3). S is `dummyarm.timeline.sagittal`'s: x̂
 along the forearm from the elbow towards the hand, ẑ up. The paper's x in eq. 3 grows towards
 the elbow (lifting the forearm about its resting elbow brings the grasp back over the elbow), so
 in S the line runs along -x̂ and +ẑ; the turn is about x̂ × ẑ, which tilts the forearm axis from
@@ -20,7 +20,7 @@ import numpy as np
 from dummyarm.identify import ik
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import TcpTransform
-from dummyarm.sagittal import DEFAULT_FOREARM_AXIS, SagittalFrame, frame_at_grasp
+from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, SagittalFrame, frame_at_grasp
 from dummyarm.twin.lbr import MAX_SPEED_RAD_S
 from dummyarm.twin.motion import L_H0_M, Q_HF_RAD, SPEED_FRACTION, x_r_offset_m
 from scipy.spatial.transform import Rotation

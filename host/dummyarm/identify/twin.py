@@ -68,7 +68,7 @@ class HoldBench(EmulatedBench):
         super().__init__(twin, options, lockstep=True)
 
     def _joint_state(self) -> Any:
-        from dummyarm.devices.fri import JointState
+        from dummyarm.robot.fri.emulator import JointState
 
         q = self.encoders.measure(self.twin.robot_q)
         self.last_ipo_rad = self.hold_q
@@ -83,7 +83,7 @@ class HoldBench(EmulatedBench):
 
     def follow_command(self, dt_s: float) -> None:
         """Move the set point towards the client's command within the robot's speed limit."""
-        from dummyarm.devices.fri import SessionState
+        from dummyarm.robot.fri.emulator import SessionState
 
         target = self.hold_q
         if self.fri.session_state == SessionState.COMMANDING_ACTIVE and self.commanded_q is not None:
@@ -108,7 +108,7 @@ class HoldBench(EmulatedBench):
 
 def _application(bench: HoldBench, twin: Twin, patient: ActivePatient | None, errors: list) -> None:
     """The robot side: open the session, hold, start the overlay once the client answers well."""
-    from dummyarm.devices.fri import SessionState
+    from dummyarm.robot.fri.emulator import SessionState
 
     fri = bench.fri
     lift_start: list[float] = []

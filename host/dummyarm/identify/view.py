@@ -14,7 +14,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from dummyarm.identify.online import Snapshot
-from dummyarm.sagittal import SagittalFrame
+from dummyarm.timeline.sagittal import SagittalFrame
 
 TIMELINE = "lift"
 FLUSH_SAMPLES = 50

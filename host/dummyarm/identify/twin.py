@@ -36,7 +36,7 @@ from dummyarm.twin import lbr
 from dummyarm.twin.bench import BenchOptions, EmulatedBench, _wait_until
 from dummyarm.twin.controller import Setpoint
 from dummyarm.twin.motion import SPEED_FRACTION
-from dummyarm.twin.patient import ActivePatient
+from dummyarm.twin.patient import FLEXION, ActivePatient
 from dummyarm.twin.sim import SETTLE_S, Twin
 
 SHOULDER_XY_M = (0.05, -0.60)
@@ -113,7 +113,7 @@ def _application(bench: HoldBench, twin: Twin, patient: ActivePatient | None, er
     fri = bench.fri
     lift_start: list[float] = []
     names = [j.name for j in twin.params.joints]
-    flexion = [int(twin.dummy_dof[names.index(n)]) for n in ("shoulder_flexion", "elbow_flexion")]
+    flexion = [int(twin.dummy_dof[names.index(n)]) for n in FLEXION]
 
     def each(t: Twin) -> None:
         if patient is not None:

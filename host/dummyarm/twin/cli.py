@@ -34,6 +34,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     serve = sub.add_parser("serve", help="run the emulated bench on the wall clock for other tools")
     _common(serve)
     serve.add_argument(
+        "--active-patient",
+        metavar="resist:NM|help:NM",
+        help="the arm resists or helps the lift (docs/identify.md)",
+    )
+    serve.add_argument(
         "--fri-client", default="127.0.0.1:30200", metavar="HOST:PORT", help="where FRI messages go"
     )
     serve.add_argument(
@@ -134,8 +139,10 @@ def _address(text: str, option: str) -> tuple[str, int]:
 
 
 def _serve(args: argparse.Namespace) -> int:
+    from dummyarm.twin.patient import ActivePatient
     from dummyarm.twin.serve import serve
 
+    patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
     client = _address(args.fri_client, "--fri-client")
     local = None if args.fri_local is None else _address(args.fri_local, "--fri-local")
     if args.hold_s is not None and not args.hold_s > 0:
@@ -154,6 +161,7 @@ def _serve(args: argparse.Namespace) -> int:
             fri_local=local,
             motion=args.motion,
             hold_s=args.hold_s,
+            patient=patient,
         )
     finally:
         for sig, handler in previous.items():

@@ -17,6 +17,7 @@ from dummyarm.errors import DummyarmError
 
 RAMP_S = 2.0
 KINDS = ("resist", "help")
+FLEXION = ("shoulder_flexion", "elbow_flexion")  # the joints it acts on (params.toml names)
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
 from dummyarm.twin.controller import Setpoint
+from dummyarm.twin.patient import FLEXION, ActivePatient
 from dummyarm.twin.sim import SETTLE_S, Twin
 
 OVERLAY_DEADBAND_RAD = 1e-4  # a command this close to the measured joints is an echo, not a move
@@ -64,6 +65,7 @@ def serve(
     motion: str = "line",
     hold_s: float | None = None,
     grasp_force_limit_n: float = lbr_application.GRASP_FORCE_LIMIT_N,
+    patient: ActivePatient | None = None,
 ) -> dict[str, int]:
     """Run one session on the wall clock; returns the FRI session's states seen (cycles in each)."""
     if motion not in MOTIONS:
@@ -90,7 +92,12 @@ def serve(
         else:
             announce(f"robot: PiPER frames on {options.can_interface} {bench.can_channel_info}")
 
+        flexion = [int(twin.dummy_dof[[j.name for j in params.joints].index(n)]) for n in FLEXION]
+
         def each(t: Twin) -> None:
+            if patient is not None:  # active from the motion's start (docs/identify.md)
+                t_lift = t.time_s - t.motion_start_s if t.path is not None else None
+                t.data.qfrc_applied[flexion] = patient.flexion_torque_nm(t_lift)
             bench.step(t)
             if fri is not None:
                 _drive_session(bench, t, seen, motion)

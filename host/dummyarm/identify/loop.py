@@ -104,7 +104,6 @@ class _Loop:
         self.peak_force_n = 0.0
         self.force_at_stop_n: float | None = None
         self.lowered = False
-        self.rest_since_ns: int | None = None
         self.t_stop_ns: int | None = None
         self.t_rest_ns: int | None = None
 
@@ -113,13 +112,12 @@ class _Loop:
     def handle(self, sample: RobotSample, data: bytes) -> None:
         msg = fri_pb2.FRIMonitoringMessage.FromString(data)
         info = msg.connectionInfo
-        was_active = self.state == SessionState.COMMANDING_ACTIVE
         self.state, self.quality = info.sessionState, info.quality
         ipo = np.array(msg.ipoData.jointPosition.value, float)
         if self.commander is None:
             self._before_lift(ipo, sample)
         if self.commander is not None:
-            self._during_lift(sample, msg, was_active)
+            self._during_lift(sample, msg)
         if self.cfg.on_processed is not None:
             self.cfg.on_processed(msg.header.sequenceCounter)
 
@@ -134,7 +132,7 @@ class _Loop:
             self.speed = limits.SpeedWatch(self.path.speed_limit_rad_s, self.rules.speed_factor)
             self.t_lift0_ns = self.t_last_ns = sample.t_robot_ns
 
-    def _during_lift(self, sample: RobotSample, msg: fri_pb2.FRIMonitoringMessage, was_active: bool) -> None:
+    def _during_lift(self, sample: RobotSample, msg: fri_pb2.FRIMonitoringMessage) -> None:
         cmd = self.commander
         assert cmd is not None and self.path is not None and self.speed is not None
         t_ns = sample.t_robot_ns
@@ -164,13 +162,13 @@ class _Loop:
                 self.snapshot = new
                 if self.cfg.view is not None:
                     self.cfg.view.estimate(new, self.path.frame, self.rules.target_mm)
-            reason = self._check(force, xyz, t_s, sample.joints_rad, was_active)
+            reason = self._check(force, xyz, t_s, sample.joints_rad)
             if reason is not None:
                 cmd.stop(*reason)
                 self.t_stop_ns, self.psi_at_stop, self.force_at_stop_n = t_ns, psi, force
                 self._final_estimate()
         elif self.state != SessionState.COMMANDING_ACTIVE and cmd.phase in (STOPPING, LOWERING):
-            raise _SessionLost(self._session_lost(was_active) or "")
+            raise _SessionLost(self._session_lost() or "")
         if self.state != SessionState.COMMANDING_ACTIVE:
             return  # the robot no longer listens: nothing to command
         q = cmd.step(dt_s)
@@ -185,7 +183,7 @@ class _Loop:
         if self.cfg.on_status is not None:
             self.cfg.on_status(self.status(t_s, force))
 
-    def _session_lost(self, was_active: bool) -> str | None:
+    def _session_lost(self) -> str | None:
         if self.state != SessionState.COMMANDING_ACTIVE:
             return f"the FRI session left COMMANDING_ACTIVE (now {SessionState(self.state).name})"
         if self.quality < Quality.GOOD:
@@ -193,7 +191,7 @@ class _Loop:
         return None
 
     def _check(
-        self, force_n: float, xyz_s_mm: np.ndarray, t_s: float, joints: np.ndarray, was_active: bool
+        self, force_n: float, xyz_s_mm: np.ndarray, t_s: float, joints: np.ndarray
     ) -> tuple[str, str] | None:
         rules = self.rules
         if force_n > rules.max_force_n:
@@ -207,7 +205,7 @@ class _Loop:
         detail = self.speed.check(t_s, joints)
         if detail:
             return "speed", detail
-        detail = self._session_lost(was_active)
+        detail = self._session_lost()
         if detail:
             return "session", detail
         if limits.determined(self.snapshot, rules):

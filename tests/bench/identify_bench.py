@@ -35,7 +35,9 @@ def main() -> None:
     errors1, errors2 = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for exp, l1, l2 in EXPERIMENTS:
-            icfg = IdentifyConfig(speed_fraction=speed, capture=CaptureConfig(write_rrd=False))
+            icfg = IdentifyConfig(
+                speed_fraction=speed, capture=CaptureConfig(write_rrd=False), view_rrd=False
+            )
             t0 = time.perf_counter()
             outcome, _ = run_twin(
                 TwinConfig(l1, l2, speed_fraction=speed),

@@ -109,18 +109,16 @@ def cmd_identify(args: argparse.Namespace) -> int:
     patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
     if args.twin and (args.serial or args.tcp):
         raise DummyarmError("--twin brings its own dummy and gripper: leave out --serial and --tcp")
+    if not args.twin and not args.serial:
+        raise DummyarmError(
+            "--serial PORT is needed: the session records the dummy (its sensors are the truth)"
+        )
     if not args.twin and patient is not None:
         raise DummyarmError("--active-patient is a property of the twin's arm; use it with --twin")
     address = None if args.twin else _fri_address(args.fri)
     params = load_params(args.params)
-    out = prepare_out_dir(args.out, force=args.force, create=False)
+    prepare_out_dir(args.out, force=args.force, create=False)  # refused before any port opens
     rules = StopRules.for_arm(params, target_mm=args.target_mm, max_force_n=args.max_force)
-    out = prepare_out_dir(out, force=args.force)  # from here on the directory is ours
-    view = None
-    if args.view or not args.no_rrd:
-        from dummyarm.identify.view import IdentifyView
-
-        view = IdentifyView(None if args.no_rrd else out / "identify.rrd", args.view)
     icfg = IdentifyConfig(
         rules=rules,
         speed_fraction=args.speed_fraction,
@@ -128,13 +126,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
         forearm_axis=forearm_axis,
         capture=CaptureConfig(params=params, forearm_axis=forearm_axis, write_rrd=not args.no_rrd),
         on_status=_status_printer(),
-        view=view,
+        view_mode=args.view,
+        view_rrd=not args.no_rrd,
     )
     stop = threading.Event()
     with _stop_on_signals(stop):
         outcome = _run_twin(args, icfg, patient, stop) if args.twin else _run_bench(args, address, icfg, stop)
-    if view is not None:
-        view.close()
     print(file=sys.stderr)
     print(outcome.summary())
     print(f"{outcome.out_dir}: session.mcap, identify.json")
@@ -156,7 +153,7 @@ def _run_twin(args: argparse.Namespace, icfg: Any, patient: Any, stop: threading
     previous = sys.getswitchinterval()
     sys.setswitchinterval(TWIN_SWITCH_INTERVAL_S)
     try:
-        outcome, truth = run_twin(cfg, args.out, icfg, stop, force=True)
+        outcome, truth = run_twin(cfg, args.out, icfg, stop, force=args.force)
     finally:
         sys.setswitchinterval(previous)
     (args.out / "truth.json").write_text(json.dumps(truth), encoding="utf-8")
@@ -164,14 +161,11 @@ def _run_twin(args: argparse.Namespace, icfg: Any, patient: Any, stop: threading
 
 
 def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, stop: threading.Event) -> Any:
+    from dummyarm.capture.record import prepare_out_dir
     from dummyarm.dummy.link import open_dummy
     from dummyarm.identify.loop import identify
     from dummyarm.robot.fri.client import FriStream
 
-    if not args.serial:
-        raise DummyarmError(
-            "--serial PORT is needed: the session records the dummy (its sensors are the truth)"
-        )
     host, port = address
     with contextlib.ExitStack() as stack:
         dummy = stack.enter_context(open_dummy("serial", port=args.serial))
@@ -186,4 +180,5 @@ def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, st
             f"identify: FRI on {host}:{port}; start the robot application (Ctrl-C stops and lowers)",
             file=sys.stderr,
         )
-        return identify(robot, dummy, args.out, icfg, stop)
+        out = prepare_out_dir(args.out, force=args.force)  # the ports are open: the session is ours
+        return identify(robot, dummy, out, icfg, stop)

@@ -54,7 +54,9 @@ class IdentifyConfig:
     fit_period_s: float = 0.1  # robot time between full fits, at least
     fit_share: float = 0.25  # of the robot's time full fits may take (inf: the twin's lock-step waits)
     on_status: Callable[[dict[str, Any]], None] | None = None
-    view: Any = None  # identify.view.IdentifyView, or None
+    view_mode: str | None = None  # None, "spawn" or "serve": a live rerun viewer
+    view_rrd: bool = True  # write identify.rrd
+    view: Any = None  # the IdentifyView while a run is on
 
 
 class _Tee(RobotStream):
@@ -250,6 +252,10 @@ def identify(robot: Any, dummy: Any, out_dir: Path, cfg: IdentifyConfig, stop: t
             captured["error"] = e
             stop.set()
 
+    if cfg.view_mode or cfg.view_rrd:
+        from dummyarm.identify.view import IdentifyView
+
+        cfg.view = IdentifyView(out_dir / "identify.rrd" if cfg.view_rrd else None, cfg.view_mode)
     thread = threading.Thread(target=capture, name="identify-capture", daemon=True)
     thread.start()
     loop = _Loop(robot, cfg)
@@ -292,6 +298,9 @@ def identify(robot: Any, dummy: Any, out_dir: Path, cfg: IdentifyConfig, stop: t
     finally:
         record_stop.set()
         thread.join(timeout=30.0)
+        if cfg.view is not None:
+            cfg.view.close()
+            cfg.view = None
     if "error" in captured:
         raise DummyarmError(f"identify: {captured['error']}")
     capture_result: CaptureResult = captured["result"]

@@ -33,7 +33,9 @@ def run(
     rows = []
     for exp in experiments:
         l1, l2 = lengths[exp]
-        icfg = IdentifyConfig(speed_fraction=speed_fraction, capture=CaptureConfig(write_rrd=False))
+        icfg = IdentifyConfig(
+            speed_fraction=speed_fraction, capture=CaptureConfig(write_rrd=False), view_rrd=False
+        )
         outcome, _ = run_twin(
             TwinConfig(l1, l2, speed_fraction=speed_fraction),
             out_dir / f"identify_exp{exp}",

@@ -1,7 +1,8 @@
 """identify.rrd and the live view: the grasp path, the estimated arm and l_h1's interval shrinking.
 
 Entities, in the sagittal plane S (mm, x right along the forearm, z up; drawn in 3D with y = 0):
-`s/path` the measured grasp path, `s/arm` shoulder-elbow-grasp of the latest estimate,
+`s/path` the measured grasp path (logged in stretches, shown with its history), `s/arm`
+shoulder-elbow-grasp of each estimate (the earlier ones stay visible: the arm converging),
 `estimate/l1_mm` with `estimate/l1_low_mm` and `estimate/l1_high_mm` (95 %), `estimate/l2_mm`, on
 the `lift` timeline (s since the lift began, robot clock).
 """
@@ -23,7 +24,15 @@ FLUSH_SAMPLES = 50
 def blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="Grasp path and estimated arm in S (mm)", origin="/s"),
+            rrb.Spatial3DView(
+                name="Grasp path and the estimated arms so far, in S (mm)",
+                origin="/s",
+                time_ranges=rrb.VisibleTimeRange(
+                    TIMELINE,
+                    start=rrb.TimeRangeBoundary.infinite(),
+                    end=rrb.TimeRangeBoundary.cursor_relative(),
+                ),
+            ),
             rrb.TimeSeriesView(name="l_h1 and its 95 % interval, l_h2 (mm)", origin="/estimate"),
         ),
         collapse_panels=True,
@@ -54,7 +63,9 @@ class IdentifyView:
             return
         self._pending = 0
         self.rec.set_time(TIMELINE, duration=t_s)
+        # only the new stretch (joined to the last one): the view shows the whole history
         xz = np.asarray(self._points)
+        self._points = self._points[-1:]
         self.rec.log("s/path", rr.LineStrips3D([np.column_stack((xz[:, 0], np.zeros(len(xz)), xz[:, 1]))]))
         self.rec.log("s/phase", rr.TextLog(phase))
 

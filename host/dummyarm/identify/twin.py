@@ -66,6 +66,8 @@ class HoldBench(EmulatedBench):
         self.host_seq = -1  # sequenceCounter the host loop has handled
         self.host_gone = threading.Event()
         super().__init__(twin, options, lockstep=True)
+        # the simulation pauses while the host fits; that is not a silent controller
+        self.robot.inner.silence_timeout_s = HOST_TIMEOUT_S
 
     def _joint_state(self) -> Any:
         from dummyarm.robot.fri.emulator import JointState

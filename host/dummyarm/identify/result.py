@@ -84,7 +84,14 @@ class Outcome:
                 f"(the whole line takes {d['full_line']['time_s']:.1f} s)"
             )
         est = d["estimate"]
-        if est is not None:
+        snap = d["snapshot_at_stop"]
+        if est is not None and not d["determined"] and (snap is None or snap["elbow_travel_mm"] < 20.0):
+            moved = 0.0 if snap is None else snap["elbow_travel_mm"]
+            lines.append(
+                f"l_h2 {_num(est['l2_mm'])} mm; l_h1 not determined: the elbow had moved {moved:.0f} mm "
+                "(the shoulder is seen only once it lifts)"
+            )
+        elif est is not None:
             ci1, ci2 = est["l1_ci95_mm"] or [None, None], est["l2_ci95_mm"] or [None, None]
             lines.append(
                 f"l_h1 {_num(est['l1_mm'])} mm [{_num(ci1[0])}, {_num(ci1[1])}], "

@@ -33,7 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="session directory to create")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
     p.add_argument("--target-mm", type=float, default=5.0, help="stop at this 95 %% half-width of l_h1 (mm)")
-    p.add_argument("--max-force", type=float, default=40.0, metavar="N", help="force limit at the grasp (N)")
+    p.add_argument(
+        "--max-force", type=float, default=40.0, metavar="N", help="force limit at the grasp (N, 40)"
+    )
     p.add_argument(
         "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum (0.025)"
     )

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from dummyarm.identify.online import Snapshot
 from dummyarm.params import HardwareParams
-from dummyarm.robot import kinematics
+from dummyarm.robot import kinematics, lbr_application
 from dummyarm.robot.kinematics import TcpTransform
 
 SPEED_WINDOW_S = 0.1
@@ -37,7 +37,7 @@ L2_PLAUSIBLE_MM = (100.0, 400.0)
 class StopRules:
     target_mm: float = 5.0  # l_h1's 95 % half-width that ends the lift
     l2_target_mm: float = 5.0  # l_h2 counts as determined within this half-width
-    max_force_n: float = 40.0
+    max_force_n: float = lbr_application.GRASP_FORCE_LIMIT_N
     joint_margin_deg: float = 5.0
     workspace_margin_mm: float = 50.0
     plane_margin_mm: float = 30.0

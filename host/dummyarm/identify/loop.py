@@ -28,13 +28,13 @@ from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
 from dummyarm.identify.online import OnlineFit, Snapshot
 from dummyarm.identify.path import LiftPath, plan
 from dummyarm.identify.result import Outcome
+from dummyarm.robot import lbr_application
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.fri.messages import Quality, SessionState
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
 from dummyarm.timeline.streams import RawRecord
-from dummyarm.twin.motion import SPEED_FRACTION
 
 REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends
 REPLAN_TOLERANCE_RAD = 1e-3  # the robot's held position moved: plan the line again
@@ -44,7 +44,7 @@ COMMANDING = (SessionState.COMMANDING_WAIT, SessionState.COMMANDING_ACTIVE)
 @dataclass
 class IdentifyConfig:
     rules: limits.StopRules = field(default_factory=limits.StopRules)
-    speed_fraction: float = SPEED_FRACTION
+    speed_fraction: float = lbr_application.SPEED_FRACTION
     tcp: TcpTransform = field(default_factory=TcpTransform)
     forearm_axis: tuple[float, float, float] = DEFAULT_FOREARM_AXIS
     capture: CaptureConfig = field(default_factory=CaptureConfig)

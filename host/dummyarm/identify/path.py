@@ -20,9 +20,10 @@ import numpy as np
 from dummyarm.identify import ik
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import TcpTransform
+from dummyarm.robot.lbr_application import SPEED_FRACTION
 from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, SagittalFrame, frame_at_grasp
 from dummyarm.twin.lbr import MAX_SPEED_RAD_S
-from dummyarm.twin.motion import L_H0_M, Q_HF_RAD, SPEED_FRACTION, x_r_offset_m
+from dummyarm.twin.motion import L_H0_M, Q_HF_RAD, x_r_offset_m
 from scipy.spatial.transform import Rotation
 
 GRID_POINTS = 401  # 1.8 mm and 0.23 deg of line between grid poses; joints are interpolated between

@@ -32,10 +32,10 @@ from dummyarm.errors import DummyarmError
 from dummyarm.identify.loop import IdentifyConfig, identify
 from dummyarm.identify.result import Outcome
 from dummyarm.robot import kinematics
+from dummyarm.robot.lbr_application import SPEED_FRACTION
 from dummyarm.twin import lbr
 from dummyarm.twin.bench import BenchOptions, EmulatedBench, _wait_until
 from dummyarm.twin.controller import Setpoint
-from dummyarm.twin.motion import SPEED_FRACTION
 from dummyarm.twin.patient import FLEXION, ActivePatient
 from dummyarm.twin.sim import SETTLE_S, Twin
 

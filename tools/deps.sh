@@ -20,6 +20,7 @@ PKGS=(
     socat              # pty pairs: the twin's slcan CAN path
     python3-venv       # python3 and the .venv
     git                # the firmware's build id; cloning
+    prusa-slicer       # the printed parts' masses checked against a real slicer (tests/hardware)
 )
 
 if [ "${1:-}" = "--list" ]; then

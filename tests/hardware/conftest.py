@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 from dummyarm.hardware.model import Model, build_model
-from dummyarm.hardware.paper_set import paper_models
+from dummyarm.hardware.paper_set import RANGE_CORNERS_MM, paper_models
 from dummyarm.params import HardwareParams, load
 
-OFF_PAPER_SIZES = ((250.0, 220.0), (350.0, 170.0))  # the range's corners, not the paper's sizes
+OFF_PAPER_SIZES = RANGE_CORNERS_MM  # the range's corners, not the paper's sizes
 
 
 @pytest.fixture(scope="session")

@@ -62,25 +62,22 @@ def test_3mf_and_step_load_back_with_the_parts_volume(built):
         assert step.volume == pytest.approx(solid.volume, rel=1e-6), name
 
 
-def test_printed_parts_plus_bought_plus_shot_make_the_paper_masses(built, params):
-    """From the exported meshes: volume x density x infill, plus the BOM's bought parts and
-    lead shot, per link."""
+def test_bom_rows_add_up_to_the_paper_masses_and_say_where_print_figures_come_from(built, params):
+    """Printed parts (with filament and time), bought parts and lead shot, per link."""
     model, out = built
-    eff_density = float(params.print["pla_density_kg_m3"]) * float(params.print["infill_fraction"]) / 1e9
-    rows = list(csv.DictReader((out / "bom.csv").open()))
+    with (out / "bom.csv").open(encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    printed = [r for r in rows if r["part"].endswith("(printed)")]
+    assert len(printed) == len(model.parts)
+    for r in printed:
+        assert r["printed_figures_from"] == "model"
+        assert float(r["filament_m"]) > 0 and float(r["print_time_h"]) > 0, r["part"]
+        assert "3 perimeters" in r["source_or_print_settings"] and "gyroid" in r["source_or_print_settings"]
     for link, target in (("upper_arm", params.m1_kg), ("forearm", params.m2_kg)):
-        printed = sum(
-            trimesh.load(out / f"{n}.stl", force="mesh").volume * eff_density
-            for n, pp in model.parts.items()
-            if pp.link == link
-        )
-        bought_and_shot = sum(
-            float(r["mass_kg"]) for r in rows if r["link"] == link and "(printed)" not in r["part"]
-        )
+        total = sum(float(r["mass_kg"]) for r in rows if r["link"] == link)
         shot = sum(float(r["mass_kg"]) for r in rows if r["link"] == link and "lead shot" in r["part"])
         assert shot > 0
-        assert printed + bought_and_shot == pytest.approx(target, abs=0.005), link
-        assert model.link_mass_kg(link) == pytest.approx(target, abs=1e-9), link
+        assert total == pytest.approx(target, rel=0.01), link
 
 
 def test_cli_rejects_sizes_out_of_range_and_writes_nothing(tmp_path, capsys):
@@ -100,6 +97,16 @@ def test_cli_refuses_an_output_folder_that_is_a_file(tmp_path, capsys, option):
     assert main(["hardware", "build", option, str(out)]) == 2
     assert f"{option} {out} exists and is not a folder" in capsys.readouterr().err
     assert out.read_text() == "kept\n"
+
+
+def test_build_with_a_slicer_that_is_not_installed_is_one_line_and_writes_nothing(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setenv("PATH", str(tmp_path))  # no prusa-slicer on it
+    out = tmp_path / "out"
+    assert main(["hardware", "build", "--slicer", "prusa", "--out", str(out)]) == 2
+    assert "prusa-slicer is not installed" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_an_open_surface_is_refused_not_written():

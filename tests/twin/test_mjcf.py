@@ -8,7 +8,7 @@ import pytest
 from dummyarm import params as hw
 from dummyarm.hardware.layout import key_dimensions
 from dummyarm.robot import kinematics
-from dummyarm.twin import mjcf
+from dummyarm.twin import inertials, mjcf
 
 
 @pytest.mark.parametrize(("l1", "l2"), [(330.0, 200.0), (270.0, 180.0)])
@@ -45,8 +45,38 @@ def test_masses_are_the_papers():
     model = mujoco.MjModel.from_xml_string(mjcf.scene(params))
     humerus = model.body_mass[model.body("humerus").id]
     forearm_and_hand = model.body_mass[model.body("forearm").id] + model.body_mass[model.body("hand").id]
-    assert humerus == pytest.approx(1.55)
-    assert forearm_and_hand == pytest.approx(1.317)
+    assert humerus == pytest.approx(1.55, rel=1e-5)
+    assert forearm_and_hand == pytest.approx(1.317, rel=1e-5)
+
+
+@pytest.mark.parametrize(("l1", "l2"), [(300.0, 200.0), (285.0, 190.0)])
+def test_dummy_bodies_carry_the_cads_centres_of_mass_and_inertias(l1, l2):
+    """From dummy_inertials.json (the CAD's numbers), between the built sizes interpolated."""
+    params = hw.load().with_lengths(l1, l2)
+    model = mujoco.MjModel.from_xml_string(mjcf.scene(params))
+    for name, body in inertials.dummy_inertials(params).items():
+        b = model.body(name).id
+        assert model.body_mass[b] == pytest.approx(body.mass_kg)
+        np.testing.assert_allclose(model.body_ipos[b], body.centre_m, atol=1e-9)
+        xx, yy, zz, xy, xz, yz = body.inertia_kg_m2
+        tensor = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        np.testing.assert_allclose(np.sort(model.body_inertia[b]), np.linalg.eigvalsh(tensor), rtol=1e-5)
+    # The forearm link's centre lies far out: the hand carries much of its shot (docs/assembly.md).
+    fore, hand = inertials.dummy_inertials(params)["forearm"], inertials.dummy_inertials(params)["hand"]
+    wrist_m = (key_dimensions(params)["wrist_axis_mm"][0] - l1) / 1000
+    centre_x = (fore.mass_kg * fore.centre_m[0] + hand.mass_kg * (wrist_m + hand.centre_m[0])) / (
+        fore.mass_kg + hand.mass_kg
+    )
+    assert l2 / 1000 < centre_x < wrist_m + params.hand_length_mm / 1000
+
+
+def test_a_parameter_file_with_other_link_masses_is_refused_by_the_twin():
+    import dataclasses
+
+    from dummyarm.errors import DummyarmError
+
+    with pytest.raises(DummyarmError, match="regenerate them"):
+        mjcf.scene(dataclasses.replace(hw.load(), m1_kg=2.0))
 
 
 def test_robot_grasp_frame_is_the_hosts_tcp():

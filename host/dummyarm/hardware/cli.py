@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dummyarm import params as hw_params
 from dummyarm.errors import DummyarmError
+
+if TYPE_CHECKING:
+    from dummyarm.hardware.model import Model
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -32,6 +36,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=Path,
         help="hardware parameter file (default: $DUMMYARM_PARAMS, else the packaged params.toml)",
     )
+    b.add_argument(
+        "--slicer",
+        choices=["prusa"],
+        help="also slice every part (prusa: PrusaSlicer's CLI, with the print.ini beside params.toml): "
+        "one G-code per part, and masses, filament and print times from the slicer",
+    )
     b.set_defaults(func=run_build)
 
 
@@ -41,8 +51,10 @@ def run_build(args: argparse.Namespace) -> int:
         if folder is not None and folder.exists() and not folder.is_dir():  # refuse before the CAD
             raise DummyarmError(f"{option} {folder} exists and is not a folder")
     if args.paper_set is not None:
-        if args.out or args.l1 is not None or args.l2 is not None:
-            raise DummyarmError("--paper-set writes fixed sizes; do not combine it with --l1/--l2/--out")
+        if args.out or args.l1 is not None or args.l2 is not None or args.slicer:
+            raise DummyarmError(
+                "--paper-set writes fixed sizes; do not combine it with --l1/--l2/--out/--slicer"
+            )
         from dummyarm.hardware.paper_set import write_paper_set
 
         for name in write_paper_set(p, args.paper_set):
@@ -50,15 +62,40 @@ def run_build(args: argparse.Namespace) -> int:
         return 0
     if args.out is None:
         raise DummyarmError("say where to write the files: --out DIR")
+    if args.slicer:
+        from dummyarm.hardware.slicer import slicer_program
+
+        slicer_program(args.slicer)  # not installed: say so before the CAD
     from dummyarm.hardware.export import build_dir
     from dummyarm.hardware.model import build_model
 
     model = build_model(p.with_lengths(args.l1, args.l2))
-    for name in build_dir(model, args.out):
+    for name in build_dir(model, args.out, args.slicer):
         print(args.out / name)
-    print(
-        f"upper arm {model.link_mass_kg('upper_arm'):.3f} kg (m1 {p.m1_kg}), "
-        f"forearm and hand {model.link_mass_kg('forearm'):.3f} kg (m2 {p.m2_kg}); shot: "
-        + ", ".join(f"{k} {v * 1000:.0f} g" for k, v in model.shot_kg.items())
-    )
+    print(link_summary(model))
     return 0
+
+
+def link_summary(model: Model) -> str:
+    """Each link's printed, bought and shot mass, its total against the paper's, and its centre."""
+    lines = []
+    for link, target, label in (
+        ("upper_arm", model.params.m1_kg, "upper arm (m1)"),
+        ("forearm", model.params.m2_kg, "forearm and hand (m2)"),
+    ):
+        printed = sum(pp.mass.mass_kg for pp in model.parts.values() if pp.link == link)
+        shot = sum(kg for h, kg in model.shot_kg.items() if model.parts[h].link == link)
+        bought = model.link_mass_kg(link) - printed - shot
+        x, y, z = model.centre_of_mass_mm(link)
+        lines.append(
+            f"{label}: printed {printed * 1000:.0f} g + bought {bought * 1000:.0f} g + shot "
+            f"{shot * 1000:.0f} g = {model.link_mass_kg(link):.3f} kg (target {target} kg); "
+            f"centre of mass ({x:.1f}, {y:.1f}, {z:.1f}) mm"
+        )
+    sources = sorted({pp.mass.source for pp in model.parts.values()})
+    lines.append(
+        "shot: "
+        + ", ".join(f"{k} {v * 1000:.0f} g" for k, v in model.shot_kg.items())
+        + f"; printed masses from: {', '.join(sources)}"
+    )
+    return "\n".join(lines)

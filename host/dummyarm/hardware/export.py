@@ -15,25 +15,25 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from build123d import Mesher, Pos, Rot, Solid, export_step
+from build123d import Mesher, Solid, export_step
 
 from dummyarm.errors import DummyarmError
-from dummyarm.hardware.mesh import ANGULAR_TOLERANCE_RAD, DEFAULT_TOLERANCE_MM, to_mesh
-from dummyarm.hardware.model import Model, PrintedPart
+from dummyarm.hardware.mesh import ANGULAR_TOLERANCE_RAD, DEFAULT_TOLERANCE_MM, print_pose, to_mesh
+from dummyarm.hardware.model import Model, PartMass, PrintedPart, size_shot
 
-PRINT_SETTINGS = "PLA, 0.2 mm layers, 3 perimeters, {infill:.0f} % gyroid infill, supports: {supports}"
+
+def print_settings_text(model: Model) -> str:
+    v = model.settings.values
+    return (
+        f"{v.get('filament_type', 'PLA')}, {v['layer_height']} mm layers, {v['perimeters']} perimeters, "
+        f"{v['top_solid_layers']}/{v['bottom_solid_layers']} top/bottom layers, {v['fill_density']} "
+        f"{v.get('fill_pattern', '')} infill ({model.settings.source.name})"
+    )
 
 
 def print_orientation(pp: PrintedPart, bed_mm: tuple[float, float, float]) -> Solid:
     """The part turned so `pp.up` points up, resting on the bed, centred on it."""
-    ux, _, uz = pp.up
-    turned = pp.solid
-    if ux:  # the arm's long axis upright: turn about Y
-        turned = Rot(0, -90 * ux, 0) * turned
-    elif uz < 0:
-        turned = Rot(180, 0, 0) * turned
-    bb = turned.bounding_box()
-    return Pos(bed_mm[0] / 2 - bb.center().X, bed_mm[1] / 2 - bb.center().Y, -bb.min.Z) * turned
+    return print_pose(pp.solid, pp.up, bed_mm)[0]
 
 
 def check_fits_bed(name: str, solid: Solid, bed_mm: tuple[float, float, float]) -> None:
@@ -45,25 +45,34 @@ def check_fits_bed(name: str, solid: Solid, bed_mm: tuple[float, float, float]) 
         )
 
 
+NOT_PRINTED = {"filament_m": "", "print_time_h": "", "printed_figures_from": ""}
+
+
 def bom_rows(model: Model) -> list[dict[str, str]]:
+    """One row per printed part (with the filament, time and mass of printing it, and whether
+    those come from the mass model or a slicer), per bought item and link, and per shot bag."""
     p = model.params
-    infill = 100 * float(p.print["infill_fraction"])
+    settings = print_settings_text(model)
     rows = []
     for pp in model.parts.values():
+        assert pp.mass is not None
         rows.append(
             {
                 "part": f"{pp.name} (printed)",
                 "quantity": "1",
-                "source_or_print_settings": PRINT_SETTINGS.format(infill=infill, supports=pp.supports),
-                "mass_kg": f"{model.printed_mass_kg(pp):.4f}",
+                "source_or_print_settings": f"{settings}, supports: {pp.supports}",
+                "mass_kg": f"{pp.mass.mass_kg:.4f}",
                 "link": pp.link,
+                "filament_m": f"{pp.mass.filament_mm / 1000:.2f}",
+                "print_time_h": f"{pp.mass.print_time_s / 3600:.2f}",
+                "printed_figures_from": pp.mass.source,
             }
         )
     merged: dict[tuple[str, str], list] = {}
-    for item, link in model.bought:
-        key = (item.name, link)
-        entry = merged.setdefault(key, [item, 0])
-        entry[1] += item.quantity
+    for fitted in model.bought:
+        key = (fitted.item.name, fitted.link)
+        entry = merged.setdefault(key, [fitted.item, 0])
+        entry[1] += fitted.item.quantity
     for (name, link), (item, qty) in merged.items():
         rows.append(
             {
@@ -72,6 +81,7 @@ def bom_rows(model: Model) -> list[dict[str, str]]:
                 "source_or_print_settings": item.source,
                 "mass_kg": f"{item.mass_kg * qty:.4f}",
                 "link": link,
+                **NOT_PRINTED,
             }
         )
     for holder, kg in model.shot_kg.items():
@@ -82,6 +92,7 @@ def bom_rows(model: Model) -> list[dict[str, str]]:
                 "source_or_print_settings": f"weigh {kg * 1000:.0f} g on a kitchen scale",
                 "mass_kg": f"{kg:.4f}",
                 "link": model.parts[holder].link,
+                **NOT_PRINTED,
             }
         )
     side = p.mount["profile_mm"]
@@ -92,6 +103,7 @@ def bom_rows(model: Model) -> list[dict[str, str]]:
             "source_or_print_settings": "profile supplier; clamp it to the table with two G-clamps",
             "mass_kg": "",
             "link": "base",
+            **NOT_PRINTED,
         }
     )
     return rows
@@ -133,6 +145,16 @@ def write_parts(
             raise DummyarmError(f"{name}: STEP export failed")
 
 
+def use_slicer_masses(model: Model, sliced: dict, source: str) -> None:
+    """Take each part's mass, filament and time from the slicer (the centre of mass stays the
+    model's: a slicer reports none), and size the shot again."""
+    for name, result in sliced.items():
+        pp = model.parts[name]
+        assert pp.mass is not None
+        pp.mass = PartMass(result.mass_kg, pp.mass.centre_mm, result.filament_mm, result.print_time_s, source)
+    size_shot(model)
+
+
 @contextmanager
 def process_locale_kept() -> Iterator[None]:
     """Restore the process locale after lib3mf, whose writer resets it to "C" (which would turn
@@ -157,12 +179,21 @@ def staged(out: Path) -> Iterator[Path]:
             os.replace(f, out / f.name)
 
 
-def build_dir(model: Model, out: Path) -> list[str]:
-    """Everything for one arm size: parts in three formats, bom.csv and the renders."""
+def build_dir(model: Model, out: Path, slicer: str | None = None) -> list[str]:
+    """Everything for one arm size: parts in three formats, bom.csv and the renders; with a
+    slicer, also one G-code per part, whose filament mass replaces the model's (the shot is
+    sized again from it)."""
     from dummyarm.hardware.render import render_all
 
     with staged(out) as tmp:
         write_parts(model, tmp)
+        if slicer is not None:
+            from dummyarm.hardware.slicer import slice_parts, slicer_version
+
+            sliced = slice_parts(
+                {n: tmp / f"{n}.stl" for n in model.parts}, model.settings.source, tmp, slicer
+            )
+            use_slicer_masses(model, sliced, slicer_version(slicer))
         write_bom(model, tmp / "bom.csv")
         render_all(model, tmp)
         names = sorted(f.name for f in tmp.iterdir())

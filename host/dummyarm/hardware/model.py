@@ -1,16 +1,20 @@
 """The whole dummy for one arm size: every printed part, its link, its print orientation,
-and the mass budget that sizes the added weights (printed mass = volume x PLA density x
-infill factor; added shot = link mass - printed mass - bought parts)."""
+and the mass budget that sizes the added weights (printed mass: what a slicer lays down at
+hardware/print.ini's settings, dummyarm.hardware.printmass; added shot = link mass - printed
+mass - bought parts, poured lead shot at the packing fraction in params.toml)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from dataclasses import dataclass, field
 
-from build123d import CenterOf, Solid
+import numpy as np
+from build123d import Solid
 
 from dummyarm.errors import DummyarmError
-from dummyarm.hardware import dims as d
+from dummyarm.hardware.bought import Fitted, fitted_parts
 from dummyarm.hardware.layout import Layout, layout
+from dummyarm.hardware.mesh import print_pose, to_mesh
 from dummyarm.hardware.parts import (
     elbow_block,
     forearm,
@@ -23,35 +27,21 @@ from dummyarm.hardware.parts import (
     wrist_block,
 )
 from dummyarm.hardware.parts import weight_holder as wh
+from dummyarm.hardware.printmass import PrintSettings, printed_mass
 from dummyarm.params import HardwareParams
 
 MM3_PER_M3 = 1e9
-SIZING_ITERATIONS = 6  # the humerus holder's own mass depends on its size: fixed point
+SIZING_ITERATIONS = 8  # the humerus holder's own mass depends on its size: fixed point (2-3 needed)
+SIZING_TOLERANCE_MM = 0.01
 
 
 @dataclass(frozen=True)
-class Bought:
-    name: str
-    quantity: int
-    mass_kg: float  # each
-    source: str
-
-
-# Bought hardware; masses of zinc-plated steel parts.
-FASTENERS = {
-    "axle_pin": Bought(
-        "5 x 12 mm steel dowel pin (knuckle axle, pressed into the axle arm)", 1, 0.0019, "ISO 8734"
-    ),
-    "m4_cross": Bought(
-        "M4x40 hex bolt + M4 nut (spigot cross bolt)", 1, 0.0050, "hardware store, DIN 933/934"
-    ),
-    "m4_set": Bought("M4x8 set screw (holder/ring clamp)", 1, 0.0008, "hardware store, DIN 916"),
-    "m3_lid": Bought(
-        "M3x10 self-tapping screw (holder and hand lids)", 1, 0.0010, "hardware store, DIN 7981"
-    ),
-    "m3_retain": Bought("M3x6 screw (journal retention and end stop)", 1, 0.0007, "hardware store, DIN 7985"),
-    "m6_mount": Bought("M6x16 bolt + M6 T-slot hammer nut for 10 mm slot", 1, 0.0095, "profile supplier"),
-}
+class PartMass:
+    mass_kg: float
+    centre_mm: tuple[float, float, float]  # assembly frame
+    filament_mm: float
+    print_time_s: float
+    source: str  # "model" or the slicer that gave mass, filament and time
 
 
 @dataclass
@@ -62,6 +52,7 @@ class PrintedPart:
     up: tuple[float, float, float]  # the assembly direction that points up on the print bed
     supports: str
     moved_by: str | None  # the last joint of the chain that moves this part (None: fixed)
+    mass: PartMass | None = None
 
     @property
     def volume_mm3(self) -> float:
@@ -73,76 +64,74 @@ class Model:
     params: HardwareParams
     layout: Layout
     parts: dict[str, PrintedPart]
-    bought: list[tuple[Bought, str]]  # (item with total quantity, link)
+    bought: list[Fitted]
     shot_kg: dict[str, float]  # holder name -> lead shot to weigh in
+    settings: PrintSettings
+    holders: dict[str, wh.Holder] = field(default_factory=dict)
 
     def printed_mass_kg(self, part: PrintedPart) -> float:
-        pr = self.params.print
-        return part.volume_mm3 / MM3_PER_M3 * float(pr["pla_density_kg_m3"]) * float(pr["infill_fraction"])
+        assert part.mass is not None, part.name
+        return part.mass.mass_kg
 
     def link_mass_kg(self, link: str) -> float:
         printed = sum(self.printed_mass_kg(pp) for pp in self.parts.values() if pp.link == link)
-        bought = sum(b.mass_kg * b.quantity for b, lk in self.bought if lk == link)
+        bought = sum(f.item.mass_kg * f.item.quantity for f in self.bought if f.link == link)
         shot = sum(m for name, m in self.shot_kg.items() if self.parts[name].link == link)
         return printed + bought + shot
 
+    @property
+    def shot_density_kg_mm3(self) -> float:
+        """Poured lead shot: solid lead's density times the packing fraction of the shot."""
+        w = self.params.weights
+        return float(w["lead_density_kg_m3"]) * float(w["packing_fraction"]) / MM3_PER_M3
+
+    def shot_capacity_kg(self, holder: str) -> float:
+        """The shot a holder takes, leaving `fill_margin` of its chamber."""
+        return (
+            self.chamber_volume_mm3(holder)
+            * self.shot_density_kg_mm3
+            / float(self.params.weights["fill_margin"])
+        )
+
+    def chamber_volume_mm3(self, holder: str) -> float:
+        if holder == "hand":
+            return hand.paddle(self.params, self.layout).chamber_volume_mm3()
+        return self.holders[holder].chamber_volume_mm3(self.layout)
+
     def centre_of_mass_mm(self, link: str) -> tuple[float, float, float]:
-        """Centre of mass of a link at the zero pose (assembly frame): printed parts at their
-        solids' centroids, shot at its chamber's, potentiometers at their joints (the rest of
-        the bought parts, a few grams, is left out)."""
-        weighted, total = [0.0, 0.0, 0.0], 0.0
+        """Centre of mass of a link at the zero pose (assembly frame, mm): printed parts at their
+        modelled centres, shot spread through its chamber, bought parts where they are fitted."""
+        from dummyarm.hardware.massprops import link_mass_properties
 
-        def add(mass: float, at_mm: tuple[float, float, float]) -> None:
-            nonlocal total
-            total += mass
-            for i in range(3):
-                weighted[i] += mass * at_mm[i]
-
-        for pp in self.parts.values():
-            if pp.link == link:
-                add(self.printed_mass_kg(pp), tuple(pp.solid.center(CenterOf.MASS)))
-        for name, kg in self.shot_kg.items():
-            if self.parts[name].link == link:
-                add(kg, tuple(self.shot_centre_mm(name)))
-        pot_kg = float(self.params.potentiometer["mass_kg"])
-        for joint in POTS_BY_LINK.get(link, ()):
-            add(pot_kg, self.layout.joints[joint].origin)
-        return (weighted[0] / total, weighted[1] / total, weighted[2] / total)
+        return link_mass_properties(self, link).centre_mm
 
     def shot_centre_mm(self, holder: str) -> tuple[float, float, float]:
         if holder == "hand":
             x0, x1, y0, y1, z0, z1 = hand.paddle(self.params, self.layout).chamber()
             return ((x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2)
-        bb = self.parts[holder].solid.bounding_box()
-        return (bb.center().X, 0.0, 0.0)
+        h = self.holders[holder]
+        return ((h.x0 + wh.BASE_MM + h.x1) / 2, 0.0, 0.0)
 
 
-# The potentiometers whose bodies ride on each link.
-POTS_BY_LINK = {"upper_arm": ("elbow_flexion",), "forearm": ("forearm_pronation", "wrist_flexion")}
+_MASS_CACHE: dict[str, tuple[float, tuple[float, float, float], float, float]] = {}
 
 
-def _bought(p: HardwareParams) -> list[tuple[Bought, str]]:
-    pot = p.potentiometer
-    pot_item = lambda n: Bought(str(pot["part_name"]), n, float(pot["mass_kg"]), "electronics distributor")  # noqa: E731
-    f = FASTENERS
-    with_qty = lambda key, n: Bought(f[key].name, n, f[key].mass_kg, f[key].source)  # noqa: E731
-    return [
-        (pot_item(3), "base"),  # abduction (mount), rotation (abduction block), flexion (rotation block)
-        (with_qty("axle_pin", 1), "base"),  # shoulder flexion axle, in the rotation block
-        (with_qty("m3_retain", 2), "base"),  # abduction and rotation journals
-        (with_qty("m6_mount", 2), "base"),
-        (pot_item(1), "upper_arm"),  # elbow flexion, in the humerus' fork
-        (with_qty("axle_pin", 1), "upper_arm"),
-        (with_qty("m4_cross", 2), "upper_arm"),
-        (with_qty("m4_set", 1), "upper_arm"),
-        (with_qty("m3_lid", d.LID_SCREWS), "upper_arm"),
-        (pot_item(2), "forearm"),  # pronation (elbow block), wrist flexion (wrist block)
-        (with_qty("axle_pin", 1), "forearm"),
-        (with_qty("m3_retain", 1), "forearm"),  # pronation journal, in the elbow block
-        (with_qty("m4_cross", 1), "forearm"),
-        (with_qty("m4_set", 2), "forearm"),  # forearm holder, ring
-        (with_qty("m3_lid", d.LID_SCREWS + hand.LID_SCREWS), "forearm"),
-    ]
+def part_mass(pp: PrintedPart, settings: PrintSettings, bed_mm: tuple[float, float, float]) -> PartMass:
+    """The part's mass as printed (model), from its mesh in print orientation; the same mesh
+    under the same settings is computed once per process (most parts repeat across sizes)."""
+    placed, to_bed = print_pose(pp.solid, pp.up, bed_mm)
+    mesh = to_mesh(placed, pp.name)
+    key = hashlib.sha256(
+        mesh.vertices.round(6).tobytes()
+        + mesh.faces.tobytes()
+        + repr(sorted(settings.values.items())).encode()
+    ).hexdigest()
+    if key not in _MASS_CACHE:
+        r = printed_mass(mesh, settings)
+        _MASS_CACHE[key] = (r.mass_kg, r.centre_mm, r.filament_mm, r.print_time_s)
+    mass, centre_bed, filament, time_s = _MASS_CACHE[key]
+    back = np.linalg.inv(to_bed) @ np.array([*centre_bed, 1.0])
+    return PartMass(mass, (float(back[0]), float(back[1]), float(back[2])), filament, time_s, "model")
 
 
 # Which joint's motion carries each part (holders and lids go with their bone).
@@ -167,14 +156,20 @@ UP_Z, UP_X, DOWN_X = (0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0)
 def build_model(p: HardwareParams) -> Model:
     """Build every part for p's arm size and size the added weights. Raises DummyarmError
     if a link cannot reach its mass (printed parts too heavy, or holders too small)."""
+    from dummyarm.hardware.printmass import settings_for
+
     p.validate()
     lay = layout(p)
+    settings = settings_for(p)
+    bed = tuple(float(v) for v in p.print["bed_mm"])
     parts: dict[str, PrintedPart] = {}
 
     def add(
         name: str, solid: Solid, link: str, up: tuple[float, float, float], supports: str = "none"
     ) -> None:
-        parts[name] = PrintedPart(name, solid, link, up, supports, MOVED_BY.get(name.split("_holder")[0]))
+        pp = PrintedPart(name, solid, link, up, supports, MOVED_BY.get(name.split("_holder")[0]))
+        pp.mass = part_mass(pp, settings, bed)
+        parts[name] = pp
 
     add("shoulder_mount", shoulder_mount.build(p, lay), "base", UP_Z, "bridges between the cheeks")
     add("shoulder_abduction_block", shoulder_yaw.build(p, lay), "base", UP_Z, "under the sleeve's ends")
@@ -197,43 +192,64 @@ def build_model(p: HardwareParams) -> Model:
     fh = wh.forearm_holder(p, lay)
     add("forearm_holder", wh.canister(lay, fh), "forearm", UP_X)
     add("forearm_holder_lid", wh.lid(lay, fh), "forearm", UP_X)
-    model = Model(p, lay, parts, _bought(p), {})
 
-    bulk = float(p.weights["bulk_density_kg_m3"]) / MM3_PER_M3
-    margin = float(p.weights["fill_margin"])
-
-    # Upper arm: one holder, its diameter sized for its own shot.
+    # Upper arm: one holder, its diameter sized for its own shot (its mass depends on it).
     outer_r = wh.min_outer_r(lay)
     for _ in range(SIZING_ITERATIONS):
         hh = wh.humerus_holder(p, lay, outer_r)
         add("humerus_holder", wh.canister(lay, hh), "upper_arm", UP_X)
         add("humerus_holder_lid", wh.lid(lay, hh), "upper_arm", UP_X)
-        model.shot_kg = {"humerus_holder": 0.0}
-        need = p.m1_kg - model.link_mass_kg("upper_arm")
-        if need < 0:
-            raise DummyarmError(
-                f"the printed upper arm weighs {p.m1_kg - need:.3f} kg, more than m1 = {p.m1_kg} kg"
-            )
-        outer_r = max(outer_r, _outer_r_for(lay, hh, need / bulk * margin))
-    model.shot_kg["humerus_holder"] = need
-
-    # Forearm: the holder (fixed by the ring's position) first, the rest in the hand.
-    model.shot_kg.update({"forearm_holder": 0.0, "hand": 0.0})
-    need = p.m2_kg - model.link_mass_kg("forearm")
-    if need < 0:
-        raise DummyarmError(
-            f"the printed forearm and hand weigh {p.m2_kg - need:.3f} kg, more than m2 = {p.m2_kg} kg"
+        model = Model(
+            p,
+            lay,
+            parts,
+            fitted_parts(p, lay, fh, hh),
+            {},
+            settings,
+            {"humerus_holder": hh, "forearm_holder": fh},
         )
-    in_holder = min(need, fh.chamber_volume_mm3(lay) * bulk / margin)
+        need = max(p.m1_kg - model.link_mass_kg("upper_arm"), 0.0)  # too heavy: size_shot says so
+        wanted_r = max(
+            wh.min_outer_r(lay),
+            _outer_r_for(lay, hh, need / model.shot_density_kg_mm3 * float(p.weights["fill_margin"])),
+        )
+        if wanted_r <= outer_r:
+            break
+        outer_r = wanted_r + SIZING_TOLERANCE_MM  # from above: a heavier holder needs less shot
+    size_shot(model)
+    return model
+
+
+def size_shot(model: Model) -> None:
+    """The lead shot that brings each link to m1 and m2 with the printed parts' current masses
+    (the model's or a slicer's). Raises DummyarmError when a holder cannot take it."""
+    p = model.params
+    model.shot_kg = {"humerus_holder": 0.0, "forearm_holder": 0.0, "hand": 0.0}
+    for link, name, what, target in (
+        ("upper_arm", "m1", "upper arm", p.m1_kg),
+        ("forearm", "m2", "forearm and hand", p.m2_kg),
+    ):
+        if model.link_mass_kg(link) > target:
+            raise DummyarmError(
+                f"the printed {what} weighs {model.link_mass_kg(link):.3f} kg, more than {name} = {target} kg"
+            )
+    need = p.m1_kg - model.link_mass_kg("upper_arm")
+    if need > model.shot_capacity_kg("humerus_holder") * (1 + 1e-6):
+        raise DummyarmError(
+            f"the upper arm needs {need:.3f} kg of shot but its holder takes only "
+            f"{model.shot_capacity_kg('humerus_holder'):.3f} kg"
+        )
+    model.shot_kg["humerus_holder"] = need
+    # Forearm: the holder (fixed by the ring's position) first, the rest in the hand.
+    need = p.m2_kg - model.link_mass_kg("forearm")
+    in_holder = min(need, model.shot_capacity_kg("forearm_holder"))
     in_hand = need - in_holder
-    hand_capacity = hand.paddle(p, lay).chamber_volume_mm3() * bulk / margin
-    if in_hand > hand_capacity:
+    if in_hand > model.shot_capacity_kg("hand"):
         raise DummyarmError(
             f"the forearm needs {need:.3f} kg of shot but its holder and hand hold only "
-            f"{in_holder + hand_capacity:.3f} kg"
+            f"{in_holder + model.shot_capacity_kg('hand'):.3f} kg"
         )
     model.shot_kg.update({"forearm_holder": in_holder, "hand": in_hand})
-    return model
 
 
 def _outer_r_for(lay: Layout, h: wh.Holder, volume_mm3: float) -> float:

@@ -14,6 +14,7 @@ from dummyarm.params import HardwareParams
 
 PAPER_L1_MM = (270.0, 300.0, 330.0)
 PAPER_L2_MM = (180.0, 200.0)
+RANGE_CORNERS_MM = ((250.0, 220.0), (350.0, 170.0))  # with the paper's: every l1 and l2 of the twin's grid
 BY_L1 = ("humerus_shaft", "humerus_holder", "humerus_holder_lid")
 BY_L2 = ("forearm_holder", "forearm_holder_lid")
 

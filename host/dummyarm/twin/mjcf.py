@@ -7,7 +7,8 @@ IV-B). The arm lies extended from the shoulder towards -x, so the identification
 
 The dummy's six hinges are the CAD's (dummyarm.hardware.layout.key_dimensions: axis points and
 directions, the ring centre), with params.toml's ranges; positive shoulder and elbow flexion lift
-the arm. Only the elbow and wrist blocks touch the
+the arm. Its bodies' masses, centres of mass and inertias are the CAD's too (dummyarm.twin.
+inertials: printed parts, lead shot, bought parts). Only the elbow and wrist blocks touch the
 table (the bone shafts and the ring are thinner than the blocks); the robot and gripper do not
 collide. The grasp is a weld between the gripper's grasp site and the ring site: the stable,
 no-slip grasp the paper assumes, made stiff (time constant 2 ms, impedance 0.99-0.999) because
@@ -24,12 +25,11 @@ from dataclasses import dataclass
 
 from dummyarm.params import HardwareParams
 from dummyarm.twin import lbr
+from dummyarm.twin.inertials import BodyInertial, dummy_inertials
 
 # Where the dummy's shoulder flexion axis sits on the table (m): to the robot's right (-y), far
 # enough out that the robot reaches the grasp of every paper length and the lifted forearm.
 SHOULDER_XY_M = (0.50, -0.45)
-# Shares of m2: forearm and hand (de Leva's segment tables give about 0.73 / 0.27).
-FOREARM_SHARE = 0.73
 # Printed joints with potentiometers: dry friction of the bushings and a little viscous drag.
 JOINT_FRICTION_NM = 0.02
 JOINT_DAMPING_NMS = 0.02
@@ -79,14 +79,11 @@ def layout(params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOULDER
     )
 
 
-def _rod(mass: float, length: float, radius: float, start: float) -> str:
-    """Inertial of a uniform rod along +x from `start` (m) in the body frame."""
-    ixx = mass * radius**2 / 2
-    iyy = mass * (3 * radius**2 + length**2) / 12
-    return (
-        f'<inertial pos="{start + length / 2:.6g} 0 0" mass="{mass:.6g}" '
-        f'diaginertia="{ixx:.6g} {iyy:.6g} {iyy:.6g}"/>'
-    )
+def _inertial(body: BodyInertial) -> str:
+    """The CAD's mass, centre of mass and inertia of one body (dummyarm.twin.inertials)."""
+    pos = " ".join(f"{c:.9g}" for c in body.centre_m)
+    full = " ".join(f"{v:.9g}" for v in body.inertia_kg_m2)
+    return f'<inertial pos="{pos}" mass="{body.mass_kg:.9g}" fullinertia="{full}"/>'
 
 
 def _v(mm: tuple[float, ...], minus_mm: tuple[float, ...] = (0.0, 0.0, 0.0)) -> str:
@@ -115,9 +112,9 @@ def dummy_body(params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOU
     from dummyarm.hardware.layout import key_dimensions
 
     cad = key_dimensions(params)
+    mass = dummy_inertials(params)
     g = layout(params, shoulder_xy_m)
     r, rb = g.bone_radius_m, g.block_radius_m
-    m_fore, m_hand = FOREARM_SHARE * params.m2_kg, (1 - FOREARM_SHARE) * params.m2_kg
     xs, ys, zs = g.shoulder_pos_m
     elbow_mm = cad["elbow_flexion_axis_mm"]
     wrist_mm = cad["wrist_axis_mm"]
@@ -131,21 +128,21 @@ def dummy_body(params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOU
     {_joint(params, "shoulder_abduction", cad, shoulder)}
     {_joint(params, "shoulder_rotation", cad, shoulder)}
     {_joint(params, "shoulder_flexion", cad, shoulder)}
-    {_rod(params.m1_kg, l1, 2.5 * r, 0.0)}
+    {_inertial(mass["humerus"])}
     <geom class="dummy" type="capsule" size="{r:.6g}" fromto="0 0 0 {l1:.6g} 0 0"/>
     <geom name="elbow_block" class="dummy" type="sphere" size="{rb:.6g}" pos="{l1:.6g} 0 0"/>
     <site name="elbow" pos="{l1:.6g} 0 0"/>
     <body name="forearm" pos="{_v(elbow_mm)}">
       {_joint(params, "elbow_flexion", cad, elbow_mm)}
       {_joint(params, "forearm_pronation", cad, elbow_mm)}
-      {_rod(m_fore, fore, 2.5 * r, 0.0)}
+      {_inertial(mass["forearm"])}
       <geom class="dummy" type="capsule" size="{r:.6g}" fromto="0 0 0 {fore:.6g} 0 0"/>
       <geom name="ring" class="visual" type="cylinder" size="{g.ring_radius_m:.6g} {g.ring_half_width_m:.6g}"
             pos="{_v(ring_mm, elbow_mm)}" euler="0 90 0" rgba="0.9 0.6 0.1 1"/>
       <site name="ring" pos="{_v(ring_mm, elbow_mm)}" quat="0 1 0 0" size="0.01"/>
       <body name="hand" pos="{_v(wrist_mm, elbow_mm)}">
         {_joint(params, "wrist_flexion", cad, wrist_mm)}
-        {_rod(m_hand, g.hand_m, 2.5 * r, 0.0)}
+        {_inertial(mass["hand"])}
         <geom name="wrist_block" class="dummy" type="sphere" size="{rb:.6g}"/>
         <geom class="dummy" type="box" size="{g.hand_m / 2:.6g} 0.04 0.012" pos="{g.hand_m / 2:.6g} 0 0"/>
       </body>

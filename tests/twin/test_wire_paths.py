@@ -17,10 +17,6 @@ from dummyarm.estimate.api import estimate
 from dummyarm.twin.bench import BenchOptions
 from dummyarm.twin.run import RunConfig, run
 
-# The paper's own HT l_h1 errors reach +27 mm (Table 1, exp. 6). With the CAD's end-heavy forearm
-# link in the twin (docs/reproduction.md) HT gives about +19 mm on this path (+7 with rod masses).
-HT_L1_TOLERANCE_MM = 27.0
-
 # Time-compressed law: the quasi-static motion gives the same path (docs/twin.md) in seconds.
 TEST_SPEED_FRACTION = 0.4
 
@@ -74,7 +70,7 @@ def test_hough_transform_meets_the_targets_on_the_papers_path(session):
     _, _, result = session
     est = estimate(load_grasp_path(result.out_dir), "ht")
     assert abs(est.l2_mm - 200.0) <= 2.0
-    assert abs(est.l1_mm - 300.0) <= HT_L1_TOLERANCE_MM
+    assert abs(est.l1_mm - 300.0) <= 10.0
 
 
 def test_joint_fit_is_tighter(session):

@@ -27,6 +27,8 @@ DATA_FILES = (
     "dummyarm/robot/can/dbc/generic_pose.dbc",
     "dummyarm/robot/fri/fri.proto",
     "dummyarm/reproduce/paper_table1.json",
+    "dummyarm/twin/dummy_inertials.json",
+    "dummyarm/data/print.ini",
 )
 
 

@@ -15,24 +15,32 @@ from dummyarm.dummy.emulator import DummyDevice, sine_sweep
 Q0 = np.array([0.1, 0.5, 0.0, -1.4, 0.0, 0.8, 0.0])
 
 
+# The emulated controller's clock: the host's monotonic clock on another epoch, so the true host
+# time of every datagram is its timestamp less this.
+CONTROLLER_EPOCH_NS = 1_700_000_000 * 10**9
+
+
 class LiftingArm:
-    """FRI joint source: A2 and A4 move the TCP up and forwards; controller clock in ns."""
+    """FRI joint source: A2 and A4 move the TCP up and forwards; controller clock in ns.
+
+    The timestamp is read from a running clock when the message is built, as a controller's is
+    (a counter of send periods would lose time at every send the emulator overran).
+    """
 
     def __init__(self, send_period_ms: int):
-        self.period_ns = send_period_ms * 1_000_000
-        self.t_ns = 1_700_000_000 * 10**9
+        self.t0_ns = time.monotonic_ns()
         self.calls = 0
 
     def __call__(self):
         from dummyarm.robot.fri.emulator import JointState
 
         self.calls += 1
-        self.t_ns += self.period_ns
-        s = self.calls * self.period_ns * 1e-9
+        now_ns = time.monotonic_ns()
+        s = (now_ns - self.t0_ns) * 1e-9
         q = Q0.copy()
         q[1] += 0.15 * np.sin(0.8 * s)
         q[3] += 0.25 * np.sin(0.8 * s)
-        return JointState(position_rad=q, timestamp_ns=self.t_ns)
+        return JointState(position_rad=q, timestamp_ns=now_ns + CONTROLLER_EPOCH_NS)
 
 
 @dataclass

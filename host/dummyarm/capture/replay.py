@@ -122,8 +122,9 @@ def _replay_dummy(session: Session, report: ReplayReport, view: SessionView) -> 
     ia, ib = _pair_by_time(t_host, dummy.t_host_ns)
     report.counts["dummy_matched"] = ia.size
     unmatched = max(t_host.size, dummy.t_host_ns.size) - ia.size
-    # A crash may split a frame and its joint state across the last chunk boundary.
-    allowed = 0 if session.complete else 2
+    # A crash may split a frame and its joint state across the last chunk boundary; the
+    # timeline's backlog and quarantined samples are recorded raw only.
+    allowed = (0 if session.complete else 2) + _not_placed(session.meta.get("dummy"))
     if unmatched > allowed:
         report.mismatches.append(
             f"{t_host.size} SAMPLE frames re-decoded but {dummy.t_host_ns.size} joint states recorded"
@@ -137,6 +138,24 @@ def _replay_dummy(session: Session, report: ReplayReport, view: SessionView) -> 
             )
         for i, j in zip(ia, ib, strict=True):
             view.dummy(int(dummy.t_ns[j]), angles[i], counts10[i])
+
+
+def _not_placed(stream_meta: dict | None) -> int:
+    """Samples the timeline kept raw only (a backlog at open, quarantined ones)."""
+    timeline = (stream_meta or {}).get("timeline") or {}
+    return int(timeline.get("backlog_drained", 0)) + int(timeline.get("quarantined", 0))
+
+
+def _in_order(decoded: np.ndarray, recorded: np.ndarray, k: int, i: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs in wire order from (k, i); a decoded pose with no recorded twin (quarantined) is skipped."""
+    ia, ib = [], []
+    while k < len(decoded) and i < len(recorded):
+        if np.array_equal(decoded[k], recorded[i]):
+            ia.append(k)
+            ib.append(i)
+            i += 1
+        k += 1
+    return np.array(ia, dtype=int), np.array(ib, dtype=int)
 
 
 def _replay_robot(session: Session, report: ReplayReport, view: SessionView) -> None:
@@ -166,11 +185,12 @@ def _replay_robot(session: Session, report: ReplayReport, view: SessionView) -> 
         report.mismatches.append("no re-decoded robot pose equals any of the first recorded ones")
         return
     k0, i0 = start
-    n = min(decoded.shape[0] - k0, robot.position_m.shape[0] - i0)
-    ia, ib = np.arange(k0, k0 + n), np.arange(i0, i0 + n)
+    ia, ib = _in_order(decoded, robot.position_m, k0, i0)
+    n = ia.size
     report.counts["robot_matched"] = n
-    # The first unit can fall either side of the session start; a crash can split the last ones.
-    allowed = (1 if session.complete else 3) + k0 + i0
+    # The first unit can fall either side of the session start; a crash can split the last ones;
+    # the timeline's quarantined samples are recorded raw only.
+    allowed = (1 if session.complete else 3) + k0 + i0 + _not_placed(robot_meta)
     if max(decoded.shape[0], robot.t_host_ns.size) - n > allowed:
         report.mismatches.append(
             f"{decoded.shape[0]} robot poses re-decoded but {robot.t_host_ns.size} recorded"

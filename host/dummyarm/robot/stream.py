@@ -23,6 +23,7 @@ class RobotSample:
     position_m: np.ndarray  # (3,) TCP position
     quaternion_wxyz: np.ndarray  # (4,) TCP orientation, unit quaternion, scalar first
     joints_rad: np.ndarray | None = None  # measured joint positions where the robot sends them
+    sequence: int | None = None  # the sender's message counter (FRI sequenceCounter); None: none
 
 
 class PoseDecoder(ABC):

@@ -17,6 +17,7 @@ recorded, and never answered: a real controller then sees one missed reply, not 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import queue
@@ -122,6 +123,8 @@ class FriPoseDecoder(PoseDecoder):
             self.stats["no_timestamp"] += 1
             t_robot_ns = t_host_ns
         sample = sample_from_joints(joints, t_robot_ns, t_host_ns, self.tcp)
+        # The capture's timeline judges each datagram by its counter and timestamp together.
+        sample = dataclasses.replace(sample, sequence=msg.header.sequenceCounter)
         if self.use_measured_cartesian_pose and data.HasField("measuredCartesianPose"):
             element = np.array(data.measuredCartesianPose.element, dtype=float)
             norm = np.linalg.norm(element[3:]) if element.shape == (7,) else 0.0
@@ -132,6 +135,7 @@ class FriPoseDecoder(PoseDecoder):
                     position_m=element[:3] * self.measured_pose_position_scale,
                     quaternion_wxyz=element[3:] / norm,
                     joints_rad=joints,
+                    sequence=msg.header.sequenceCounter,
                 )
         self.stats["samples"] += 1
         return sample

@@ -1,0 +1,366 @@
+"""One device clock placed on the host's timeline, sample by sample, with every sample judged.
+
+Each sample carries the device's clock at the instant it was taken (t) and the host time it was
+received (h). Its delay d = h - t is the clock offset plus a latency that is never negative, so
+the offset is the lower envelope of d (the minimum-delay principle NTP's clock filter rests on).
+A window contributes its second-lowest d (one sample cannot move it); the offset line is the
+highest line under those window minima whose slope is a plausible drift: the linear program of
+Moon, Skelly and Towsley (1999, "Estimation and removal of clock skew from network delay
+measurements"), solved by scipy's HiGHS. Late samples (queued, replayed, a backlog at open) sit
+above the envelope and cannot pull it up; every sample is judged against it before it may enter:
+
+- t not after the last accepted t (repeated, as a controller waiting for MONITORING_READY
+  sends; or backwards), or a counter that does not advance: quarantined;
+- d below the line by more than the model's tolerance (a stamp from the future: a jumped
+  clock, a flipped bit) or above it by more than `late_s` (stale, replayed): quarantined;
+- a run of such samples that agree with each other while the old clock has gone silent for
+  `confirm_s` is a real jump (a device reset, a controller restart): a new segment begins;
+- while the stream opens, samples are held until the envelope stops falling (a backlog drains
+  at line rate, so its delays shrink sample after sample); those still later than `late_s`
+  then are the backlog (queued more than `step_s`), returned as such and never fitted.
+
+A sample is released only once the next one agrees with it (one sample of look-ahead), so a
+stamp that disagrees with both neighbours is the one quarantined, not the good one after it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+import numpy as np
+from scipy.optimize import linprog
+
+T = TypeVar("T")
+
+OK, QUARANTINED, BACKLOG = "ok", "quarantined", "backlog"
+_LATE = "received late by"
+
+
+@dataclass(frozen=True, slots=True)
+class Placed(Generic[T]):
+    """A sample's fate: `stamp_ns` is the host time of its device instant (None unless OK)."""
+
+    item: T
+    verdict: str  # OK, QUARANTINED or BACKLOG
+    stamp_ns: int | None
+    t_recv_ns: int
+    reason: str = ""
+    segment: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class TimelineQuality:
+    """How well the mapping is known, for the status line and meta.json."""
+
+    offset_s: float  # host - device at the latest window
+    drift_ppm: float  # positive: the device's clock runs fast against the host's
+    uncertainty_s: float  # bound on a stamp's error that holds for >= 99 % of samples; inf: none yet
+    windows: int
+    segments: int
+    round_trips: int
+    min_round_trip_s: float | None
+
+    def line(self) -> str:
+        return f"offset {self.offset_s:+.6f} s  drift {self.drift_ppm:+.1f} ppm  ± {self.uncertainty_s * 1e3:.2f} ms"
+
+
+@dataclass(slots=True)
+class _Obs(Generic[T]):
+    item: T
+    t_ns: int  # device clock
+    h_ns: int  # host receive time
+    counter: int | None
+    reason: str = ""
+
+    @property
+    def d_s(self) -> float:
+        return (self.h_ns - self.t_ns) * 1e-9
+
+
+class DeviceTimeline(Generic[T]):
+    """Judge and stamp one device clock's samples; `feed` returns those whose fate is settled.
+
+    max_drift_ppm: the largest clock rate error believed (a Mega's resonator: ~0.5 %);
+    late_s: the most a live sample may lag the envelope; step_s: lag beyond which a sample is
+    held until what follows shows a delay or a clock stepped back; confirm_s: host time a run of jumped
+    samples must go on, the old clock silent, to be taken as a new segment; counter_mod: the
+    modulus of the device's sequence counter (None: it has none); latency_floor_s: the most the
+    transport's minimum one-way delay may be, which one-way samples cannot see and the bound
+    then includes (round trips measure it instead).
+    """
+
+    def __init__(
+        self,
+        *,
+        max_drift_ppm: float = 10_000.0,
+        late_s: float = 0.25,
+        step_s: float = 0.02,
+        confirm_s: float = 0.3,
+        window_s: float = 0.5,
+        history: int = 40,
+        settle_s: float = 0.3,
+        counter_mod: int | None = None,
+        latency_floor_s: float = 1e-3,
+    ) -> None:
+        self.latency_floor_s = latency_floor_s
+        self.max_drift = max_drift_ppm * 1e-6
+        self.late_s, self.step_s, self.confirm_s = late_s, step_s, confirm_s
+        self.window_s, self.settle_s = window_s, settle_s
+        self.counter_mod = counter_mod
+        self.segments = 0  # segments begun after the first
+        self._minima: deque[tuple[float, float]] = deque(maxlen=history)
+        self._rtts: deque[tuple[float, float, float]] = deque(maxlen=32)
+        self._new_segment(opening=True)
+
+    # ---- state ----
+
+    def _new_segment(self, opening: bool) -> None:
+        self._minima.clear()
+        self._window: list[float] = []
+        self._window_t0: float | None = None
+        self._window_x = 0.0
+        self._x_ref, self._a, self._b = 0.0, math.nan, 0.0
+        self._wobble_s = math.inf
+        self._opening = opening  # holding samples until the envelope stops falling
+        self._held: list[_Obs[T]] = []
+        self._last: _Obs[T] | None = None  # last accepted
+        self._pending: _Obs[T] | None = None  # look-ahead: waits for its successor
+        self._jumped: list[_Obs[T]] = []  # candidates for a new segment
+
+    @property
+    def ready(self) -> bool:
+        return not math.isnan(self._a)
+
+    def _line_s(self, t_s: float) -> float:
+        return self._a + self._b * (t_s - self._x_ref)
+
+    def to_host_ns(self, t_device_ns: int) -> int:
+        """Host time of the device instant `t_device_ns` (the segment's mapping)."""
+        t = t_device_ns * 1e-9
+        return t_device_ns + round((self._line_s(t) - self._latency_s()) * 1e9)
+
+    def _latency_s(self) -> float:
+        """The one-way latency the envelope still carries, from the best round trips."""
+        if not self._rtts or not self.ready:
+            return 0.0
+        best = min(r[2] for r in self._rtts)
+        gaps = [self._line_s(t) - mid for t, mid, rtt in self._rtts if rtt <= 1.5 * best + 1e-4]
+        return max(0.0, float(np.median(gaps)))
+
+    def _tolerance_s(self, t_s: float) -> float:
+        """How far below the envelope a genuine sample may fall: the fit's wobble plus what a
+        drift error of a tenth of the bound adds since the last window, plus 1 ms."""
+        since = abs(t_s - (self._minima[-1][0] if self._minima else self._x_ref))
+        wobble = 0.0 if math.isinf(self._wobble_s) else self._wobble_s
+        return 1e-3 + 2 * wobble + 0.1 * self.max_drift * since
+
+    # ---- input ----
+
+    def observe_round_trip(self, t_host_send_ns: int, t_device_ns: int, t_host_recv_ns: int) -> None:
+        """A PING answered with the device's clock: it removes the latency one-way samples carry."""
+        rtt = (t_host_recv_ns - t_host_send_ns) * 1e-9
+        if rtt >= 0:
+            mid = 0.5 * (t_host_send_ns + t_host_recv_ns) * 1e-9 - t_device_ns * 1e-9
+            self._rtts.append((t_device_ns * 1e-9, mid, rtt))
+
+    def feed(self, item: T, t_device_ns: int, t_recv_ns: int, counter: int | None = None) -> list[Placed[T]]:
+        """Judge one sample; returns the samples (this one or earlier) whose fate is now settled."""
+        obs = _Obs(item, t_device_ns, t_recv_ns, counter)
+        out: list[Placed[T]] = []
+        if self._opening:
+            self._held.append(obs)
+            if self._settled():
+                self._open(out)
+            return out
+        problem = self._judge(obs)
+        if problem is None:
+            self._refute(out)
+            self._advance(obs, out)
+            return out
+        obs.reason = problem
+        if self._jumped and not self._agrees(self._jumped[-1], obs):
+            self._refute(out)
+        self._jumped.append(obs)
+        run = self._jumped
+        if len(run) >= 3 and (run[-1].h_ns - run[0].h_ns) * 1e-9 >= self.confirm_s:
+            self._begin_segment(out)
+        return out
+
+    def _refute(self, out: list[Placed[T]]) -> None:
+        """A sample on the model came: the run held since was no jump. Late ones were only
+        delayed and are placed by the model; the others are quarantined."""
+        run, self._jumped = self._jumped, []
+        for obs in run:
+            if obs.reason.startswith(_LATE):
+                self._advance(obs, out)
+            else:
+                out.append(self._quarantine(obs, obs.reason))
+
+    def flush(self) -> list[Placed[T]]:
+        """The end of the stream: settle what is held (a lone pending sample is accepted)."""
+        out: list[Placed[T]] = []
+        if self._opening and self._held:
+            self._open(out)
+        if self._pending is not None:
+            self._accept(self._pending, out)
+            self._pending = None
+        out.extend(self._quarantine(j, j.reason) for j in self._jumped)
+        self._jumped.clear()
+        return out
+
+    # ---- judging ----
+
+    def _judge(self, obs: _Obs[T]) -> str | None:
+        """Why `obs` cannot follow the last accepted sample on this clock, or None."""
+        ref = self._last
+        if ref is not None:
+            if obs.t_ns == ref.t_ns:
+                return "repeated device timestamp"
+            if obs.t_ns < ref.t_ns:
+                return f"device timestamp went back {(ref.t_ns - obs.t_ns) * 1e-9:.6g} s"
+            if not self._counter_advances(ref, obs):
+                return "sequence counter did not advance"
+        offset = obs.d_s - self._line_s(obs.t_ns * 1e-9)
+        if offset < -self._tolerance_s(obs.t_ns * 1e-9):
+            return f"device timestamp {-offset:.6g} s ahead of the clock model"
+        if offset > self.late_s:
+            return f"received {offset:.6g} s later than the clock model allows (stale or replayed)"
+        if offset > self.step_s:  # held: delayed, or the clock stepped back (decided by what follows)
+            return f"{_LATE} {offset:.6g} s"
+        return None
+
+    def _counter_advances(self, a: _Obs[T], b: _Obs[T]) -> bool:
+        if self.counter_mod is None or a.counter is None or b.counter is None:
+            return True
+        step = (b.counter - a.counter) % self.counter_mod
+        return 0 < step < self.counter_mod // 2
+
+    def _agrees(self, a: _Obs[T], b: _Obs[T]) -> bool:
+        """Whether b continues a's clock: later, and its delay within the jitter a live stream has."""
+        return b.t_ns > a.t_ns and abs(b.d_s - a.d_s) <= self.step_s and self._counter_advances(a, b)
+
+    def _advance(self, obs: _Obs[T], out: list[Placed[T]]) -> None:
+        """Look-ahead: the pending sample is accepted once a successor that passed the gates
+        comes after it; one that follows the last accepted but not the pending one shows the
+        pending one disagreeing with both neighbours."""
+        pending, self._pending = self._pending, obs
+        if pending is None:
+            return
+        if obs.t_ns > pending.t_ns and self._counter_advances(pending, obs):
+            self._accept(pending, out)
+        elif obs.t_ns == pending.t_ns:
+            out.append(self._quarantine(pending, "repeated device timestamp"))
+        else:
+            out.append(self._quarantine(pending, "device timestamp disagrees with both neighbours"))
+
+    # ---- the opening hold ----
+
+    def _settled(self) -> bool:
+        held = self._held
+        span_s = (held[-1].h_ns - held[0].h_ns) * 1e-9
+        if span_s < self.settle_s and len(held) < 100_000:
+            return False
+        cut = held[-1].h_ns - int(self.settle_s * 1e9)
+        recent = [o.d_s for o in held if o.h_ns >= cut]
+        older = [o.d_s for o in held if o.h_ns < cut]
+        # A draining backlog keeps lowering the envelope; a live stream's stays put.
+        return not older or min(recent) >= min(older) - 1e-3 or len(held) >= 100_000
+
+    def _open(self, out: list[Placed[T]]) -> None:
+        held, self._held, self._opening = self._held, [], False
+        cut = held[-1].h_ns - int(self.settle_s * 1e9)
+        recent = sorted(o.d_s for o in held if o.h_ns >= cut)
+        floor = recent[1] if len(recent) > 1 else recent[0]
+        self._x_ref, self._a, self._b = held[-1].t_ns * 1e-9, floor, 0.0
+        for obs in held:
+            if obs.d_s - floor > self.step_s:
+                out.append(Placed(obs.item, BACKLOG, None, obs.h_ns, "queued before the stream was read"))
+                continue
+            problem = self._judge(obs)
+            if problem is None:
+                self._advance(obs, out)
+            else:
+                out.append(self._quarantine(obs, problem))
+
+    def _begin_segment(self, out: list[Placed[T]]) -> None:
+        run = self._jumped
+        self._jumped = []
+        if self._pending is not None:
+            self._accept(self._pending, out)
+        self.segments += 1
+        self._new_segment(opening=False)
+        self._rtts.clear()  # round trips of the old clock say nothing about the new one
+        floor = sorted(o.d_s for o in run)[1]
+        self._x_ref, self._a, self._b = run[-1].t_ns * 1e-9, floor, 0.0
+        for obs in run:
+            problem = self._judge(obs)
+            if problem is None:
+                self._advance(obs, out)
+            else:
+                out.append(self._quarantine(obs, problem))
+
+    # ---- accepted samples and the fit ----
+
+    def _accept(self, obs: _Obs[T], out: list[Placed[T]]) -> None:
+        self._last = obs
+        t_s = obs.t_ns * 1e-9
+        if self._window_t0 is None:
+            self._window_t0 = t_s
+        elif t_s - self._window_t0 >= self.window_s:
+            self._close_window()
+            self._window_t0 = t_s
+        self._window.append(obs.d_s)
+        self._window_x = t_s
+        out.append(Placed(obs.item, OK, self.to_host_ns(obs.t_ns), obs.h_ns, segment=self.segments))
+
+    def _close_window(self) -> None:
+        w = sorted(self._window)
+        self._window = []
+        if not w:
+            return
+        self._minima.append((self._window_x, w[1] if len(w) > 1 else w[0]))
+        self._fit()
+
+    def _fit(self) -> None:
+        x = np.array([m[0] for m in self._minima])
+        y = np.array([m[1] for m in self._minima])
+        x_ref = float(x[-1])
+        if len(x) < 2 or np.ptp(x) <= 0:
+            self._x_ref, self._a, self._b = x_ref, float(min(y.min(), self._a)), 0.0
+            return
+        # The highest line under every window minimum, its height taken at their mean time.
+        xc = x - x_ref
+        res = linprog(
+            c=[-1.0, -float(xc.mean())],
+            A_ub=np.column_stack([np.ones_like(xc), xc]),
+            b_ub=y,
+            bounds=[(None, None), (-self.max_drift, self.max_drift)],
+            method="highs",
+        )
+        if not res.success:
+            return
+        a, b = float(res.x[0]), float(res.x[1])
+        self._x_ref, self._a, self._b = x_ref, a, b
+        residual = y - (a + b * xc)
+        self._wobble_s = float(np.quantile(residual, 0.99)) if len(residual) > 2 else math.inf
+
+    def _quarantine(self, obs: _Obs[T], reason: str) -> Placed[T]:
+        return Placed(obs.item, QUARANTINED, None, obs.h_ns, reason, self.segments)
+
+    def quality(self) -> TimelineQuality:
+        rtt = min((r[2] for r in self._rtts), default=None)
+        # The window minima's wobble about the line, plus the latency floor the line still
+        # carries: half the best round trip where pings measured it, else the transport's bound.
+        unc = self._wobble_s + (rtt / 2 if rtt is not None else self.latency_floor_s)
+        return TimelineQuality(
+            offset_s=(self._a - self._latency_s()) if self.ready else math.nan,
+            drift_ppm=(1.0 / (1.0 + self._b) - 1.0) * 1e6,
+            uncertainty_s=unc,
+            windows=len(self._minima),
+            segments=self.segments,
+            round_trips=len(self._rtts),
+            min_round_trip_s=rtt,
+        )

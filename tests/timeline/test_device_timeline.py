@@ -1,0 +1,131 @@
+"""DeviceTimeline against a known device clock: latency jitter, drift, and every hostile case the
+capture meets (jumped, stale, repeated, backlog at open, a real reset). Stamps are compared with
+the true host time of each device instant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dummyarm.timeline.sync.timeline import BACKLOG, OK, QUARANTINED, DeviceTimeline
+
+NS = 1_000_000_000
+
+
+def stream(seconds=10.0, rate_hz=1000.0, drift_ppm=80.0, offset_s=1234.5, seed=0):
+    """(device ns, true host ns, receive ns): latency 50 us + exponential jitter of 0.3 ms."""
+    rng = np.random.default_rng(seed)
+    true_h = np.arange(0, seconds, 1 / rate_hz) + 10.0
+    t_dev = (true_h - offset_s * 0 + offset_s) * (1 + drift_ppm * 1e-6)
+    recv = true_h + 50e-6 + rng.exponential(0.3e-3, len(true_h))
+    return [
+        (round(d * NS), round(h * NS), round(r * NS)) for d, h, r in zip(t_dev, true_h, recv, strict=True)
+    ]
+
+
+def run(samples, **kw):
+    tl = DeviceTimeline(**kw)
+    placed = []
+    for i, (t, _h, r) in enumerate(samples):
+        placed += tl.feed(i, t, r)
+    placed += tl.flush()
+    return tl, sorted(placed, key=lambda p: p.item)
+
+
+def errors_ms(placed, samples, after_s=1.0):
+    t0 = samples[0][1]
+    return np.array(
+        [
+            (p.stamp_ns - samples[p.item][1]) * 1e-6
+            for p in placed
+            if p.verdict == OK and samples[p.item][1] - t0 >= after_s * NS
+        ]
+    )
+
+
+def test_clean_stream_is_accepted_whole_and_its_bound_holds():
+    samples = stream()
+    tl, placed = run(samples)
+    assert [p.verdict for p in placed].count(OK) == len(samples)
+    err = errors_ms(placed, samples)
+    q = tl.quality()
+    print(
+        f"p99 {np.quantile(np.abs(err), 0.99):.3f} ms  bound {q.uncertainty_s * 1e3:.3f} ms drift {q.drift_ppm:.1f}"
+    )
+    assert np.quantile(np.abs(err), 0.99) <= 2.0
+    assert q.drift_ppm == pytest.approx(80.0, abs=20.0)
+
+
+def verdicts(placed):
+    return {v: [p.item for p in placed if p.verdict == v] for v in (OK, QUARANTINED, BACKLOG)}
+
+
+def test_one_jumped_stamp_is_quarantined_and_moves_nothing():
+    samples = stream(4.0)
+    for i, dt in ((1500, 100 * NS), (2500, -100 * NS), (3000, 2_000_000)):  # +100 s, -100 s, +2 ms
+        t, h, r = samples[i]
+        samples[i] = (t + dt, h, r)
+    tl, placed = run(samples)
+    v = verdicts(placed)
+    assert v[QUARANTINED] == [1500, 2500, 3000]
+    assert tl.segments == 0
+    assert np.quantile(np.abs(errors_ms(placed, samples)), 0.99) <= 2.0
+
+
+def test_a_stale_replay_interleaved_with_the_live_stream_is_quarantined():
+    live = stream(6.0)
+    old = stream(1.0, offset_s=1234.5 - 197.0, seed=3)[:20]  # 20 datagrams of an earlier session
+    mixed = list(live)
+    for k, (t, _h, _r) in enumerate(old):
+        at = 2000 + 50 * k
+        mixed.insert(at + k, (t, mixed[at + k][1], mixed[at + k][2]))
+    tl, placed = run(mixed)
+    stale = {2000 + 51 * k for k in range(20)}
+    assert set(verdicts(placed)[QUARANTINED]) == stale
+    assert tl.segments == 0
+    assert np.quantile(np.abs(errors_ms(placed, mixed)), 0.99) <= 2.0
+
+
+def test_repeated_stamps_are_quarantined_and_a_clock_that_resumes_late_is_a_new_segment():
+    samples = stream(6.0)
+    frozen = samples[1000][0]
+    for i in range(1000, 1044):  # the controller waiting for MONITORING_READY: one timestamp
+        samples[i] = (frozen, samples[i][1], samples[i][2])
+    lag = samples[1044][0] - frozen - 1_000_000  # then its clock goes on from where it stood
+    samples[1044:] = [(t - lag, h, r) for t, h, r in samples[1044:]]
+    tl, placed = run(samples)
+    # one of the 44 is kept in each segment's sense at most; the rest share a stamp that cannot be true
+    assert 42 <= len(verdicts(placed)[QUARANTINED]) <= 43
+    assert {p.reason for p in placed if p.verdict == QUARANTINED} == {"repeated device timestamp"}
+    assert tl.segments == 1
+    truth_shifted = [(t, h - (lag if i >= 1044 else 0), r) for i, (t, h, r) in enumerate(samples)]
+    # In the new segment truth is where the device clock maps now; error is judged per segment.
+    err = errors_ms([p for p in placed if p.segment == 1], truth_shifted)
+    assert len(err) and np.quantile(np.abs(err), 0.99) <= 2.0 + lag * 1e-6
+
+
+def test_a_backlog_at_open_is_returned_as_backlog_and_never_fitted():
+    samples = stream(10.0, rate_hz=100.0)
+    line_s = 0.5e-3  # 300 queued samples drain at the line's rate, half a millisecond each
+    first_live = 300
+    r0 = samples[first_live][2]
+    for i in range(first_live):
+        t, h, _ = samples[i]
+        samples[i] = (t, h, r0 - round((first_live - i) * line_s * NS))
+    tl, placed = run(samples)
+    v = verdicts(placed)
+    assert len(v[BACKLOG]) >= first_live - 30 and max(v[BACKLOG]) < first_live
+    assert not v[QUARANTINED]
+    assert abs(tl.quality().drift_ppm - 80.0) < 50.0
+    assert np.quantile(np.abs(errors_ms(placed, samples)), 0.99) <= 2.0
+
+
+def test_a_device_reset_starts_a_new_segment_and_loses_no_sample():
+    samples = stream(6.0)
+    reset = 3000
+    base = samples[reset][0] - 500_000_000  # the clock starts again, 0.5 s in
+    samples[reset:] = [(t - base, h, r) for t, h, r in samples[reset:]]
+    samples = samples[: reset - 300] + samples[reset:]  # silent while it reboots
+    tl, placed = run(samples)
+    assert tl.segments == 1
+    v = verdicts(placed)
+    assert not v[QUARANTINED] and len(v[OK]) == len(samples)

@@ -24,8 +24,45 @@ class SampleAssembler:
         self.last_t_device_us: int | None = None
         self.last_t_us_raw = 0
         self.last_t_host_ns: int | None = None
+        self.last_seq = 0
+        self._jumped_run = 0  # consecutive samples whose clock disagreed with their seq
+
+    def _clock_disagrees(self, seq: int, t_us: int) -> bool:
+        """Whether seq continues the last sample's run while t_us does not move with it.
+
+        The device's counter and its clock advance together (one period per seq), so a reading
+        that moved otherwise is a bad stamp on this frame, not a restart: unwrapping against it
+        would carry its error into every later sample. Three in a row are believed (a clock that
+        really moved, such as a restart whose seq happened to look continuing).
+        """
+        if not self.period_us or self.last_t_device_us is None:
+            return False
+        step = (seq - self.last_seq) & 0xFFFF
+        if step == 0 or step > 0x8000:
+            return False
+        moved_us = (t_us - self.last_t_us_raw + (1 << 31)) % (1 << 32) - (1 << 31)
+        expected_us = step * self.period_us
+        return (
+            abs(moved_us - expected_us)
+            > expected_us * CLOCK_TOLERANCE + self.period_us + CLOCK_GRANULARITY_US
+        )
 
     def sample(self, seq: int, frame: Sample, t_host_ns: int) -> DummySample:
+        if self._clock_disagrees(seq, frame.t_us) and self._jumped_run < 2:
+            self._jumped_run += 1
+            self.stats["clock_jumps"] += 1
+            moved_us = (frame.t_us - self.last_t_us_raw + (1 << 31)) % (1 << 32) - (1 << 31)
+            lost = self.seq.update(seq)  # its seq is sound: loss is still counted through it
+            if lost:
+                self.stats["gaps"] += 1
+                self.stats["lost_samples"] += lost
+            self.stats["samples"] += 1
+            # Delivered as read (the capture's timeline quarantines it); the run goes on from
+            # the last sample whose clock agreed.
+            return DummySample(
+                seq, self.last_t_device_us + moved_us, frame.adc, frame.adc_bits, frame.flags, t_host_ns
+            )
+        self._jumped_run = 0
         if self.last_t_device_us is not None and 0 < self.last_t_us_raw - frame.t_us <= 1 << 31:
             # The clock stepped back without wrapping: the device restarted and its boot INFO
             # was missed (damaged on the line). It booted about t_us before this sample.
@@ -40,6 +77,7 @@ class SampleAssembler:
             self.stats["lost_samples"] += lost
         self.stats["samples"] += 1
         self.last_t_device_us, self.last_t_us_raw, self.last_t_host_ns = t_device_us, frame.t_us, t_host_ns
+        self.last_seq = seq
         return DummySample(seq, t_device_us, frame.adc, frame.adc_bits, frame.flags, t_host_ns)
 
     def booted(self, t_host_ns: int) -> None:

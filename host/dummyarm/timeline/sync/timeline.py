@@ -37,6 +37,7 @@ T = TypeVar("T")
 
 OK, QUARANTINED, BACKLOG = "ok", "quarantined", "backlog"
 _LATE = "received late by"
+_FLAT = 1e-4  # s per unit of slope: breaks ties between envelopes toward no drift (1 us at 1 %)
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,8 +100,8 @@ class DeviceTimeline(Generic[T]):
         late_s: float = 0.25,
         step_s: float = 0.02,
         confirm_s: float = 0.3,
-        window_s: float = 0.5,
-        history: int = 40,
+        window_s: float = 0.25,
+        history: int = 80,
         settle_s: float = 0.3,
         counter_mod: int | None = None,
         latency_floor_s: float = 1e-3,
@@ -122,6 +123,7 @@ class DeviceTimeline(Generic[T]):
         self._window: list[float] = []
         self._window_t0: float | None = None
         self._window_x = 0.0
+        self._lowest: list[float] = []
         self._x_ref, self._a, self._b = 0.0, math.nan, 0.0
         self._wobble_s = math.inf
         self._opening = opening  # holding samples until the envelope stops falling
@@ -142,20 +144,28 @@ class DeviceTimeline(Generic[T]):
         t = t_device_ns * 1e-9
         return t_device_ns + round((self._line_s(t) - self._latency_s()) * 1e9)
 
+    def _round_trips(self) -> list[tuple[float, float, float]]:
+        """Round trips short enough to say something: a PONG that waited behind other frames
+        (a backlog, a stalled reader) has a midpoint off by half its wait."""
+        return [r for r in self._rtts if r[2] <= 3 * self.latency_floor_s]
+
     def _latency_s(self) -> float:
         """The one-way latency the envelope still carries, from the best round trips."""
-        if not self._rtts or not self.ready:
+        rtts = self._round_trips()
+        if not rtts or not self.ready:
             return 0.0
-        best = min(r[2] for r in self._rtts)
-        gaps = [self._line_s(t) - mid for t, mid, rtt in self._rtts if rtt <= 1.5 * best + 1e-4]
-        return max(0.0, float(np.median(gaps)))
+        best = min(r[2] for r in rtts)
+        gaps = [self._line_s(t) - mid for t, mid, rtt in rtts if rtt <= 1.5 * best + 1e-4]
+        return min(best, max(0.0, float(np.median(gaps))))
 
     def _tolerance_s(self, t_s: float) -> float:
         """How far below the envelope a genuine sample may fall: the fit's wobble plus what a
-        drift error of a tenth of the bound adds since the last window, plus 1 ms."""
+        drift error of a tenth of the bound adds since the last window, plus 1 ms; `step_s`
+        until the segment has a fit."""
+        if math.isinf(self._wobble_s):  # no fit yet: the first floor may still carry latency
+            return self.step_s
         since = abs(t_s - (self._minima[-1][0] if self._minima else self._x_ref))
-        wobble = 0.0 if math.isinf(self._wobble_s) else self._wobble_s
-        return 1e-3 + 2 * wobble + 0.1 * self.max_drift * since
+        return 1e-3 + 2 * self._wobble_s + 0.1 * self.max_drift * since
 
     # ---- input ----
 
@@ -314,6 +324,10 @@ class DeviceTimeline(Generic[T]):
             self._window_t0 = t_s
         self._window.append(obs.d_s)
         self._window_x = t_s
+        if math.isinf(self._wobble_s):  # before a fit: the second-lowest delay so far is the offset
+            self._lowest = sorted((*self._lowest, obs.d_s))[:2]
+            if len(self._lowest) == 2 and self._lowest[1] < self._a:
+                self._a, self._b = self._lowest[1], 0.0
         out.append(Placed(obs.item, OK, self.to_host_ns(obs.t_ns), obs.h_ns, segment=self.segments))
 
     def _close_window(self) -> None:
@@ -327,31 +341,44 @@ class DeviceTimeline(Generic[T]):
     def _fit(self) -> None:
         x = np.array([m[0] for m in self._minima])
         y = np.array([m[1] for m in self._minima])
-        x_ref = float(x[-1])
-        if len(x) < 2 or np.ptp(x) <= 0:
-            self._x_ref, self._a, self._b = x_ref, float(min(y.min(), self._a)), 0.0
+        x_ref, y_ref = float(x[-1]), float(y.min())
+        if len(x) < 3:  # two windows cannot tell a drift from one late window: no slope yet
+            self._x_ref, self._a, self._b = x_ref, min(y_ref, self._a), 0.0
             return
-        # The highest line under every window minimum, its height taken at their mean time.
-        xc = x - x_ref
+        keep = np.ones(len(x), bool)
+        for _ in range(2):  # the second pass without windows whose every sample came late
+            fit = self._envelope(x[keep] - x_ref, y[keep] - y_ref)
+            if fit is None:
+                return
+            a, b = fit
+            residual = y - y_ref - (a + b * (x - x_ref))
+            limit = max(1e-3, 5.0 * float(np.median(residual[keep])))
+            if np.all(residual <= limit) or np.sum(residual <= limit) < 3:
+                break
+            keep = residual <= limit
+        self._x_ref, self._a, self._b = x_ref, y_ref + a, b
+        self._wobble_s = float(np.quantile(residual[keep], 0.99))
+
+    def _envelope(self, xc: np.ndarray, yc: np.ndarray) -> tuple[float, float] | None:
+        """The highest line under every point at their mean time, slope within the drift bound;
+        of lines as high, the flattest (variables a, b+, b-; b = b+ - b-)."""
+        n = len(xc)
         res = linprog(
-            c=[-1.0, -float(xc.mean())],
-            A_ub=np.column_stack([np.ones_like(xc), xc]),
-            b_ub=y,
-            bounds=[(None, None), (-self.max_drift, self.max_drift)],
+            c=[-1.0, -float(xc.mean()) + _FLAT, float(xc.mean()) + _FLAT],
+            A_ub=np.column_stack([np.ones(n), xc, -xc]),
+            b_ub=yc,
+            bounds=[(None, None), (0.0, self.max_drift), (0.0, self.max_drift)],
             method="highs",
         )
         if not res.success:
-            return
-        a, b = float(res.x[0]), float(res.x[1])
-        self._x_ref, self._a, self._b = x_ref, a, b
-        residual = y - (a + b * xc)
-        self._wobble_s = float(np.quantile(residual, 0.99)) if len(residual) > 2 else math.inf
+            return None
+        return float(res.x[0]), float(res.x[1] - res.x[2])
 
     def _quarantine(self, obs: _Obs[T], reason: str) -> Placed[T]:
         return Placed(obs.item, QUARANTINED, None, obs.h_ns, reason, self.segments)
 
     def quality(self) -> TimelineQuality:
-        rtt = min((r[2] for r in self._rtts), default=None)
+        rtt = min((r[2] for r in self._round_trips()), default=None)
         # The window minima's wobble about the line, plus the latency floor the line still
         # carries: half the best round trip where pings measured it, else the transport's bound.
         unc = self._wobble_s + (rtt / 2 if rtt is not None else self.latency_floor_s)
@@ -361,6 +388,6 @@ class DeviceTimeline(Generic[T]):
             uncertainty_s=unc,
             windows=len(self._minima),
             segments=self.segments,
-            round_trips=len(self._rtts),
+            round_trips=len(self._round_trips()),
             min_round_trip_s=rtt,
         )

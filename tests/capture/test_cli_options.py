@@ -34,3 +34,39 @@ def test_replay_to_a_path_it_cannot_write_is_a_clear_error(fri_session, tmp_path
     rrd = tmp_path if where == "a_folder" else tmp_path / "no-such-folder" / "r.rrd"
     assert main(["replay", str(out), "--out", str(rrd)]) == 2
     assert f"cannot write the recording {rrd}" in capsys.readouterr().err
+
+
+NUMBERS = {  # every numeric option of every command: finite and in range, refused at parsing
+    "capture_duration_inf": (
+        ["capture", "--serial", "P", "--out", "{out}", "--duration", "inf"],
+        "--duration",
+    ),
+    "capture_duration_nan": (
+        ["capture", "--serial", "P", "--out", "{out}", "--duration", "nan"],
+        "--duration",
+    ),
+    "capture_duration_zero": (
+        ["capture", "--serial", "P", "--out", "{out}", "--duration", "0"],
+        "--duration",
+    ),
+    "twin_l1_nan": (["twin", "run", "--out", "{out}", "--l1", "nan"], "--l1"),
+    "twin_period_zero": (["twin", "run", "--out", "{out}", "--fri-period-ms", "0"], "--fri-period-ms"),
+    "twin_speed_inf": (["twin", "serve", "--speed-fraction", "inf"], "--speed-fraction"),
+    "twin_backlash_negative": (["twin", "run", "--out", "{out}", "--backlash-deg", "-1"], "--backlash-deg"),
+    "reproduce_workers_zero": (["reproduce", "--out", "{out}", "--workers", "0"], "--workers"),
+    "reproduce_seed_fraction": (["reproduce", "--out", "{out}", "--seed", "1.5"], "--seed"),
+    "calibrate_seconds_inf": (["calibrate", "--serial", "P", "--seconds", "inf"], "--seconds"),
+    "calibrate_points_one": (["calibrate", "--serial", "P", "--points", "1"], "--points"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(NUMBERS))
+def test_a_number_that_is_not_finite_or_in_range_is_refused_before_anything_is_made(tmp_path, capsys, case):
+    argv, option = NUMBERS[case]
+    out = tmp_path / "session"
+    with pytest.raises(SystemExit) as exit_:
+        main([a.replace("{out}", str(out)) for a in argv])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {option}: must be" in err and "Traceback" not in err
+    assert not out.exists()

@@ -18,17 +18,18 @@ import time
 
 import numpy as np
 import pytest
-from capture_helpers import CONTROLLER_EPOCH_NS, LiftingArm
 from dummyarm.capture.record import CaptureConfig, record
 from dummyarm.capture.replay import decode_serial
 from dummyarm.capture.session import load
-from dummyarm.devices.dummy import DummyDevice, EmulatedDummy, sine_sweep
-from dummyarm.devices.fri import EmulatedFriController, JointState
-from dummyarm.links.serial import SerialDummyLink
-from dummyarm.protocol import Sample
-from dummyarm.robot import fri_pb2
-from dummyarm.robot.fri_client import FriPoseDecoder, FriStream
-from dummyarm.robot.fri_messages import LBR_MONITORING_MESSAGE_ID, FriRejected, decode
+from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, sine_sweep
+from dummyarm.dummy.links.serial import SerialDummyLink
+from dummyarm.dummy.protocol import Sample
+from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.client import FriPoseDecoder, FriStream
+from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
+from dummyarm.robot.fri.messages import LBR_MONITORING_MESSAGE_ID, FriRejected, decode
+
+from tests.support.capture_helpers import CONTROLLER_EPOCH_NS, LiftingArm
 
 P99_MS = 2.0
 
@@ -194,7 +195,7 @@ def test_a_jumped_t_us_on_the_pty_is_quarantined_and_moves_no_dummy_stamp(hostil
 
 
 def test_a_session_with_quarantined_samples_does_not_say_it_ended_cleanly(hostile_session):
-    out, result, _, _ = hostile_session
+    _, result, _, _ = hostile_session
     assert not result.ended_cleanly and not result.meta["ended_cleanly"]
     assert any("dummy: 1 samples quarantined" in p for p in result.problems)
     assert any(p.startswith("robot:") and "quarantined" in p for p in result.problems)
@@ -266,7 +267,8 @@ def test_repeated_controller_timestamps_are_quarantined_and_the_restart_is_a_seg
     err = robot_errors_ms(tmp_path / "s", lambda ts: sent[ts], after_s=1.0)
     timeline = result.meta["robot"]["timeline"]
     print(
-        f"robot: n {err.size} p99 {p99(err):.3f} ms max {np.max(np.abs(err)):.3f} ms {timeline['quarantined']}"
+        f"robot: n {err.size} p99 {p99(err):.3f} ms max {np.max(np.abs(err)):.3f} ms "
+        f"quarantined {timeline['quarantined']}"
     )
     assert err.size > 400 and p99(err) <= P99_MS
     assert timeline["segments"] == 2

@@ -48,10 +48,8 @@ def test_clean_stream_is_accepted_whole_and_its_bound_holds():
     assert [p.verdict for p in placed].count(OK) == len(samples)
     err = errors_ms(placed, samples)
     q = tl.quality()
-    print(
-        f"p99 {np.quantile(np.abs(err), 0.99):.3f} ms  bound {q.uncertainty_s * 1e3:.3f} ms drift {q.drift_ppm:.1f}"
-    )
     assert np.quantile(np.abs(err), 0.99) <= 2.0
+    assert np.mean(np.abs(err) <= q.uncertainty_s * 1e3) >= 0.99  # the bound it states holds
     assert q.drift_ppm == pytest.approx(80.0, abs=20.0)
 
 

@@ -12,6 +12,7 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
+from dummyarm.cli_numbers import number
 from dummyarm.errors import DummyarmError
 
 
@@ -82,8 +83,6 @@ def cmd_capture(args: argparse.Namespace) -> int:
         raise DummyarmError("choose one robot link: --fri or --can")
     if args.can and args.tcp:
         raise DummyarmError("--tcp applies to FRI; a CAN arm reports its own end pose")
-    if args.duration is not None and args.duration <= 0:
-        raise DummyarmError(f"--duration must be positive; got {args.duration:g}")
     # every option is checked before a port is opened: a typo costs no wait for the dummy
     if args.fri:
         _fri_address(args.fri)
@@ -153,10 +152,16 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    from dummyarm.capture import meta as metafile
     from dummyarm.capture.export import export
+    from dummyarm.capture.record import META_NAME
+    from dummyarm.capture.session import consistency_warning
 
     for path in export(args.dir, args.format, args.out):
         print(path)
+    warning = consistency_warning(metafile.read(os.path.join(args.dir, META_NAME)))
+    if warning:
+        print(warning, file=sys.stderr)
     return 0
 
 
@@ -172,7 +177,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--can", metavar="INTERFACE:CHANNEL", help="a CAN arm's pose frames, e.g. slcan:/dev/ttyUSB0"
     )
     p.add_argument("--out", required=True, metavar="DIR", help="session directory to create")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: Ctrl-C)")
+    p.add_argument(
+        "--duration",
+        type=number(0.0, above=True, unit="s"),
+        metavar="S",
+        help="stop after S seconds (default: Ctrl-C)",
+    )
     p.add_argument(
         "--tcp",
         metavar="X,Y,Z",

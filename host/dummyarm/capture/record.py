@@ -10,6 +10,7 @@ capture` with the bench's.
 from __future__ import annotations
 
 import contextlib
+import math
 import queue
 import threading
 import time
@@ -134,6 +135,10 @@ def record(
     happened, and DummyarmError is raised after finalising. `duration_s` is host-clock time, so
     a twin running faster than real time gets that much session time.
     """
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise DummyarmError(
+            f"a capture's duration must be a finite number of seconds above 0; got {duration_s}"
+        )
     config = config or CaptureConfig()
     stop = stop or threading.Event()
     out = Path(out_dir)

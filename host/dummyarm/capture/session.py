@@ -11,6 +11,7 @@ Its t_s counts from the grasp time that set S.
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -169,6 +170,22 @@ def load(path: str | Path) -> Session:
     return Session(p, meta, dummy, robot, raw, frame, grasp_ns, contents.complete, contents.problem)
 
 
+def consistency_warning(meta: dict[str, Any]) -> str | None:
+    """One line for a session that is complete but not consistent end to end (samples
+    quarantined, a device clock that jumped), or that did not end cleanly; None if it did."""
+    if meta.get("ended_cleanly"):
+        return None
+    problems = meta.get("problems") or ["it did not finish (killed, or still running)"]
+    return f"warning: this session did not end cleanly: {'; '.join(problems)}"
+
+
+def warn_if_inconsistent(path: str | Path) -> None:
+    """Say on stderr when session `path` is not complete and consistent (for `estimate`)."""
+    warning = consistency_warning(metafile.read(Path(path) / META_NAME))
+    if warning:
+        print(warning, file=sys.stderr)
+
+
 def _grasp_times(session: Session) -> tuple[np.ndarray, np.ndarray | None]:
     """The path's times (host ns) and, when they are the dummy's, the dummy sample indices."""
     robot, start = session.robot, max(int(session.robot.t_ns[0]), session.grasp_time_ns)
@@ -183,9 +200,15 @@ def _grasp_times(session: Session) -> tuple[np.ndarray, np.ndarray | None]:
 def grasp_path_of(session: Session) -> tuple[GraspPath, np.ndarray, np.ndarray | None]:
     """The grasp path, its time base (host ns) and the dummy sample index of each point (or None)."""
     if session.robot is None or session.frame is None:
+        link = (session.meta.get("robot") or {}).get("config", {}).get("link")
+        hint = (
+            f"the {link} link was open but no pose was recorded: check the robot was sending "
+            "(meta.json counts and events say what arrived)"
+            if link
+            else "capture with --fri or --can"
+        )
         raise DummyarmError(
-            f"{session.path}: the session has no robot poses ({msgs.TCP_TOPIC}), so no grasp path; "
-            "capture with --fri or --can"
+            f"{session.path}: the session has no robot poses ({msgs.TCP_TOPIC}), so no grasp path; {hint}"
         )
     t_ns, index = _grasp_times(session)
     if t_ns.size < 2:

@@ -60,7 +60,8 @@ class StreamTimeline(Generic[T]):
             elif p.verdict == BACKLOG:
                 if not self.counts["backlog"]:
                     self.events.append(
-                        f"{self._t_s(p.t_recv_ns):.3f} s {self.kind}: samples queued before the capture drained"
+                        f"{self._t_s(p.t_recv_ns):.3f} s {self.kind}: "
+                        "samples queued before the capture drained"
                     )
                 self.counts["backlog"] += 1
             else:

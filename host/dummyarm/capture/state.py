@@ -60,7 +60,8 @@ class Status:
         silent = f"  SILENT: {', '.join(self.silent)}" if self.silent else ""
         return (
             f"{self.elapsed_s:7.1f} s  dummy {self.dummy_hz:6.1f} Hz  robot {self.robot_hz:7.1f} Hz  "
-            f"lost {self.lost_samples}  crc {self.crc_errors}  bad frames {rejected}  {sync}{quarantined}{silent}"
+            f"lost {self.lost_samples}  crc {self.crc_errors}  bad frames {rejected}  "
+            f"{sync}{quarantined}{silent}"
         )
 
 

@@ -70,8 +70,10 @@ class SessionView:
         elif view == "serve":
             sinks.append(rr.GrpcServerSink())
         if sinks:
-            self.rec.set_sinks(*sinks, default_blueprint=bp)
-        self.rec.send_blueprint(bp)
+            # No default_blueprint here: if a sink fails (an unwritable path), rerun would keep
+            # that blueprint in its memory sink and warn about dropping it at exit.
+            self.rec.set_sinks(*sinks)
+        self.rec.send_blueprint(bp)  # the default and active blueprint, to every sink
         self.rec.log("robot", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.rec.log("dummy", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._t0_ns: int | None = None

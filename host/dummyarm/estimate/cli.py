@@ -43,8 +43,9 @@ def _is_3d_csv(path: Path) -> bool:
 def load_input(path: Path) -> tuple[GraspPath | GraspPath3D, Truth | None]:
     """The path from a session directory (with its truth, if any) or a CSV file."""
     if path.is_dir():
-        from dummyarm.capture.session import load_grasp_path, load_truth  # only sessions need capture
+        from dummyarm.capture.session import load_grasp_path, load_truth, warn_if_inconsistent
 
+        warn_if_inconsistent(path)  # only sessions need capture
         grasp = load_grasp_path(path)
         truth = load_truth(path)
         return grasp, truth

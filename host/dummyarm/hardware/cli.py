@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from dummyarm import params as hw_params
+from dummyarm.cli_numbers import number
 from dummyarm.errors import DummyarmError
 
 
@@ -18,10 +19,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Build the dummy for humerus length l1 and grasp distance l2 (mm).",
     )
     b.add_argument(
-        "--l1", type=float, help="humerus length, shoulder to elbow axis, mm (default: params file)"
+        "--l1",
+        type=number(0.0, above=True, unit="mm"),
+        help="humerus length, shoulder to elbow axis, mm (default: params file)",
     )
     b.add_argument(
-        "--l2", type=float, help="grasp distance, elbow axis to ring centre, mm (default: params file)"
+        "--l2",
+        type=number(0.0, above=True, unit="mm"),
+        help="grasp distance, elbow axis to ring centre, mm (default: params file)",
     )
     b.add_argument("--out", type=Path, help="output folder")
     b.add_argument(

@@ -8,6 +8,7 @@ import os
 import time
 from pathlib import Path
 
+from dummyarm.cli_numbers import number
 from dummyarm.errors import DummyarmError
 from dummyarm.reproduce.experiments import REPRODUCE_SPEED_FRACTION
 
@@ -15,11 +16,21 @@ from dummyarm.reproduce.experiments import REPRODUCE_SPEED_FRACTION
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("reproduce", help="run the paper's six experiments in the twin and compare")
     p.add_argument("--out", required=True, type=Path, help="output directory (created)")
-    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel experiments")
-    p.add_argument("--seed", type=int, default=0, help="noise seed; experiment k uses seed + k (default 0)")
+    p.add_argument(
+        "--workers",
+        type=number(1, 64, integer=True),
+        default=min(2, os.cpu_count() or 1),
+        help="parallel experiments",
+    )
+    p.add_argument(
+        "--seed",
+        type=number(0, integer=True),
+        default=0,
+        help="noise seed; experiment k uses seed + k (default 0)",
+    )
     p.add_argument(
         "--speed-fraction",
-        type=float,
+        type=number(0.0, 1.0, above=True),
         default=REPRODUCE_SPEED_FRACTION,
         help=f"robot joint speed limit as a fraction of the maximum (default {REPRODUCE_SPEED_FRACTION:g}; "
         "the paper: 0.025; docs/reproduction.md says why)",

@@ -9,6 +9,7 @@ import sys
 import threading
 from pathlib import Path
 
+from dummyarm.cli_numbers import number
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
 from dummyarm.twin.bench import CAN_INTERFACES, DUMMY_LINKS, ROBOT_LINKS, BenchOptions
@@ -26,9 +27,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--out", required=True, type=Path, help="session directory to create")
     run.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
     run.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
-    run.add_argument("--pot-gain-error", type=float, default=0.0, help="per-pot gain error (fraction)")
-    run.add_argument("--pot-offset-counts", type=float, default=0.0, help="per-pot offset error, ADC counts")
-    run.add_argument("--backlash-deg", type=float, default=0.0, help="play of every printed joint (deg)")
+    run.add_argument(
+        "--pot-gain-error", type=number(-0.5, 0.5), default=0.0, help="per-pot gain error (fraction)"
+    )
+    run.add_argument(
+        "--pot-offset-counts", type=number(-1023, 1023), default=0.0, help="per-pot offset error, ADC counts"
+    )
+    run.add_argument(
+        "--backlash-deg",
+        type=number(0.0, 45.0, unit="deg"),
+        default=0.0,
+        help="play of every printed joint (deg)",
+    )
     run.set_defaults(func=_run)
 
     serve = sub.add_parser("serve", help="run the emulated bench on the wall clock for other tools")
@@ -59,20 +69,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--l1", type=float, default=300.0, metavar="MM", help="humerus length l_h1 (mm)")
-    p.add_argument("--l2", type=float, default=200.0, metavar="MM", help="elbow to ring l_h2 (mm)")
+    p.add_argument(
+        "--l1",
+        type=number(0.0, above=True, unit="mm"),
+        default=300.0,
+        metavar="MM",
+        help="humerus length l_h1 (mm)",
+    )
+    p.add_argument(
+        "--l2",
+        type=number(0.0, above=True, unit="mm"),
+        default=200.0,
+        metavar="MM",
+        help="elbow to ring l_h2 (mm)",
+    )
     p.add_argument("--robot-link", choices=ROBOT_LINKS, default="fri")
     p.add_argument("--dummy-link", choices=DUMMY_LINKS, default="emulated")
     p.add_argument(
-        "--fri-period-ms", type=int, default=lbr_application.SEND_PERIOD_MS, help="FRI send period, 1..10 ms"
+        "--fri-period-ms",
+        type=number(1, 10, integer=True, unit="ms"),
+        default=lbr_application.SEND_PERIOD_MS,
+        help="FRI send period, 1..10 ms",
     )
     p.add_argument(
         "--can", choices=CAN_INTERFACES, default="udp_multicast", help="CAN path for --robot-link can"
     )
-    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--seed", type=number(0, integer=True), default=0, help="noise seed")
     p.add_argument(
         "--speed-fraction",
-        type=float,
+        type=number(0.0, 1.0, above=True),
         default=SPEED_FRACTION,
         help="robot joint speed limit as a fraction of the maximum (the paper: 0.025)",
     )

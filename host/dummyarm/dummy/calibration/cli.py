@@ -12,6 +12,7 @@ import argparse
 import sys
 
 from dummyarm import params as hw
+from dummyarm.cli_numbers import number
 from dummyarm.dummy.calibration import model
 from dummyarm.dummy.calibration.session import run_session
 from dummyarm.errors import DummyarmError
@@ -32,13 +33,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--joints", help="comma-separated joint names to calibrate (default: all six)")
     p.add_argument(
-        "--points", type=int, default=3, help="angles per joint, spread over its range (default 3)"
+        "--points",
+        type=number(2, 50, integer=True),
+        default=3,
+        help="angles per joint, spread over its range (default 3)",
     )
     p.add_argument("--angles-deg", help="comma-separated angles to hold every chosen joint at, instead")
-    p.add_argument("--seconds", type=float, default=1.0, help="averaging time per point (default 1 s)")
+    p.add_argument(
+        "--seconds",
+        type=number(0.0, 600.0, above=True, unit="s"),
+        default=1.0,
+        help="averaging time per point (default 1 s)",
+    )
     p.add_argument("--write-eeprom", action="store_true", help="also store the table in the dummy's EEPROM")
     p.add_argument(
-        "--set-device-id", type=int, metavar="N", help="give the dummy this id first (kept in EEPROM)"
+        "--set-device-id",
+        type=number(0, 0xFFFFFFFE, integer=True),
+        metavar="N",
+        help="give the dummy this id first (kept in EEPROM)",
     )
     p.add_argument(
         "--params",

@@ -64,9 +64,6 @@ class TimelineQuality:
     round_trips: int
     min_round_trip_s: float | None
 
-    def line(self) -> str:
-        return f"offset {self.offset_s:+.6f} s  drift {self.drift_ppm:+.1f} ppm  ± {self.uncertainty_s * 1e3:.2f} ms"
-
 
 @dataclass(slots=True)
 class _Obs(Generic[T]):

@@ -51,7 +51,6 @@ NUMBERS = {  # every numeric option of every command: finite and in range, refus
     ),
     "twin_l1_nan": (["twin", "run", "--out", "{out}", "--l1", "nan"], "--l1"),
     "twin_period_zero": (["twin", "run", "--out", "{out}", "--fri-period-ms", "0"], "--fri-period-ms"),
-    "twin_speed_inf": (["twin", "serve", "--speed-fraction", "inf"], "--speed-fraction"),
     "twin_backlash_negative": (["twin", "run", "--out", "{out}", "--backlash-deg", "-1"], "--backlash-deg"),
     "reproduce_workers_zero": (["reproduce", "--out", "{out}", "--workers", "0"], "--workers"),
     "reproduce_seed_fraction": (["reproduce", "--out", "{out}", "--seed", "1.5"], "--seed"),

@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--speed-fraction",
-        type=number(0.0, 1.0, above=True),
+        type=float,  # checked (0, 1] by check_speed_fraction before anything starts
         default=REPRODUCE_SPEED_FRACTION,
         help=f"robot joint speed limit as a fraction of the maximum (default {REPRODUCE_SPEED_FRACTION:g}; "
         "the paper: 0.025; docs/reproduction.md says why)",

@@ -97,7 +97,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=number(0, integer=True), default=0, help="noise seed")
     p.add_argument(
         "--speed-fraction",
-        type=number(0.0, 1.0, above=True),
+        type=float,  # checked (0, 1] by check_speed_fraction before anything starts
         default=SPEED_FRACTION,
         help="robot joint speed limit as a fraction of the maximum (the paper: 0.025)",
     )

@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> None:
     recent: collections.deque[bytes] = collections.deque(maxlen=200)
 
     class TappedFri(FriStream):  # keeps the last datagrams, the bit flips' originals
-        def _tap(self, record):  # noqa: ANN001
+        def _tap(self, record):
             recent.append(record.data)
             super()._tap(record)
 
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> None:
         injector = threading.Thread(target=faults.run, args=(args.fault_every_s,), daemon=True)
         t0 = time.monotonic()
 
-        def status(_s) -> None:  # noqa: ANN001
+        def status(_s) -> None:
             if not rss or time.monotonic() - t0 - rss[-1][0] >= 10.0:
                 rss.append((time.monotonic() - t0, _rss_mb()))
 

@@ -37,7 +37,9 @@ def test_meta_counts_every_unit_and_ends_cleanly(fri_session):
     assert 170 <= c["dummy_samples"] <= 230  # 100 Hz for 2 s
     # Every SAMPLE frame and every PONG of the sync's round trips, nothing else once capturing.
     assert c["pongs"] >= 1
-    late_pongs = c["raw_serial"] - c["dummy_samples"] - c["pongs"]  # of pings that timed out under load
+    timeline = meta["dummy"]["timeline"]  # a backlog at open is recorded raw, drained, never stamped
+    not_placed = timeline["backlog_drained"] + timeline["quarantined"]
+    late_pongs = c["raw_serial"] - c["dummy_samples"] - not_placed - c["pongs"]  # pings timed out under load
     assert 0 <= late_pongs <= c.get("ping_failures", 0)
     assert c["raw_fri"] == c["robot_samples"] >= 500  # 2 ms send period: 1000 on an idle machine
     assert meta["dummy"]["info"]["device_id"] == 0xDA0001

@@ -37,15 +37,19 @@ class ReplayReport:
         return not self.mismatches
 
 
-def _pair_by_time(t_a: np.ndarray, t_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Indices pairing equal receive times in order (units of one read share a time)."""
+def _pair_by_time(
+    t_a: np.ndarray, t_b: np.ndarray, v_a: np.ndarray | None = None, v_b: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Indices pairing equal receive times in order (units of one read share a time). With
+    values, a unit of `a` whose value is not the next one of `b` at its time is left unpaired:
+    the timeline recorded it raw only (drained or quarantined)."""
     slots: dict[int, list[int]] = defaultdict(list)
     for j, t in enumerate(t_b.tolist()):
         slots[t].append(j)
     ia, ib = [], []
     for i, t in enumerate(t_a.tolist()):
         free = slots.get(t)
-        if free:
+        if free and (v_a is None or v_b is None or np.array_equal(v_a[i], v_b[free[0]])):
             ia.append(i)
             ib.append(free.pop(0))
     return np.array(ia, int), np.array(ib, int)
@@ -119,12 +123,15 @@ def _replay_dummy(session: Session, report: ReplayReport, view: SessionView) -> 
         if t_host.size:
             report.mismatches.append(f"{t_host.size} SAMPLE frames but no decoded joint states")
         return
-    ia, ib = _pair_by_time(t_host, dummy.t_host_ns)
+    # Paired by value within a read: a sample the timeline kept raw only has no joint state.
+    not_placed = _not_placed(session.meta.get("dummy"))
+    values = (angles, dummy.angles_rad) if not_placed else (None, None)
+    ia, ib = _pair_by_time(t_host, dummy.t_host_ns, *values)
     report.counts["dummy_matched"] = ia.size
     unmatched = max(t_host.size, dummy.t_host_ns.size) - ia.size
     # A crash may split a frame and its joint state across the last chunk boundary; the
     # timeline's backlog and quarantined samples are recorded raw only.
-    allowed = (0 if session.complete else 2) + _not_placed(session.meta.get("dummy"))
+    allowed = (0 if session.complete else 2) + not_placed
     if unmatched > allowed:
         report.mismatches.append(
             f"{t_host.size} SAMPLE frames re-decoded but {dummy.t_host_ns.size} joint states recorded"

@@ -1,6 +1,6 @@
 """The session's one timeline: every sample of every stream judged, stamped or quarantined.
 
-Each device clock has its own `DeviceTimeline` (dummyarm.sync.timeline). What it settles comes
+Each device clock has its own `DeviceTimeline` (dummyarm.timeline.sync.timeline). What it settles comes
 back here in stream order: accepted samples with their stamps (kept strictly increasing by
 `MonotonicStamps`), quarantined ones with their reason and time (recorded raw only, listed in
 meta.json), a backlog queued before the capture (drained, counted) and new clock segments (an

@@ -82,7 +82,7 @@ class CaptureConfig:
     status_period_s: float = 0.5
     silence_s: float = 1.0  # a stream with nothing for this long is reported silent
     # PING round trips give the timeline the one-way latency that receive times alone cannot
-    # (dummyarm.sync); None: no pings (a link without ping(), or a twin that wants none).
+    # (dummyarm.timeline.sync); None: no pings (a link without ping(), or a twin that wants none).
     ping_period_s: float | None = 1.0
     on_status: Any = None  # Callable[[Status], None]
     extra_meta: dict[str, Any] = field(default_factory=dict)

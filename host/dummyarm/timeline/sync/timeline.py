@@ -6,18 +6,22 @@ the offset is the lower envelope of d (the minimum-delay principle NTP's clock f
 A window contributes its second-lowest d (one sample cannot move it); the offset line is the
 highest line under those window minima whose slope is a plausible drift: the linear program of
 Moon, Skelly and Towsley (1999, "Estimation and removal of clock skew from network delay
-measurements"), solved by scipy's HiGHS. Late samples (queued, replayed, a backlog at open) sit
-above the envelope and cannot pull it up; every sample is judged against it before it may enter:
+measurements"), solved by scipy's HiGHS. Late samples (queued, a backlog at open) sit above the
+envelope and cannot pull it up; every sample is judged against it before it may enter:
 
 - t not after the last accepted t (repeated, as a controller waiting for MONITORING_READY
-  sends; or backwards), or a counter that does not advance: quarantined;
+  sends; backwards, as a stale or replayed datagram of an earlier session is), or a counter
+  that does not advance: quarantined;
 - d below the line by more than the model's tolerance (a stamp from the future: a jumped
-  clock, a flipped bit) or above it by more than `late_s` (stale, replayed): quarantined;
-- a run of such samples that agree with each other while the old clock has gone silent for
-  `confirm_s` is a real jump (a device reset, a controller restart): a new segment begins;
+  clock, a flipped bit): quarantined;
+- d above the line by more than `step_s`: held, and placed by the model as soon as a sample on
+  the model follows (it was only delayed);
+- a run of held or refused samples that agree with each other while the old clock has gone
+  silent for `confirm_s` is a real jump (a device reset, a controller restart, a clock that
+  stood still and ran on): a new segment begins;
 - while the stream opens, samples are held until the envelope stops falling (a backlog drains
-  at line rate, so its delays shrink sample after sample); those still later than `late_s`
-  then are the backlog (queued more than `step_s`), returned as such and never fitted.
+  at line rate, so its delays shrink sample after sample); those then queued more than
+  `step_s` are the backlog, returned as such and never fitted.
 
 A sample is released only once the next one agrees with it (one sample of look-ahead), so a
 stamp that disagrees with both neighbours is the one quarantined, not the good one after it.
@@ -37,6 +41,7 @@ T = TypeVar("T")
 
 OK, QUARANTINED, BACKLOG = "ok", "quarantined", "backlog"
 _LATE = "received late by"
+DRIFT_SPAN_S = 2.0  # device time the window minima must span before a drift is fitted
 _FLAT = 1e-4  # s per unit of slope: breaks ties between envelopes toward no drift (1 us at 1 %)
 
 
@@ -82,9 +87,9 @@ class DeviceTimeline(Generic[T]):
     """Judge and stamp one device clock's samples; `feed` returns those whose fate is settled.
 
     max_drift_ppm: the largest clock rate error believed (a Mega's resonator: ~0.5 %);
-    late_s: the most a live sample may lag the envelope; step_s: lag beyond which a sample is
-    held until what follows shows a delay or a clock stepped back; confirm_s: host time a run of jumped
-    samples must go on, the old clock silent, to be taken as a new segment; counter_mod: the
+    step_s: lag beyond which a sample is held until what follows shows a delay or a clock that
+    stepped back; confirm_s: host time a run of jumped samples must go on, the old clock silent,
+    to be taken as a new segment; counter_mod: the
     modulus of the device's sequence counter (None: it has none); latency_floor_s: the most the
     transport's minimum one-way delay may be, which one-way samples cannot see and the bound
     then includes (round trips measure it instead).
@@ -94,7 +99,6 @@ class DeviceTimeline(Generic[T]):
         self,
         *,
         max_drift_ppm: float = 10_000.0,
-        late_s: float = 0.25,
         step_s: float = 0.02,
         confirm_s: float = 0.3,
         window_s: float = 0.25,
@@ -105,7 +109,7 @@ class DeviceTimeline(Generic[T]):
     ) -> None:
         self.latency_floor_s = latency_floor_s
         self.max_drift = max_drift_ppm * 1e-6
-        self.late_s, self.step_s, self.confirm_s = late_s, step_s, confirm_s
+        self.step_s, self.confirm_s = step_s, confirm_s
         self.window_s, self.settle_s = window_s, settle_s
         self.counter_mod = counter_mod
         self.segments = 0  # segments begun after the first
@@ -233,8 +237,6 @@ class DeviceTimeline(Generic[T]):
         offset = obs.d_s - self._line_s(obs.t_ns * 1e-9)
         if offset < -self._tolerance_s(obs.t_ns * 1e-9):
             return f"device timestamp {-offset:.6g} s ahead of the clock model"
-        if offset > self.late_s:
-            return f"received {offset:.6g} s later than the clock model allows (stale or replayed)"
         if offset > self.step_s:  # held: delayed, or the clock stepped back (decided by what follows)
             return f"{_LATE} {offset:.6g} s"
         return None
@@ -339,8 +341,11 @@ class DeviceTimeline(Generic[T]):
         x = np.array([m[0] for m in self._minima])
         y = np.array([m[1] for m in self._minima])
         x_ref, y_ref = float(x[-1]), float(y.min())
-        if len(x) < 3:  # two windows cannot tell a drift from one late window: no slope yet
+        if len(x) < 3 or x[-1] - x[0] < DRIFT_SPAN_S:
+            # Over a short span a few late windows pass for a drift: no slope yet.
             self._x_ref, self._a, self._b = x_ref, min(y_ref, self._a), 0.0
+            if len(x) >= 3:
+                self._wobble_s = float(np.quantile(y - y_ref, 0.99))
             return
         keep = np.ones(len(x), bool)
         for _ in range(2):  # the second pass without windows whose every sample came late

@@ -60,7 +60,6 @@ def _devices(port: int, link: str) -> None:
                 emu.unplug()
                 time.sleep(0.3)
                 emu.replug()
-                print(f"lost {emu.samples_lost_unplugged}", flush=True)
             elif line.strip() == "stats":
                 print(f"lost {emu.samples_lost_unplugged}", flush=True)
         ctl.close()

@@ -298,6 +298,7 @@ class FriStream(RobotStream):
         self._enqueue(RawRecord("fri", t_host_ns, data), msg)
 
     def _track(self, msg: fri_pb2.FRIMonitoringMessage, addr: tuple[str, int], t_host_ns: int) -> None:
+        since_s = None if self._last_rx_s is None else t_host_ns / 1e9 - self._last_rx_s
         self._last_rx_s = t_host_ns / 1e9
         self._controller = addr
         if self._silent:
@@ -306,8 +307,15 @@ class FriStream(RobotStream):
         seq = msg.header.sequenceCounter
         if self._last_rx_seq is not None and self._state != SessionState.IDLE:
             skipped = (seq - self._last_rx_seq - 1) % _SEQ_MOD
+            # Loss is judged against the receive time: more skipped than could have been sent
+            # since the last datagram is not loss but a counter from elsewhere (a stale or
+            # corrupted datagram, a restarted controller). Which datagrams are kept is the
+            # capture's timeline's call; these counters only describe the wire.
+            period_s = (self._send_period_ms or 1) / 1000
             if skipped >= _SEQ_MOD // 2:
                 self.stats["seq_out_of_order"] += 1
+            elif since_s is not None and skipped > 2 * since_s / period_s + 10:
+                self.stats["seq_implausible"] += 1
             elif skipped:
                 self.stats["seq_lost"] += skipped
         self._last_rx_seq = seq

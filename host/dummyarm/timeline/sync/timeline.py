@@ -25,6 +25,10 @@ envelope and cannot pull it up; every sample is judged against it before it may 
 
 A sample is released only once the next one agrees with it (one sample of look-ahead), so a
 stamp that disagrees with both neighbours is the one quarantined, not the good one after it.
+
+(Longer than the usual 300 lines: the judging, the opening hold, the segments and the fit share
+one state — the last accepted sample, the pending one, the line — and split they would each
+reach into the others.)
 """
 
 from __future__ import annotations

@@ -64,7 +64,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="line: the twin runs eq. 3 itself; hold: it holds the grasp and follows the client's "
         "joint commands (robot/sunrise's application, for dummyarm identify)",
     )
-    serve.add_argument("--hold-s", type=float, metavar="S", help="end a hold after S seconds")
+    serve.add_argument(
+        "--hold-s", type=number(0.0, above=True, unit="s"), metavar="S", help="end a hold after S seconds"
+    )
     serve.set_defaults(func=_serve)
 
 

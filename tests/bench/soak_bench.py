@@ -37,7 +37,8 @@ DRIFT_PPM = 250.0
 
 def _devices(port: int, link: str) -> None:
     """Child: the dummy and the controller; 'replug' on stdin pulls and re-plugs the cable."""
-    from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, sine_sweep
+    from dummyarm.dummy.emulated_port import EmulatedDummy
+    from dummyarm.dummy.emulator import DummyDevice, sine_sweep
     from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
 
     q0 = np.array([0.1, 0.5, 0.0, -1.4, 0.0, 0.8, 0.0])

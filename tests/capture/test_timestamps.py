@@ -21,7 +21,8 @@ import pytest
 from dummyarm.capture.record import CaptureConfig, record
 from dummyarm.capture.replay import decode_serial
 from dummyarm.capture.session import load
-from dummyarm.dummy.emulator import DummyDevice, EmulatedDummy, sine_sweep
+from dummyarm.dummy.emulated_port import EmulatedDummy
+from dummyarm.dummy.emulator import DummyDevice, sine_sweep
 from dummyarm.dummy.links.serial import SerialDummyLink
 from dummyarm.dummy.protocol import Sample
 from dummyarm.robot.fri import fri_pb2

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from dummyarm import params as hw_params
+from dummyarm.cli_numbers import number
 from dummyarm.errors import DummyarmError
 
 if TYPE_CHECKING:
@@ -22,10 +23,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Build the dummy for humerus length l1 and grasp distance l2 (mm).",
     )
     b.add_argument(
-        "--l1", type=float, help="humerus length, shoulder to elbow axis, mm (default: params file)"
+        "--l1",
+        type=number(0.0, above=True, unit="mm"),
+        help="humerus length, shoulder to elbow axis, mm (default: params file)",
     )
     b.add_argument(
-        "--l2", type=float, help="grasp distance, elbow axis to ring centre, mm (default: params file)"
+        "--l2",
+        type=number(0.0, above=True, unit="mm"),
+        help="grasp distance, elbow axis to ring centre, mm (default: params file)",
     )
     b.add_argument("--out", type=Path, help="output folder")
     b.add_argument(

@@ -17,6 +17,7 @@ recorded, and never answered: a real controller then sees one missed reply, not 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import queue
@@ -122,6 +123,8 @@ class FriPoseDecoder(PoseDecoder):
             self.stats["no_timestamp"] += 1
             t_robot_ns = t_host_ns
         sample = sample_from_joints(joints, t_robot_ns, t_host_ns, self.tcp)
+        # The capture's timeline judges each datagram by its counter and timestamp together.
+        sample = dataclasses.replace(sample, sequence=msg.header.sequenceCounter)
         if self.use_measured_cartesian_pose and data.HasField("measuredCartesianPose"):
             element = np.array(data.measuredCartesianPose.element, dtype=float)
             norm = np.linalg.norm(element[3:]) if element.shape == (7,) else 0.0
@@ -132,6 +135,7 @@ class FriPoseDecoder(PoseDecoder):
                     position_m=element[:3] * self.measured_pose_position_scale,
                     quaternion_wxyz=element[3:] / norm,
                     joints_rad=joints,
+                    sequence=msg.header.sequenceCounter,
                 )
         self.stats["samples"] += 1
         return sample
@@ -294,6 +298,7 @@ class FriStream(RobotStream):
         self._enqueue(RawRecord("fri", t_host_ns, data), msg)
 
     def _track(self, msg: fri_pb2.FRIMonitoringMessage, addr: tuple[str, int], t_host_ns: int) -> None:
+        since_s = None if self._last_rx_s is None else t_host_ns / 1e9 - self._last_rx_s
         self._last_rx_s = t_host_ns / 1e9
         self._controller = addr
         if self._silent:
@@ -302,8 +307,15 @@ class FriStream(RobotStream):
         seq = msg.header.sequenceCounter
         if self._last_rx_seq is not None and self._state != SessionState.IDLE:
             skipped = (seq - self._last_rx_seq - 1) % _SEQ_MOD
+            # Loss is judged against the receive time: more skipped than could have been sent
+            # since the last datagram is not loss but a counter from elsewhere (a stale or
+            # corrupted datagram, a restarted controller). Which datagrams are kept is the
+            # capture's timeline's call; these counters only describe the wire.
+            period_s = (self._send_period_ms or 1) / 1000
             if skipped >= _SEQ_MOD // 2:
                 self.stats["seq_out_of_order"] += 1
+            elif since_s is not None and skipped > 2 * since_s / period_s + 10:
+                self.stats["seq_implausible"] += 1
             elif skipped:
                 self.stats["seq_lost"] += skipped
         self._last_rx_seq = seq

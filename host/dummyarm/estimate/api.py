@@ -9,16 +9,19 @@ from dummyarm.estimate.joint import estimate_fit
 from dummyarm.estimate.paper import estimate_ht, estimate_ls
 from dummyarm.estimate.path import GraspPath
 from dummyarm.estimate.result import EstimateResult
+from dummyarm.estimate.sphere import estimate_fit_3d
 
-METHODS: dict[str, Callable[[GraspPath], EstimateResult]] = {
+METHODS: dict[str, Callable[..., EstimateResult]] = {
     "ht": estimate_ht,
     "ls": estimate_ls,
     "fit": estimate_fit,
+    "fit3d": estimate_fit_3d,  # a path in S is taken as 3D with y = 0 (and reported planar)
 }
+METHODS_2D = ("ht", "ls", "fit")  # what `--method all` runs on a path in S
 
 
 def estimate(path: GraspPath, method: str = "fit") -> EstimateResult:
-    """Run one estimator by name: "ht", "ls" or "fit"."""
+    """Run one estimator by name: "ht", "ls", "fit" or "fit3d" (fit3d also takes a GraspPath3D)."""
     try:
         fn = METHODS[method]
     except KeyError:

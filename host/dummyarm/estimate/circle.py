@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from dummyarm.errors import DummyarmError
 
@@ -135,36 +134,101 @@ def centre_from_point(xz_mm: np.ndarray, normal: np.ndarray, r_mm: float) -> tup
     return centre, np.arctan2(dxz[:, 1], dxz[:, 0])
 
 
-def path_normals(
-    xz_mm: np.ndarray, window: int = 41, min_chord_mm: float = 10.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """Unit outward normals of a path derived from the path itself (the elbow path's eq. 18).
+def path_normals(xz_mm: np.ndarray, half: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """Unit outward normals of a path sampled evenly along its length (the elbow path's eq. 18).
 
-    The tangent is the path's derivative by a Savitzky-Golay filter (local quadratic over
-    `window` samples; a plain chord is several degrees off at the elbow's noise, which smears
-    the votes over centimetres at r ~ 300 mm). The normal is the tangent turned towards the
-    convex side: the path's overall turning sense (the sign of the cross product of its first
-    and second halves' chords) says which side the centre is on. Samples that move less than
-    `min_chord_mm` over the window (the elbow resting on the table) have no defined direction
-    and are False in the returned mask.
+    The normal at point j is perpendicular to the chord from point j - half to j + half: on a
+    circle that chord is exactly perpendicular to the radius through its middle point, so the
+    normal is unbiased wherever both ends exist (a fitted derivative, such as a Savitzky-Golay
+    filter's, is biased near the ends of the arc and shrank its span by about 2 deg). The first
+    and last `half` points have no chord and are False in the returned mask. The normal is turned
+    towards the convex side, found from the path's overall turning sense.
     """
     xz = np.asarray(xz_mm, dtype=float)
+    n = xz.shape[0]
     normals = np.zeros_like(xz)
-    w = min(window, xz.shape[0] - (1 - xz.shape[0] % 2))
-    if w < 5:
-        return normals, np.zeros(xz.shape[0], dtype=bool)
-    d = savgol_filter(xz, w, 2, deriv=1, axis=0, mode="interp")
-    speed = np.hypot(d[:, 0], d[:, 1])
-    moving = speed * w >= min_chord_mm
-    if moving.sum() < 3:
-        return normals, moving
-    pts = xz[moving]
-    mid = pts[pts.shape[0] // 2]
-    a, b = mid - pts[0], pts[-1] - mid
+    mask = np.zeros(n, dtype=bool)
+    if n < 2 * half + 1:
+        return normals, mask
+    chord = xz[2 * half :] - xz[: -2 * half]
+    length = np.hypot(chord[:, 0], chord[:, 1])
+    ok = length > 0
+    mid = xz[n // 2]
+    a, b = mid - xz[0], xz[-1] - mid
     sense = 1.0 if a[0] * b[1] - a[1] * b[0] >= 0 else -1.0  # counter-clockwise: centre on the left
-    tangent = d[moving] / speed[moving, None]
-    normals[moving] = sense * np.column_stack((tangent[:, 1], -tangent[:, 0]))
-    return normals, moving
+    tangent = chord[ok] / length[ok, None]
+    idx = np.arange(half, n - half)[ok]
+    normals[idx] = sense * np.column_stack((tangent[:, 1], -tangent[:, 0]))
+    mask[idx] = True
+    return normals, mask
+
+
+def hough_circle_kernel(
+    xz_mm: np.ndarray, around: Circle, width_mm: float, half_mm: int = 30, rho_mm: int = RHO_MM
+) -> Circle:
+    """Eq. 13 voted without eq. 18's normals, each vote spread by a Gaussian of `width_mm` in r.
+
+    For every centre cell (s, t) of the 1 mm grid in a window of +-half_mm about a first circle,
+    each point votes exp(-(|x_i - c| - r)^2 / 2 w^2) for the radius r, and r is where that
+    cell's votes peak (three mean-shift steps from the median distance). The best cell wins; a
+    winner on the window's edge moves the window there (at most 4 times). Hard 1 mm votes are
+    degenerate on a short arc (every centre along the arc's axis gathers all the votes within one
+    radius bin, and the tie rule then picks the smallest radius); spread votes are not. With
+    votes spread this is a redescending M-estimate of the circle: an outlier far from the circle
+    casts no vote.
+    """
+    xz = _check_points(xz_mm, "Hough transform")
+    s0, t0 = int(round(around.s_mm)), int(round(around.t_mm))
+    offs = np.arange(-half_mm, half_mm + 1)
+    best = around
+    w2 = 2.0 * width_mm**2
+    for _ in range(5):
+        ss, tt = np.meshgrid(s0 + offs, t0 + offs, indexing="ij")
+        cells = np.column_stack((ss.ravel(), tt.ravel())).astype(float)
+        d = np.hypot(xz[None, :, 0] - cells[:, None, 0], xz[None, :, 1] - cells[:, None, 1])
+        r = np.median(d, axis=1)
+        for _ in range(3):
+            k = np.exp(-((d - r[:, None]) ** 2) / w2)
+            r = np.einsum("cn,cn->c", k, d) / np.maximum(k.sum(axis=1), 1e-300)
+        score = np.exp(-((d - r[:, None]) ** 2) / w2).sum(axis=1)
+        score[(r < 1.0) | (r > rho_mm)] = -1.0
+        c = int(np.argmax(score))
+        best = Circle(float(r[c]), float(cells[c, 0]), float(cells[c, 1]), float(score[c]))
+        if max(abs(int(cells[c, 0]) - s0), abs(int(cells[c, 1]) - t0)) < half_mm:
+            break
+        s0, t0 = int(cells[c, 0]), int(cells[c, 1])
+    return best
+
+
+def circle_covariance(
+    xz_mm: np.ndarray, circle: Circle, band_mm: float | None = None
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """(cov of (r, s, t) in mm^2, the inlier mask, rms residual) of the geometric circle on the points.
+
+    Residuals |x_i - c| - r; samples beyond 5 robust sigmas are left out; the covariance is
+    sigma^2 (J^T J)^-1 inflated by the residuals' correlation time in sample order (as the joint
+    fit's), so a systematic misfit (a path that is not one circle) widens it. With `band_mm`
+    only the points within that distance of the circle count (HT's supporters).
+    """
+    from dummyarm.estimate.joint import correlation_time  # one definition of tau for every method
+
+    xz = np.asarray(xz_mm, dtype=float)
+    e = xz - np.array([circle.s_mm, circle.t_mm])
+    dist = np.hypot(e[:, 0], e[:, 1])
+    res = dist - circle.r_mm
+    mad = 1.4826 * float(np.median(np.abs(res - np.median(res))))
+    inl = np.abs(res - np.median(res)) <= 5.0 * max(mad, 0.05) if band_mm is None else np.abs(res) <= band_mm
+    if inl.sum() < 4:
+        return np.full((3, 3), np.inf), inl, float("nan")
+    u = e[inl] / np.maximum(dist[inl], 1e-9)[:, None]
+    jac = np.column_stack((-np.ones(int(inl.sum())), -u))
+    ri = res[inl]
+    rms = float(np.sqrt(np.mean(ri**2)))
+    jtj = jac.T @ jac
+    if np.linalg.cond(jtj) > 1e12:
+        return np.full((3, 3), np.inf), inl, rms
+    tau, _ = correlation_time(ri)
+    return np.linalg.inv(jtj) * rms**2 * tau, inl, rms
 
 
 def thin_path(xz_mm: np.ndarray, min_step_mm: float = 2.0) -> np.ndarray:

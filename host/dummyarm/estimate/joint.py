@@ -18,8 +18,9 @@ import numpy as np
 from scipy import optimize, stats
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.paper import check_grasp_arc
-from dummyarm.estimate.path import GraspPath
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
+from dummyarm.estimate.paper import Z95, check_grasp_arc
+from dummyarm.estimate.path import GraspPath, path_warnings, reduce_path
 from dummyarm.estimate.pose import joint_angles
 from dummyarm.estimate.result import EstimateResult
 
@@ -42,6 +43,7 @@ class JointModel:
     inliers: np.ndarray  # bool mask over the samples
     autocorr: float  # lag-1 autocorrelation of the residuals
     correlation_time: float  # samples; the covariance is inflated by it
+    at_bound: bool = False  # a parameter ended on its bound: the path does not determine the model
 
 
 def residuals(theta: np.ndarray, xz_mm: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -67,10 +69,9 @@ def algebraic_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
     d = points - mean
     v = np.concatenate((d, -np.ones((d.shape[0], 1))), axis=1)
     w = np.einsum("ij,ij->i", d, d)
-    try:
-        u = np.linalg.solve(v.T @ v, v.T @ w)
-    except np.linalg.LinAlgError:
-        raise DummyarmError("the elbow samples are degenerate (collinear or coincident)") from None
+    u, _, rank, _ = np.linalg.lstsq(v, w, rcond=None)  # coplanar 3D points: the centre in their plane
+    if rank < min(3, v.shape[1]):
+        raise DummyarmError("the elbow samples are degenerate (collinear or coincident)")
     centre = u[:-1] / 2.0
     return centre + mean, float(np.sqrt(max(centre @ centre - u[-1], 1e-6)))
 
@@ -135,7 +136,12 @@ def fit_joint_model(xz: np.ndarray, normal: np.ndarray, x0: np.ndarray | None = 
     axis. `x0` is tried as one more start (the online estimator passes its last solution).
     """
     dim = xz.shape[1]
-    bounds = ([1.0, 1.0] + [-np.inf] * dim, [L1_MAX_MM, L2_MAX_MM] + [np.inf] * dim)
+    centre = xz.mean(axis=0)
+    reach = L1_MAX_MM + L2_MAX_MM  # the shoulder is within an arm's reach of the path
+    bounds = (
+        np.concatenate(([1.0, 1.0], centre - reach)),
+        np.concatenate(([L1_MAX_MM, L2_MAX_MM], centre + reach)),
+    )
     # the starts and the robust pass need the path's shape, not all of a slow lift's samples
     step = -(-xz.shape[0] // MAX_START_SAMPLES)
     xs, ns = xz[::step], normal[::step]
@@ -164,8 +170,8 @@ def fit_joint_model(xz: np.ndarray, normal: np.ndarray, x0: np.ndarray | None = 
     if inliers.sum() < 2 * (dim + 2):
         raise DummyarmError(f"fit: only {int(inliers.sum())} samples agree with any arm model")
     xi, ni = xz[inliers], normal[inliers]
-    final = optimize.least_squares(
-        residuals, robust.x, jac=jacobian, args=(xi, ni), method="lm", x_scale="jac"
+    final = optimize.least_squares(  # bounded too: a short arc cannot run off to a straight line
+        residuals, robust.x, jac=jacobian, args=(xi, ni), bounds=bounds, x_scale="jac"
     )
     theta = final.x
     r = residuals(theta, xi, ni)
@@ -176,7 +182,10 @@ def fit_joint_model(xz: np.ndarray, normal: np.ndarray, x0: np.ndarray | None = 
     cov = bread @ meat @ bread * (n / (n - p))  # HC1 sandwich
     tau, rho = correlation_time(r)
     cov = cov * tau  # n samples carry the information of n / tau independent ones
-    return JointModel(theta, cov, float(np.sqrt(np.mean(r**2))), inliers, rho, tau)
+    lo, hi = bounds
+    span = hi - lo
+    at_bound = bool(np.any((theta - lo < 1e-3 * span) | (hi - theta < 1e-3 * span)))
+    return JointModel(theta, cov, float(np.sqrt(np.mean(r**2))), inliers, rho, tau, at_bound)
 
 
 def correlation_time(r: np.ndarray) -> tuple[float, float]:
@@ -204,28 +213,38 @@ def _ci(value: float, var: float, dof: int) -> tuple[float, float]:
 
 
 def estimate_fit(
-    path: GraspPath, max_l1_halfwidth_mm: float = MAX_L1_HALFWIDTH_MM, x0: np.ndarray | None = None
+    path: GraspPath,
+    max_l1_halfwidth_mm: float | None = None,
+    x0: np.ndarray | None = None,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
 ) -> EstimateResult:
-    """The joint fit (eq. 30 over the whole path) with 95 % intervals; see the module docstring."""
+    """The joint fit (eq. 30 over the whole path) with 95 % intervals; see the module docstring.
+
+    `max_l1_halfwidth_mm` is kept for callers of the old gate and, when given, is the tolerance.
+    """
     check_grasp_arc(path)
+    if max_l1_halfwidth_mm is not None:
+        tolerance_mm = max_l1_halfwidth_mm
     t0 = time.perf_counter()
-    xz, normal = path.xz_mm, path.normal
-    model = fit_joint_model(xz, normal, x0)
+    work = reduce_path(path)
+    model = fit_joint_model(work.xz_mm, work.normal, x0)
     l1, l2, sx, sz = (float(v) for v in model.theta)
-    elbow, q1, q2 = joint_angles(xz, path.psi_rad, l2, model.theta[2:4])
+    elbow, q1, q2 = joint_angles(path.xz_mm, path.psi_rad, l2, model.theta[2:4])
     runtime = time.perf_counter() - t0
     dof = int(model.inliers.sum()) - 4
     var = np.diag(model.cov)
     ci = [_ci(float(model.theta[k]), float(var[k]), dof) for k in range(4)]
-    half = (ci[0][1] - ci[0][0]) / 2.0
-    warnings = []
-    determined = bool(np.isfinite(half) and half <= max_l1_halfwidth_mm)
-    arc_deg = float(np.rad2deg(np.ptp(np.unwrap(q1[model.inliers]))))
-    if not determined:
-        warnings.append(
-            f"l_h1 not determined: its 95 % interval is +-{half:.1f} mm (limit +-{max_l1_halfwidth_mm:g}) "
-            f"after an elbow arc of {arc_deg:.1f} deg; lift the elbow further"
-        )
+    tq = float(stats.t.ppf(0.975, dof)) / Z95
+    halves = [(c[1] - c[0]) / 2.0 for c in ci]
+    sh_radius = shoulder_radius_mm(model.cov[2:4, 2:4]) * tq
+    arc_deg = float(np.rad2deg(np.ptp(np.unwrap(q1))))
+    blockers = ["the fit ended on a bound of its search (the path does not constrain it)"] if model.at_bound else []
+    f1 = decide("fit", "l_h1", halves[0], tolerance_mm, blockers)
+    f2 = decide("fit", "l_h2", halves[1], tolerance_mm, blockers)
+    fs = decide("fit", "shoulder", sh_radius, tolerance_mm, blockers)
+    warnings = [f.reason for f in (f1, f2, fs) if not f.determined]
+    if not f1.determined:
+        warnings[0] += f" (elbow arc {arc_deg:.1f} deg; lift the elbow further)"
     n_out = int((~model.inliers).sum())
     if n_out:
         warnings.append(f"{n_out} outlier sample(s) left out of the fit")
@@ -235,6 +254,7 @@ def estimate_fit(
             f"have slipped or the shoulder moved; intervals are widened "
             f"{np.sqrt(model.correlation_time):.1f}x for it"
         )
+    warnings.extend(path_warnings(path))
     return EstimateResult(
         method="fit",
         l1_mm=l1,
@@ -249,7 +269,11 @@ def estimate_fit(
         l2_ci95_mm=ci[1],
         shoulder_x_ci95_mm=ci[2],
         shoulder_z_ci95_mm=ci[3],
-        l1_determined=determined,
+        l1_determined=f1.determined,
+        l2_determined=f2.determined,
+        shoulder_determined=fs.determined,
+        reasons={"l1": f1.reason, "l2": f2.reason, "shoulder": fs.reason},
+        tolerance_mm=tolerance_mm,
         warnings=tuple(warnings),
         diagnostics={
             "elbow_arc_deg": arc_deg,
@@ -257,6 +281,9 @@ def estimate_fit(
             "outliers": float(n_out),
             "residual_autocorr": model.autocorr,
             "correlation_time_samples": model.correlation_time,
+            "l1_halfwidth_mm": halves[0],
+            "l2_halfwidth_mm": halves[1],
+            "shoulder_radius_mm": sh_radius,
         },
         theta=model.theta,
     )

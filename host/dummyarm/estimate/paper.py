@@ -3,32 +3,39 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import median_filter
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.circle import (
     RHO_MM,
     Circle,
-    centre_from_point,
+    circle_covariance,
     hough_circle,
+    hough_circle_kernel,
     ls_circle,
     path_normals,
     thin_path,
 )
-from dummyarm.estimate.path import GraspPath
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
+from dummyarm.estimate.path import GraspPath, check_units, path_warnings, reduce_path
 from dummyarm.estimate.pose import elbow_from_grasp, joint_angles
 from dummyarm.estimate.result import EstimateResult
 
+Z95 = 1.959964
 MIN_PSI_SPAN_RAD = np.deg2rad(5.0)  # below this the grasp path has no arc to fit a circle to
-MIN_ELBOW_ARC_RAD = np.deg2rad(10.0)  # below this the elbow path cannot determine l_h1
+MIN_ELBOW_ARC_RAD = np.deg2rad(5.0)  # below this the elbow's arc is not used at all
 MIN_ELBOW_ARC_POINTS = 10
 ARC_STEP_MM = 1.0  # a slow elbow path is block-averaged to advance about this much per block
-
-
+THIN_STEP_MM = 2.0  # then one point per this much path votes (equal weight per mm of arc)
+KERNEL_MIN_MM = 1.0  # the elbow votes' spread in r at least (the 1 mm grid)
+SUPPORT_BAND_MM = 3.0  # HT's grasp circle: the samples this close to it support it
+REST_MM = 3.0  # elbow points this close to the resting elbow (plus 3 sigma of its scatter) do not vote
 def check_grasp_arc(path: GraspPath) -> None:
-    """Raise when the grasp path has no arc (a line, a point): no circle can be identified."""
+    """Raise when the units are plainly wrong, or the path has no arc (a line, a point)."""
+    check_units(path)
     span = float(np.ptp(np.unwrap(path.psi_rad)))
     if span < MIN_PSI_SPAN_RAD:
         raise DummyarmError(
@@ -39,59 +46,160 @@ def check_grasp_arc(path: GraspPath) -> None:
         raise DummyarmError("the path has no arc: the grasp point moved less than 5 mm")
 
 
-def elbow_arc(elbow_xz_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """(elbow points on its arc, their outward normals, the arc's angle in rad).
+@dataclass(frozen=True)
+class ElbowArc:
+    """The elbow path prepared for voting: points 2 mm apart, normals where a chord exists."""
 
-    A slow lift at 100 Hz moves the elbow hundredths of a mm per sample, so the path is first
-    averaged over blocks of k samples, k chosen so the lift advances about `ARC_STEP_MM` per
-    block (k = 1 for a brisk path); the normals' window is then a length of path, not a number of
-    samples. The points on the arc are thinned to one per 2 mm of path (`thin_path`).
+    points: np.ndarray  # (M, 2) mm
+    normals: np.ndarray  # (M, 2), zero where `has_normal` is False
+    has_normal: np.ndarray  # (M,) bool
+    segments: int  # pieces the path was split into at time gaps
+    index: np.ndarray  # (M,) the original sample each point sits at (for the l_h2 sensitivity)
+
+
+def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray) -> ElbowArc:
+    """The elbow path (eq. 21) made time-aware for H: split at gaps, robustly smoothed, resampled by length.
+
+    1. Split at time gaps (`path.gaps`): nothing is interpolated across a gap; each piece is
+       treated alone and their points vote together.
+    2. Per piece, a 5-sample running median (a lone outlier cannot move the path), then block
+       means of k samples, k chosen so a block advances about ARC_STEP_MM (a slow lift at 100 Hz
+       moves the elbow hundredths of a mm per sample).
+    3. Points within REST_MM (+ 3 sigma) of the resting elbow (the path's first 5 %) are left out.
+    4. One point per THIN_STEP_MM of path (`thin_path`); normals from symmetric chords
+       (`path_normals`), unbiased on a circle.
     """
-    e = elbow_xz_mm
-    lag = min(50, e.shape[0] - 1)
-    speed = float(np.percentile(np.hypot(*(e[lag:] - e[:-lag]).T), 95)) / lag if lag > 0 else 0.0
-    k = max(1, int(ARC_STEP_MM / speed)) if speed > 0 else 1
-    n = (e.shape[0] // k) * k
-    e = e[:n].reshape(-1, k, 2).mean(axis=1)
-    normals, moving = path_normals(e)
-    idx = np.flatnonzero(moving)
-    if idx.size < 2:
-        return e[idx], normals[idx], 0.0
-    idx = idx[thin_path(e[idx])]
-    ang = np.unwrap(np.arctan2(normals[idx, 1], normals[idx, 0]))
-    return e[idx], normals[idx], float(np.ptp(ang))
+    e = np.asarray(elbow_xz_mm, dtype=float)
+    head = e[: max(5, e.shape[0] // 20)]
+    rest = np.median(head, axis=0)
+    scatter = 1.4826 * float(np.median(np.hypot(*(head - rest).T)))
+    pieces = np.split(np.arange(e.shape[0]), gap_starts(t_s))
+    pts, idx, segs = [], [], 0
+    for piece in pieces:
+        if piece.size < 5:
+            continue
+        seg = median_filter(e[piece], size=(5, 1), mode="nearest")
+        lag = min(20, seg.shape[0] - 1)
+        step = np.hypot(*(seg[lag:] - seg[:-lag]).T) / lag
+        speed = float(np.percentile(step, 95)) if step.size else 0.0
+        k = max(1, int(ARC_STEP_MM / speed)) if speed > 0 else 1
+        n = (seg.shape[0] // k) * k
+        if n < k:
+            continue
+        blocks = seg[:n].reshape(-1, k, 2).mean(axis=1)
+        bidx = piece[:n].reshape(-1, k)[:, k // 2]
+        away = np.hypot(*(blocks - rest).T) > REST_MM + 3.0 * scatter
+        blocks, bidx = blocks[away], bidx[away]
+        if blocks.shape[0] < 2:
+            continue
+        keep = thin_path(blocks, THIN_STEP_MM)
+        pts.append(blocks[keep])
+        idx.append(bidx[keep])
+        segs += 1
+    if not pts:
+        return ElbowArc(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, bool), 0, np.zeros(0, int))
+    normals, has = zip(*(path_normals(p) for p in pts), strict=True)
+    return ElbowArc(np.concatenate(pts), np.concatenate(normals), np.concatenate(has), segs, np.concatenate(idx))
+
+
+def gap_starts(t_s: np.ndarray) -> np.ndarray:
+    """Indices where a new gap-free piece starts (after a gap in the sample times)."""
+    from dummyarm.estimate.path import gap_mask
+
+    return np.flatnonzero(gap_mask(t_s)) + 1
+
+
+def _elbow_sensitivity(points: np.ndarray, normal: np.ndarray, circle: Circle, inliers: np.ndarray) -> np.ndarray:
+    """d(r, s, t)/d l_h2 of the elbow circle: the elbow points move by -n_i per mm of l_h2."""
+    e = points[inliers] - np.array([circle.s_mm, circle.t_mm])
+    u = e / np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-9)[:, None]
+    jac = np.column_stack((-np.ones(u.shape[0]), -u))
+    dres = -np.einsum("ij,ij->i", u, normal[inliers])
+    return -np.linalg.lstsq(jac, dres, rcond=None)[0]
 
 
 def _identify(
-    path: GraspPath, method: str, circle_fit: Callable[..., Circle], uses_normals: bool
+    path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERANCE_MM
 ) -> EstimateResult:
     check_grasp_arc(path)
     t0 = time.perf_counter()
-    xz = path.xz_mm
-    grasp_circle = circle_fit(xz, path.normal) if uses_normals else circle_fit(xz)
+    work = reduce_path(path)
+    xz = work.xz_mm
+    if method == "ht":
+        grasp_circle = hough_circle(xz, work.normal)
+    else:
+        grasp_circle = ls_circle(xz)
     l2 = grasp_circle.r_mm
-    elbow = elbow_from_grasp(xz, path.psi_rad, l2)  # eq. 21
-    arc_pts, normals, arc_rad = elbow_arc(elbow)
+    cov2, _, _ = circle_covariance(xz, grasp_circle, SUPPORT_BAND_MM if method == "ht" else None)
+    var_l2 = float(cov2[0, 0]) + (1.0 / 12.0 if method == "ht" else 0.0)  # + the 1 mm grid
+    l2_hw = Z95 * float(np.sqrt(var_l2))
+    elbow = elbow_from_grasp(xz, work.psi_rad, l2)  # eq. 21
     warnings: list[str] = []
-    determined = arc_pts.shape[0] >= MIN_ELBOW_ARC_POINTS and arc_rad >= MIN_ELBOW_ARC_RAD
     l1 = sx = sz = float("nan")
-    if determined:
-        elbow_circle = circle_fit(arc_pts, normals) if uses_normals else circle_fit(elbow)
-        l1 = elbow_circle.r_mm
-        # eq. 20/28: the shoulder is F(x_hE, l_h1); taken at every elbow sample on the arc, median
-        shoulder, _ = centre_from_point(arc_pts, normals, l1)
-        sx, sz = (float(v) for v in np.median(shoulder, axis=0))
-    else:
-        warnings.append(
-            f"l_h1 not determined: the elbow moved along an arc of only {np.rad2deg(arc_rad):.1f} deg "
-            f"({arc_pts.shape[0]} points 2 mm apart); lift the elbow further"
-        )
+    l1_hw = sh_hw = float("inf")
+    arc_deg = 0.0
+    blockers: list[str] = []
+    cis: list[tuple[float, float] | None] = [None, None, None]
+    if method == "ht":
+        arc = elbow_arc(work.t_s, elbow)
+        pts, normal_of = arc.points, work.normal[arc.index] if arc.index.size else np.zeros((0, 2))
+    else:  # eq. 28: LS over every elbow sample, as the paper writes it
+        pts, normal_of = elbow, work.normal
+        arc = None
+    usable = pts.shape[0] >= MIN_ELBOW_ARC_POINTS and (arc is None or arc.has_normal.sum() >= 3)
+    elbow_circle = None
+    if usable:
+        if method == "ht":
+            coarse = hough_circle(pts[arc.has_normal], arc.normals[arc.has_normal])
+            _, inl0, rms0 = circle_covariance(pts, coarse)
+            width = max(KERNEL_MIN_MM, 2.0 * rms0) if np.isfinite(rms0) else KERNEL_MIN_MM
+            elbow_circle = hough_circle_kernel(pts, coarse, width)
+        else:
+            try:
+                elbow_circle = ls_circle(pts)
+            except DummyarmError as e:
+                blockers.append(str(e))
+    if elbow_circle is not None:
+        ang = np.unwrap(np.arctan2(pts[:, 1] - elbow_circle.t_mm, pts[:, 0] - elbow_circle.s_mm))
+        arc_deg = float(np.rad2deg(np.ptp(ang)))
+        l1, sx, sz = elbow_circle.r_mm, elbow_circle.s_mm, elbow_circle.t_mm
+        cov1, inl, _ = circle_covariance(pts, elbow_circle)
+        if np.isfinite(cov1).all():
+            g = _elbow_sensitivity(pts, normal_of, elbow_circle, inl)
+            cov1 = cov1 + np.outer(g, g) * var_l2
+            if method == "ht":
+                cov1 = cov1 + np.eye(3) / 12.0
+        l1_hw = Z95 * float(np.sqrt(cov1[0, 0]))
+        sh_hw = shoulder_radius_mm(cov1[1:, 1:])
+        cis = [(l1 - l1_hw, l1 + l1_hw)] + [
+            (c - Z95 * float(np.sqrt(cov1[k, k])), c + Z95 * float(np.sqrt(cov1[k, k])))
+            for k, c in ((1, sx), (2, sz))
+        ]
+        if np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg:
+            blockers.append(f"the elbow moved along an arc of only {arc_deg:.1f} deg; lift the elbow further")
+    elif not blockers:
+        blockers.append(f"the elbow hardly left its rest ({pts.shape[0]} points 2 mm apart); lift the elbow further")
+    f2 = decide(method, "l_h2", l2_hw, tolerance_mm)
+    if not f2.determined:  # eqs. 20/28 derive the elbow path from l_h2: nothing after it can be trusted
+        blockers.append("l_h2, from which the elbow path is derived (eq. 21), is not determined")
+    f1 = decide(method, "l_h1", l1_hw, tolerance_mm, blockers)
+    fs = decide(method, "shoulder", sh_hw, tolerance_mm, blockers)
+    if not np.isfinite(l1) or (blockers and np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg):
+        l1 = sx = sz = float("nan")
+        cis = [None, None, None]
+    for f in (f1, f2, fs):
+        if not f.determined:
+            warnings.append(f.reason)
+    if arc is not None and arc.segments > 1:
+        warnings.append(f"the elbow path was split into {arc.segments} pieces at time gaps (not interpolated)")
+    warnings.extend(path_warnings(path))
     if np.isfinite(sx):
-        elbow_t, q1, q2 = joint_angles(xz, path.psi_rad, l2, np.array([sx, sz]))
+        elbow_t, q1, q2 = joint_angles(path.xz_mm, path.psi_rad, l2, np.array([sx, sz]))
     else:
-        elbow_t, q1, q2 = elbow, np.full(len(path), np.nan), np.full(len(path), np.nan)
+        elbow_t = elbow_from_grasp(path.xz_mm, path.psi_rad, l2)
+        q1 = q2 = np.full(len(path), np.nan)
     runtime = time.perf_counter() - t0
-    if method == "ht" and max(l1 if determined else 0.0, l2) >= RHO_MM:
+    if method == "ht" and max(l1 if np.isfinite(l1) else 0.0, l2) >= RHO_MM:
         warnings.append(f"a radius reached rho = {RHO_MM} mm: the circle may be larger than the search")
     return EstimateResult(
         method=method,
@@ -103,27 +211,41 @@ def _identify(
         q1_rad=q1,
         q2_rad=q2,
         runtime_s=runtime,
-        l1_determined=bool(determined),
+        l1_ci95_mm=cis[0],
+        l2_ci95_mm=(l2 - l2_hw, l2 + l2_hw),
+        shoulder_x_ci95_mm=cis[1],
+        shoulder_z_ci95_mm=cis[2],
+        l1_determined=f1.determined,
+        l2_determined=f2.determined,
+        shoulder_determined=fs.determined,
+        reasons={"l1": f1.reason, "l2": f2.reason, "shoulder": fs.reason},
+        tolerance_mm=tolerance_mm,
         warnings=tuple(warnings),
-        diagnostics={"elbow_arc_deg": float(np.rad2deg(arc_rad)), "grasp_support": grasp_circle.support},
+        diagnostics={
+            "elbow_arc_deg": arc_deg,
+            "grasp_support": grasp_circle.support,
+            "l1_halfwidth_mm": l1_hw,
+            "l2_halfwidth_mm": l2_hw,
+            "shoulder_radius_mm": sh_hw,
+        },
     )
 
 
-def estimate_ht(path: GraspPath) -> EstimateResult:
+def estimate_ht(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
     """Upsilon_HT, eq. 20: l_h2 = H(grasp path), l_h1 = H(elbow path by eq. 21), shoulder = F (eq. 19).
 
     H is Algorithm 1 (`circle.hough_circle`): the grasp path votes along psi, the elbow path
     along normals derived from its own tangent (only its samples on the arc, where the elbow
     moves, have one). The shoulder is the median of F over the elbow's arc samples.
     """
-    return _identify(path, "ht", hough_circle, uses_normals=True)
+    return _identify(path, "ht", tolerance_mm)
 
 
-def estimate_ls(path: GraspPath) -> EstimateResult:
+def estimate_ls(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
     """Upsilon_LS, eq. 28: l_h2 = LS(grasp path), l_h1 = LS(elbow path), shoulder = F (eq. 19).
 
     LS is the algebraic circle fit of eqs. 22-27 (`circle.ls_circle`) over every sample, as in
     the paper: the lifting phase is not on the forearm's circle, which is why LS over-estimates
     l_h2 (Table 1).
     """
-    return _identify(path, "ls", ls_circle, uses_normals=False)
+    return _identify(path, "ls", tolerance_mm)

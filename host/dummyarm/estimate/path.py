@@ -42,6 +42,7 @@ class GraspPath:
     x_mm: np.ndarray
     z_mm: np.ndarray
     psi_rad: np.ndarray
+    notes: tuple[str, ...] = ()  # what reading the input changed (rows dropped), for every result
 
     def __post_init__(self) -> None:
         t = _as_column("t", self.t_s, None)
@@ -83,6 +84,7 @@ class GraspPath3D:
     t_s: np.ndarray
     xyz_mm: np.ndarray
     forearm_axis: np.ndarray
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         t = _as_column("t", self.t_s, None)
@@ -102,59 +104,178 @@ class GraspPath3D:
             raise DummyarmError(f"3D grasp path: {t.size} samples, at least {MIN_POINTS} are needed")
 
 
-def _read_columns(path: Path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
+LENGTH_UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+PSI_UNITS_RAD = {"rad": 1.0, "deg": np.pi / 180.0}
+GAP_FACTOR = 5.0  # a step in time this many median sample intervals long is a gap ...
+MIN_GAP_S = 0.05  # ... and at least this long
+MAX_ESTIMATION_SAMPLES = 20000  # longer paths are averaged in blocks of consecutive samples first
+
+
+def _check_text(path: Path) -> list[str]:
+    """The header's column names; a one-line error for a file that is not a UTF-8 text CSV."""
     try:
-        with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: spreadsheets write a BOM
-            rows = list(csv.reader(f))
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
     except OSError as e:
         raise DummyarmError(f"cannot read {path}: {e.strerror}") from e
-    except UnicodeDecodeError:
-        raise DummyarmError(f"{path} is not a text CSV file (not UTF-8)") from None
-    if not rows:
-        raise DummyarmError(f"{path}: empty file, expected a header {','.join(columns)}")
-    header = [h.strip() for h in rows[0]]
+    try:
+        text = head.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        if e.start < len(head) - 4 or b"\0" in head:  # a multi-byte character cut at the chunk's end is fine
+            raise DummyarmError(f"{path} is not a text CSV file (not UTF-8)") from None
+        text = head[: e.start].decode("utf-8-sig")
+    if "\0" in text:
+        raise DummyarmError(f"{path} is not a text CSV file (not UTF-8)")
+    if not text.strip():
+        raise DummyarmError(f"{path}: empty file, expected a header")
+    return [h.strip() for h in text.splitlines()[0].split(",")]
+
+
+def _read_columns(path: Path, columns: tuple[str, ...]) -> tuple[dict[str, np.ndarray], int]:
+    """The columns as float arrays, streamed (pyarrow's CSV reader, block by block), and the rows dropped.
+
+    Rows with an empty, NaN or infinite value in a needed column, or with too few fields (a line
+    cut short when a recording stopped), are dropped and counted; text in a needed column is an
+    error naming the row. Memory: the kept values plus one block.
+    """
+    import pyarrow as pa
+    from pyarrow import csv as pacsv
+
+    header = _check_text(path)
     missing = [c for c in columns if c not in header]
     if missing:
         raise DummyarmError(
             f"{path}: missing column(s) {', '.join(missing)}; the header must contain {','.join(columns)}"
         )
-    idx = [header.index(c) for c in columns]
-    data = {c: [] for c in columns}
-    for lineno, row in enumerate(rows[1:], start=2):
-        if not row or all(not cell.strip() for cell in row):
-            continue
-        if len(row) < len(header):
-            raise DummyarmError(f"{path}:{lineno}: {len(row)} fields, the header has {len(header)}")
-        for c, i in zip(columns, idx, strict=True):
-            try:
-                data[c].append(float(row[i]))
-            except ValueError:
-                raise DummyarmError(f"{path}:{lineno}: column {c!r} is not a number: {row[i]!r}") from None
-    return {c: np.asarray(v, dtype=float) for c, v in data.items()}
+    bad_rows = 0
 
+    def skip(_row: object) -> str:
+        nonlocal bad_rows
+        bad_rows += 1
+        return "skip"
 
-def read_csv(path: str | Path) -> GraspPath:
-    """Read a CSV with header `t,x,z,psi` (s, mm, mm, rad); other columns are ignored."""
-    p = Path(path)
-    d = _read_columns(p, CSV_COLUMNS)
+    chunks: dict[str, list[np.ndarray]] = {c: [] for c in columns}
+    dropped = 0
     try:
-        return GraspPath(d["t"], d["x"], d["z"], d["psi"])
+        reader = pacsv.open_csv(
+            path,
+            read_options=pacsv.ReadOptions(block_size=1 << 22),
+            parse_options=pacsv.ParseOptions(invalid_row_handler=skip),
+            convert_options=pacsv.ConvertOptions(
+                include_columns=list(columns), column_types={c: pa.float64() for c in columns}
+            ),
+        )
+        for batch in reader:
+            cols = [batch.column(c).to_numpy(zero_copy_only=False) for c in columns]
+            ok = np.logical_and.reduce([np.isfinite(a) for a in cols])  # null -> NaN
+            dropped += int(ok.size - ok.sum())
+            for c, a in zip(columns, cols, strict=True):
+                chunks[c].append(a[ok] if not ok.all() else a)
+    except pa.ArrowInvalid as e:
+        msg = str(e).splitlines()[0].replace("CSV conversion error to double: ", "")
+        raise DummyarmError(f"{path}: {msg} (not a number)") from None
+    except OSError as e:
+        raise DummyarmError(f"cannot read {path}: {e}") from None
+    data = {c: (np.concatenate(v) if v else np.zeros(0)) for c, v in chunks.items()}
+    return data, dropped + bad_rows
+
+
+def _dropped_note(n: int) -> tuple[str, ...]:
+    return (f"{n} row(s) with empty, NaN or missing values were dropped",) if n else ()
+
+
+def read_csv(path: str | Path, psi_unit: str = "rad", length_unit: str = "mm") -> GraspPath:
+    """Read a CSV with header `t,x,z,psi` (s, mm, mm, rad; other units by name); other columns are ignored."""
+    p = Path(path)
+    d, dropped = _read_columns(p, CSV_COLUMNS)
+    k, a = LENGTH_UNITS_MM[length_unit], PSI_UNITS_RAD[psi_unit]
+    try:
+        return GraspPath(d["t"], d["x"] * k, d["z"] * k, d["psi"] * a, notes=_dropped_note(dropped))
     except DummyarmError as e:
         raise DummyarmError(f"{p}: {e}") from None
 
 
-def read_csv3d(path: str | Path) -> GraspPath3D:
+def read_csv3d(path: str | Path, length_unit: str = "mm") -> GraspPath3D:
     """Read a CSV with header `t,x,y,z,ux,uy,uz` (s, mm, unit forearm axis elbow -> grasp)."""
     p = Path(path)
-    d = _read_columns(p, CSV3D_COLUMNS)
+    d, dropped = _read_columns(p, CSV3D_COLUMNS)
+    k = LENGTH_UNITS_MM[length_unit]
     try:
         return GraspPath3D(
             d["t"],
-            np.column_stack((d["x"], d["y"], d["z"])),
+            np.column_stack((d["x"], d["y"], d["z"])) * k,
             np.column_stack((d["ux"], d["uy"], d["uz"])),
+            notes=_dropped_note(dropped),
         )
     except DummyarmError as e:
         raise DummyarmError(f"{p}: {e}") from None
+
+
+def check_units(path: GraspPath) -> None:
+    """A one-line error when psi or the lengths are plainly not in rad and mm (the likely unit named)."""
+    psi_max = float(np.max(np.abs(path.psi_rad)))
+    if psi_max > 2.0 * np.pi + 0.1:
+        raise DummyarmError(
+            f"psi reaches {psi_max:.1f}, beyond +-2 pi rad: it looks like degrees; pass --psi-unit deg "
+            "(or convert psi to radians)"
+        )
+    span = float(np.ptp(np.unwrap(path.psi_rad)))
+    extent = max(float(np.ptp(path.x_mm)), float(np.ptp(path.z_mm)))
+    if span < np.deg2rad(5.0):
+        return  # no arc: the estimators say so
+    radius = extent / span  # about the forearm's length for an arc, in the file's unit
+    if radius < 1.0:
+        raise DummyarmError(
+            f"the path spans only {extent:.3g} length units for a {np.rad2deg(span):.0f} deg turn: "
+            "it looks like metres (mm expected); pass --length-unit m"
+        )
+    if radius < 25.0:
+        raise DummyarmError(
+            f"the path spans only {extent:.3g} length units for a {np.rad2deg(span):.0f} deg turn: "
+            "it looks like centimetres (mm expected); pass --length-unit cm"
+        )
+
+
+def gap_mask(t_s: np.ndarray) -> np.ndarray:
+    """(N - 1,) True where the step to the next sample is a gap (GAP_FACTOR x the median step, >= MIN_GAP_S)."""
+    dt = np.diff(np.asarray(t_s, dtype=float))
+    if dt.size == 0:
+        return np.zeros(0, dtype=bool)
+    return dt > max(GAP_FACTOR * float(np.median(dt)), MIN_GAP_S)
+
+
+def path_warnings(path: GraspPath) -> list[str]:
+    """What every method reports about its input: rows dropped on reading, gaps with their times."""
+    out = list(path.notes)
+    gaps = np.flatnonzero(gap_mask(path.t_s))
+    if gaps.size:
+        listed = ", ".join(
+            f"t = {path.t_s[i]:.2f} s ({path.t_s[i + 1] - path.t_s[i]:.2f} s)" for i in gaps[:5]
+        )
+        more = f" and {gaps.size - 5} more" if gaps.size > 5 else ""
+        out.append(f"{gaps.size} gap(s) in the samples: {listed}{more}")
+    return out
+
+
+def reduce_path(path: GraspPath, max_samples: int = MAX_ESTIMATION_SAMPLES) -> GraspPath:
+    """The path the estimators work on: unchanged up to max_samples, else means of consecutive blocks.
+
+    Blocks never straddle a gap (nothing is averaged across one), so time-awareness survives;
+    memory stays bounded and time linear however long the recording (a 10^7-row file becomes
+    about max_samples blocks).
+    """
+    n = len(path)
+    if n <= max_samples:
+        return path
+    m = -(-n // max_samples)
+    starts = np.union1d(np.arange(0, n, m), np.flatnonzero(gap_mask(path.t_s)) + 1)
+    counts = np.diff(np.append(starts, n)).astype(float)
+
+    def mean(a: np.ndarray) -> np.ndarray:
+        return np.add.reduceat(a, starts) / counts
+
+    psi = np.unwrap(path.psi_rad)
+    return GraspPath(mean(path.t_s), mean(path.x_mm), mean(path.z_mm), mean(psi), notes=path.notes)
 
 
 def write_csv(path: str | Path, grasp: GraspPath) -> None:

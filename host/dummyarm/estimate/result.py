@@ -15,8 +15,10 @@ class EstimateResult:
 
     Lengths and positions in mm in the sagittal plane S, angles in rad. `elbow_xz_mm`, `q1_rad`
     and `q2_rad` follow the input path sample by sample (eqs. 21 and 29). Intervals are 95 %
-    (lower, upper) pairs where the method has them (`fit`), else None. `l1_determined` is False
-    when the path cannot determine l_h1 (too short an elbow arc); `warnings` say why.
+    (lower, upper) pairs (HT and LS: from the geometric circle's covariance; fit: the joint
+    model's). `l1_determined`, `l2_determined` and `shoulder_determined` are True only when that
+    quantity is, with high confidence, within `tolerance_mm` of the truth (docs/method.md,
+    "Honest flags"); `reasons` says why for each ("l1", "l2", "shoulder").
     """
 
     method: str
@@ -32,7 +34,12 @@ class EstimateResult:
     l2_ci95_mm: tuple[float, float] | None = None
     shoulder_x_ci95_mm: tuple[float, float] | None = None
     shoulder_z_ci95_mm: tuple[float, float] | None = None
+    shoulder_y_ci95_mm: tuple[float, float] | None = None  # 3D variant only
     l1_determined: bool = True
+    l2_determined: bool = True
+    shoulder_determined: bool = True
+    reasons: dict[str, str] = field(default_factory=dict)
+    tolerance_mm: float = 10.0
     warnings: tuple[str, ...] = ()
     diagnostics: dict[str, float] = field(default_factory=dict)
     shoulder_y_mm: float | None = None  # 3D variant only: the shoulder's offset out of S
@@ -63,8 +70,13 @@ class EstimateResult:
             "shoulder_x_ci95_mm": pair(self.shoulder_x_ci95_mm),
             "shoulder_z_ci95_mm": pair(self.shoulder_z_ci95_mm),
             "l1_determined": bool(self.l1_determined),
+            "l2_determined": bool(self.l2_determined),
+            "shoulder_determined": bool(self.shoulder_determined),
+            "determined_reason": dict(self.reasons),
+            "tolerance_mm": float(self.tolerance_mm),
             "warnings": list(self.warnings),
             "shoulder_y_mm": num(self.shoulder_y_mm),
+            "shoulder_y_ci95_mm": pair(self.shoulder_y_ci95_mm),
             "n_samples": int(self.q1_rad.size),
             "diagnostics": {k: num(v) for k, v in self.diagnostics.items()},
         }

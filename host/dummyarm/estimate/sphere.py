@@ -2,8 +2,11 @@
 
 The paper's main limitation (Sec. V) is the plane S. In 3D the elbow, x_hG - l_h2 u with u the
 gripper's measured forearm axis, lies on a sphere of radius l_h1 about the (fixed, spherical)
-shoulder, whatever plane the lift is in. The same robust solver and intervals as `fit` (joint.py)
-run with a 3D shoulder.
+shoulder, whatever plane the lift is in. The same robust, bounded solver and intervals as `fit`
+(joint.py) run with a 3D shoulder. When the elbow path is (nearly) planar, a circle lies on
+infinitely many spheres: the shoulder's offset from that plane and l_h1 trade off
+(l_h1^2 = r^2 + h^2), so the fit is made in the path's own plane (the shoulder assumed in it, as
+the paper assumes for S) and l_h1 and the shoulder are marked undetermined, with the reason.
 """
 
 from __future__ import annotations
@@ -11,31 +14,90 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from scipy import stats
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.joint import _ci, fit_joint_model
-from dummyarm.estimate.path import GraspPath3D
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide
+from dummyarm.estimate.joint import SLIP_AUTOCORR, _ci, fit_joint_model
+from dummyarm.estimate.path import GraspPath, GraspPath3D
 from dummyarm.estimate.result import EstimateResult
 
+COPLANAR_MM = 2.0  # the elbow path's spread out of its best plane below which it is planar
 
-def estimate_fit_3d(path: GraspPath3D) -> EstimateResult:
-    """l_h1, l_h2 and the 3D shoulder; q_h1 is the humerus's elevation, q_h2 the elbow's flexion."""
+
+def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(mean, rows = in-plane axes then normal, rms spread along the normal) of (N, 3) points."""
+    mean = points.mean(axis=0)
+    _, sv, vt = np.linalg.svd(points - mean, full_matrices=False)
+    return mean, vt, float(sv[-1] / np.sqrt(points.shape[0]))
+
+
+def as_3d(path: GraspPath) -> GraspPath3D:
+    """A path in S as a 3D path (y = 0): fit3d on it finds the plane and says the lift is planar."""
+    n = len(path)
+    xyz = np.column_stack((path.x_mm, np.zeros(n), path.z_mm))
+    axis = np.column_stack((np.cos(path.psi_rad), np.zeros(n), np.sin(path.psi_rad)))
+    return GraspPath3D(path.t_s, xyz, axis, notes=path.notes)
+
+
+def estimate_fit_3d(path: GraspPath3D | GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
+    """l_h1, l_h2 and the 3D shoulder with 95 % intervals on all five; q_h1 elevation, q_h2 flexion."""
+    if isinstance(path, GraspPath):
+        path = as_3d(path)
     spread = np.ptp(path.forearm_axis, axis=0).max()
     if spread < np.deg2rad(5.0):
         raise DummyarmError("the path has no arc: the forearm axis turns by less than 5 deg")
     t0 = time.perf_counter()
     model = fit_joint_model(path.xyz_mm, path.forearm_axis)
-    l1, l2 = float(model.theta[0]), float(model.theta[1])
-    shoulder = model.theta[2:]
+    elbow = path.xyz_mm - model.theta[1] * path.forearm_axis
+    mean, axes, off_plane = _plane(elbow[model.inliers])
+    planar = off_plane < max(COPLANAR_MM, 3.0 * model.sigma_mm)
+    if planar:  # fit in the plane: 2D coordinates along its first two axes
+        to2 = axes[:2]
+        m2 = fit_joint_model((path.xyz_mm - mean) @ to2.T, path.forearm_axis @ to2.T)
+        theta = np.concatenate((m2.theta[:2], mean + m2.theta[2:] @ to2))
+        jac = np.zeros((5, 4))  # (l1, l2, x, y, z) from (l1, l2, a, b)
+        jac[0, 0] = jac[1, 1] = 1.0
+        jac[2:, 2:] = to2.T
+        cov = jac @ m2.cov @ jac.T
+        model, sigma, inliers = m2, m2.sigma_mm, m2.inliers
+    else:
+        theta, cov, sigma, inliers = model.theta, model.cov, model.sigma_mm, model.inliers
+    l1, l2 = float(theta[0]), float(theta[1])
+    shoulder = theta[2:]
     elbow = path.xyz_mm - l2 * path.forearm_axis
     h = elbow - shoulder
     q1 = np.arctan2(h[:, 2], np.hypot(h[:, 0], h[:, 1]))
     hu = h / np.linalg.norm(h, axis=1)[:, None]
     q2 = np.arccos(np.clip(np.einsum("ij,ij->i", hu, path.forearm_axis), -1.0, 1.0))
     runtime = time.perf_counter() - t0
-    dof = int(model.inliers.sum()) - model.theta.size
-    var = np.diag(model.cov)
-    ci = [_ci(float(model.theta[k]), float(var[k]), dof) for k in range(model.theta.size)]
+    dof = int(inliers.sum()) - (4 if planar else 5)
+    var = np.diag(cov)
+    ci = [_ci(float(theta[k]), float(var[k]), dof) for k in range(5)]
+    tq = float(stats.t.ppf(0.975, dof)) / 1.959964
+    halves = [(c[1] - c[0]) / 2.0 for c in ci]
+    ev = np.linalg.eigvalsh(cov[2:, 2:])
+    sh_radius = float(np.sqrt(stats.chi2.ppf(0.95, 3) * max(float(ev.max()), 0.0))) * tq
+    blockers = ["the fit ended on a bound of its search"] if model.at_bound else []
+    plane_block = []
+    if planar:
+        plane_block = [
+            f"the elbow path is planar (spread {off_plane:.2f} mm out of its plane): the shoulder's "
+            "offset from that plane and l_h1 trade off; both are given for a shoulder in the plane"
+        ]
+    f1 = decide("fit3d", "l_h1", halves[0], tolerance_mm, blockers + plane_block)
+    f2 = decide("fit3d", "l_h2", halves[1], tolerance_mm, blockers)
+    fs = decide("fit3d", "shoulder", sh_radius, tolerance_mm, blockers + plane_block)
+    warnings = [f.reason for f in (f1, f2, fs) if not f.determined]
+    n_out = int((~inliers).sum())
+    if n_out:
+        warnings.append(f"{n_out} outlier sample(s) left out of the fit")
+    if model.autocorr > SLIP_AUTOCORR:
+        warnings.append(
+            f"the residuals are systematic (lag-1 autocorrelation {model.autocorr:.2f}): the grasp may "
+            f"have slipped or the shoulder moved; intervals are widened {np.sqrt(model.correlation_time):.1f}x for it"
+        )
+    warnings.extend(path.notes)
     return EstimateResult(
         method="fit3d",
         l1_mm=l1,
@@ -50,8 +112,21 @@ def estimate_fit_3d(path: GraspPath3D) -> EstimateResult:
         l1_ci95_mm=ci[0],
         l2_ci95_mm=ci[1],
         shoulder_x_ci95_mm=ci[2],
+        shoulder_y_ci95_mm=ci[3],
         shoulder_z_ci95_mm=ci[4],
-        l1_determined=bool((ci[0][1] - ci[0][0]) / 2 <= 20.0),
-        diagnostics={"residual_rms_mm": model.sigma_mm, "outliers": float((~model.inliers).sum())},
-        theta=model.theta,
+        l1_determined=f1.determined,
+        l2_determined=f2.determined,
+        shoulder_determined=fs.determined,
+        reasons={"l1": f1.reason, "l2": f2.reason, "shoulder": fs.reason},
+        tolerance_mm=tolerance_mm,
+        warnings=tuple(warnings),
+        diagnostics={
+            "residual_rms_mm": sigma,
+            "outliers": float(n_out),
+            "off_plane_mm": off_plane,
+            "l1_halfwidth_mm": halves[0],
+            "l2_halfwidth_mm": halves[1],
+            "shoulder_radius_mm": sh_radius,
+        },
+        theta=theta,
     )

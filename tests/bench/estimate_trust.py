@@ -103,7 +103,8 @@ def run(quick: bool = False) -> dict[str, dict[str, list]]:
             cov = [c for c in (_covered(r, t)[k] for r, t in ok) if c is not None]
             paper = PAPER_MEAN_ABS_MM.get(m)
             print(
-                f"{m:6} {qty:8} {np.nanmean(err):>11.1f} {np.nanmean(err[det]) if det.any() else np.nan:>11.1f} "
+                f"{m:6} {qty:8} {np.nanmean(err):>11.1f} "
+                f"{np.nanmean(err[det]) if det.any() else np.nan:>11.1f} "
                 f"{det.mean():>10.1%} {false / max(det.sum(), 1):>9.2%} "
                 f"{(np.mean(cov) if cov else np.nan):>9.1%} {(f'{paper[k]:.1f}' if paper else '-'):>13}"
             )
@@ -125,7 +126,10 @@ def targets(rows) -> None:
             if np.rad2deg(np.ptp(t.q1_rad)) >= lift_min:
                 sel.append(_errors(r, t))
         e = np.abs(np.array(sel))
-        print(f"{m:4} n={len(e):3d}  mean |dl1| {e[:, 0].mean():5.1f} mm  |dl2| {e[:, 1].mean():5.2f} mm  shoulder {e[:, 2].mean():5.1f} mm")
+        print(
+            f"{m:4} n={len(e):3d}  mean |dl1| {e[:, 0].mean():5.1f} mm  |dl2| {e[:, 1].mean():5.2f} mm  "
+            f"shoulder {e[:, 2].mean():5.1f} mm"
+        )
 
 
 def main() -> None:

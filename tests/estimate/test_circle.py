@@ -5,7 +5,14 @@ import math
 import numpy as np
 import pytest
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.circle import centre_from_point, hough_circle, ls_circle, path_normals
+from dummyarm.estimate.circle import (
+    Circle,
+    centre_from_point,
+    hough_circle,
+    hough_circle_kernel,
+    ls_circle,
+    path_normals,
+)
 
 from tests.support.reference_ht import hough_reference, hough_reference_s
 
@@ -83,21 +90,29 @@ def test_f_uses_atan2_in_every_quadrant():
 
 
 @pytest.mark.parametrize("direction", [1.0, -1.0])
-def test_derived_normals_point_away_from_the_centre_whichever_way_the_path_runs(direction):
+def test_chord_normals_are_exact_on_a_circle_up_to_its_ends_whichever_way_the_path_runs(direction):
+    # the bias: a fitted derivative shrank the arc's span by ~2 deg at its ends; chords do not
     a = np.linspace(0.0, 0.6, 150)[:: int(direction)]
     centre = np.array([-500.0, 0.0])
     pts = centre + 300.0 * np.column_stack((np.cos(a), np.sin(a)))
-    normals, moving = path_normals(pts)
-    assert moving.all()
+    normals, has = path_normals(pts, half=5)
+    assert has.sum() == 140 and not has[:5].any() and not has[-5:].any()
     expected = np.column_stack((np.cos(a), np.sin(a)))
-    assert np.max(np.abs(normals - expected)) < 1e-3
+    assert np.max(np.abs(normals[has] - expected[has])) < 1e-12
 
 
-def test_derived_normals_leave_out_a_resting_elbow():
-    rng = np.random.default_rng(0)
-    still = np.array([-200.0, 0.0]) + rng.normal(0, 0.5, (80, 2))
-    _, moving = path_normals(still)
-    assert not moving.any()
+def test_kernel_vote_finds_a_short_noisy_arc_where_hard_votes_tie_to_the_smallest_radius():
+    rng = np.random.default_rng(3)
+    a = np.deg2rad(np.linspace(-10, 15, 90))  # a 25 deg elbow arc, 2 mm apart
+    centre = np.array([-487.6, 84.8])
+    pts = centre + 315.0 * np.column_stack((np.cos(a), np.sin(a))) + rng.normal(0, 0.2, (90, 2))
+    start = Circle(305.0, -478.0, 84.0, 0.0)  # a first circle 10 mm off along the arc's axis
+    c = hough_circle_kernel(pts, start, width_mm=1.0)
+    assert abs(c.r_mm - 315.0) < 3.0 and np.hypot(c.s_mm - centre[0], c.t_mm - centre[1]) < 3.0
+    # far outliers cast no vote
+    dirty = np.concatenate((pts, pts[:9] + rng.uniform(30, 80, (9, 2))))
+    d = hough_circle_kernel(dirty, start, width_mm=1.0)
+    assert abs(d.r_mm - c.r_mm) < 1.5
 
 
 def test_fast_hough_equals_reference_on_a_long_path_with_more_buckets():

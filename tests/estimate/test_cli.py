@@ -23,6 +23,11 @@ SCHEMA = {
     "shoulder_z_ci95_mm": (list, type(None)),
     "shoulder_y_mm": (float, type(None)),
     "l1_determined": bool,
+    "l2_determined": bool,
+    "shoulder_determined": bool,
+    "determined_reason": dict,
+    "tolerance_mm": float,
+    "shoulder_y_ci95_mm": (list, type(None)),
     "warnings": list,
     "n_samples": int,
     "diagnostics": dict,
@@ -77,7 +82,6 @@ def test_3d_csv_runs_the_sphere_fit(tmp_path, capsys):
 
 BAD = {
     "missing": ("t,x,z\n0,1,2\n", "missing column(s) psi"),
-    "nan": ("t,x,z,psi\n" + "".join(f"{i},{i},0,{'nan' if i == 5 else 0.1 * i}\n" for i in range(20)), "NaN"),
     "few": ("t,x,z,psi\n0,0,0,0\n1,1,1,1\n", "at least 10"),
     "text": ("t,x,z,psi\n0,a,0,0\n", "not a number"),
     "line": ("t,x,z,psi\n" + "".join(f"{i},{i},0,0.2\n" for i in range(30)), "no arc"),
@@ -119,8 +123,11 @@ def test_binary_input_exits_2_and_a_spreadsheets_bom_is_read(tmp_path, path_csv,
 def test_missing_file_and_wrong_method_for_2d(tmp_path, path_csv, capsys):
     assert main(["estimate", str(tmp_path / "nope.csv")]) == 2
     assert "no such file" in capsys.readouterr().err
-    assert main(["estimate", str(path_csv), "--method", "fit3d"]) == 2
-    assert "t,x,y,z,ux,uy,uz" in capsys.readouterr().err
+    assert main(["estimate", str(path_csv), "--method", "fit3d", "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)[0]  # a path in S is planar: fit3d says what it cannot see
+    assert (
+        obj["method"] == "fit3d" and not obj["l1_determined"] and "planar" in obj["determined_reason"]["l1"]
+    )
 
 
 def test_a_directory_that_is_not_a_session_is_a_clear_error(tmp_path, capsys):
@@ -141,3 +148,55 @@ def test_a_twin_session_is_estimated_and_scored_against_its_truth(tmp_path_facto
     assert abs(res["ht"]["l2_mm"] - 200) < 3 and abs(res["ht"]["l1_mm"] - 300) < 20
     m = res["fit"]["metrics"]
     assert m["shoulder_error_mm"] < 10 and m["mu_elbow_mm"] < 3 and m["mu_q1_rad"] < 0.02
+
+
+@pytest.fixture(scope="module")
+def path_rows(path_csv):
+    return path_csv.read_text().splitlines()
+
+
+def _rescaled(rows, tmp_path, name, col, factor):
+    out = [rows[0]]
+    for line in rows[1:]:
+        cells = line.split(",")
+        for c in col:
+            cells[c] = repr(float(cells[c]) * factor)
+        out.append(",".join(cells))
+    p = tmp_path / name
+    p.write_text("\n".join(out) + "\n")
+    return p
+
+
+@pytest.mark.parametrize(
+    ("name", "cols", "factor", "message", "option"),
+    [
+        ("deg.csv", [3], 180 / np.pi, "pass --psi-unit deg", ["--psi-unit", "deg"]),
+        ("cm.csv", [1, 2], 0.1, "pass --length-unit cm", ["--length-unit", "cm"]),
+        ("m.csv", [1, 2], 0.001, "pass --length-unit m", ["--length-unit", "m"]),
+    ],
+)
+def test_wrong_units_are_one_line_errors_naming_the_option_that_converts_them(
+    path_rows, tmp_path, capsys, name, cols, factor, message, option
+):
+    p = _rescaled(path_rows, tmp_path, name, cols, factor)
+    assert main(["estimate", str(p), "--method", "fit", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert main(["estimate", str(p), "--method", "fit", "--json", *option]) == 0
+    obj = json.loads(capsys.readouterr().out)[0]
+    assert abs(obj["l2_mm"] - 200) < 1.0  # converted back to mm and rad
+
+
+def test_nan_and_empty_rows_are_dropped_and_counted_and_gaps_reported(path_rows, tmp_path, capsys):
+    rows = list(path_rows)
+    rows[5] = rows[5].split(",")[0] + ",nan,1,0.2"
+    rows[9] = rows[9].split(",")[0] + ",,1,0.2"
+    rows[12] = rows[12].split(",")[0] + ",3"  # a line cut short
+    del rows[200:240]  # 40 samples lost in the lift
+    p = tmp_path / "holes.csv"
+    p.write_text("\n".join(rows) + "\n")
+    assert main(["estimate", str(p), "--method", "ht", "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)[0]
+    assert obj["n_samples"] == 300 - 40 - 3
+    assert any("3 row(s)" in w and "dropped" in w for w in obj["warnings"])
+    assert any("1 gap(s)" in w and "t = 1.98 s (0.41 s)" in w for w in obj["warnings"])

@@ -32,9 +32,11 @@ def test_forward_and_inverse_kinematics_agree():
 def test_ht_recovers_the_forearm_to_the_grid_and_the_humerus_like_the_paper(l1, l2):
     path, _ = synthetic_path(PathSpec(l1_mm=l1, l2_mm=l2), seed=l1 + l2)
     r = estimate_ht(path)
-    assert abs(r.l2_mm - l2) <= 2.0
-    assert abs(r.l1_mm - l1) <= 45.0  # the paper's HT: 5..27 mm; the elbow's normals are derived
-    assert r.l1_determined
+    assert abs(r.l2_mm - l2) <= 2.0 and r.l2_determined
+    # a 25 deg lift with 0.5 mm and 0.003 rad noise: the paper's HT was 5..27 mm off; ours is within
+    # 20 mm here and says so: "determined" only if within the 10 mm tolerance
+    assert abs(r.l1_mm - l1) <= 20.0
+    assert not r.l1_determined or abs(r.l1_mm - l1) <= r.tolerance_mm
 
 
 def test_ls_over_the_whole_path_is_biased_on_the_forearm_as_in_table_1():
@@ -50,10 +52,15 @@ def test_fit_recovers_lengths_and_shoulder_within_its_interval(l1, l2):
     r = estimate_fit(path)
     assert r.l2_ci95_mm[0] - 0.5 <= l2 <= r.l2_ci95_mm[1] + 0.5
     assert r.l1_ci95_mm[0] <= l1 <= r.l1_ci95_mm[1]  # the stated interval, not just a loose bound
-    assert abs(r.l1_mm - l1) < 15.0
-    assert abs(r.l2_mm - l2) < 1.0
-    assert np.hypot(r.shoulder_x_mm - truth.shoulder_x_mm, r.shoulder_z_mm - truth.shoulder_z_mm) < 15.0
-    assert r.l1_determined and not r.warnings
+    assert abs(r.l1_mm - l1) < 10.0
+    assert abs(r.l2_mm - l2) < 1.0 and r.l2_determined
+    err_s = np.hypot(r.shoulder_x_mm - truth.shoulder_x_mm, r.shoulder_z_mm - truth.shoulder_z_mm)
+    assert err_s < 10.0
+    for qty, err in (("l1", abs(r.l1_mm - l1)), ("shoulder", err_s)):
+        assert getattr(r, f"{qty}_determined") == (
+            r.diagnostics[f"{qty}_halfwidth_mm" if qty == "l1" else "shoulder_radius_mm"] * 2.0 <= 10.0
+        )
+        assert not getattr(r, f"{qty}_determined") or err <= 10.0, qty
 
 
 def test_fit_shrugs_off_outliers_that_ruin_ls():

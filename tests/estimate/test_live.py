@@ -52,6 +52,18 @@ def test_sphere_fit_recovers_an_arm_lifted_out_of_the_sagittal_plane():
     s = np.array([r.shoulder_x_mm, r.shoulder_y_mm, r.shoulder_z_mm])
     assert np.linalg.norm(s - shoulder) < 15
     assert r.l1_ci95_mm[0] <= 300 <= r.l1_ci95_mm[1]
+    assert r.shoulder_y_ci95_mm[0] <= shoulder[1] <= r.shoulder_y_ci95_mm[1]  # all intervals, y too
+
+
+def test_fit3d_on_a_planar_path_marks_the_out_of_plane_direction_undetermined():
+    # the issue: exactly coplanar points gave l1 = 5e7 mm +- 0.15 mm, "determined"
+    path, truth = synthetic_path(PathSpec(lift_end_deg=40.0), seed=4)
+    r = estimate(path, "fit3d")  # fit3d is in METHODS; a path in S is taken as 3D with y = 0
+    assert not r.l1_determined and not r.shoulder_determined
+    assert "planar" in r.reasons["l1"] and "planar" in r.reasons["shoulder"]
+    assert r.shoulder_y_ci95_mm == (-np.inf, np.inf)
+    assert abs(r.l1_mm - truth.l1_mm) < 10 and r.l2_determined
+    assert r.to_json()["shoulder_y_ci95_mm"] == [None, None]
 
 
 def test_predicted_interval_shrinks_with_lift_and_grows_with_noise():

@@ -178,7 +178,7 @@ def hough_circle_kernel(
     casts no vote.
     """
     xz = _check_points(xz_mm, "Hough transform")
-    s0, t0 = int(round(around.s_mm)), int(round(around.t_mm))
+    s0, t0 = round(around.s_mm), round(around.t_mm)
     offs = np.arange(-half_mm, half_mm + 1)
     best = around
     w2 = 2.0 * width_mm**2

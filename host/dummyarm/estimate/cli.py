@@ -3,14 +3,26 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.api import METHODS, estimate
+from dummyarm.estimate.api import METHODS, METHODS_2D
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.metrics import table1_metrics
-from dummyarm.estimate.path import CSV3D_COLUMNS, GraspPath, GraspPath3D, read_csv, read_csv3d
+from dummyarm.estimate.path import (
+    CSV3D_COLUMNS,
+    LENGTH_UNITS_MM,
+    PSI_UNITS_RAD,
+    GraspPath,
+    GraspPath3D,
+    read_csv,
+    read_csv3d,
+)
 from dummyarm.estimate.result import EstimateResult, Truth
 from dummyarm.estimate.sphere import estimate_fit_3d
 
@@ -24,8 +36,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(s, mm, mm, rad); a CSV with t,x,y,z,ux,uy,uz (unit forearm axis) is fitted in 3D.",
     )
     p.add_argument("input", metavar="INPUT", type=Path)
-    p.add_argument("--method", choices=(*METHODS, "fit3d", "all"), default="all")
+    p.add_argument("--method", choices=(*METHODS, "all"), default="all")
     p.add_argument("--json", action="store_true", help="print a JSON array, one object per method")
+    p.add_argument("--psi-unit", choices=tuple(PSI_UNITS_RAD), default="rad", help="unit of the CSV's psi")
+    p.add_argument(
+        "--length-unit", choices=tuple(LENGTH_UNITS_MM), default="mm", help="unit of the CSV's x, y, z"
+    )
+    p.add_argument(
+        "--tolerance-mm",
+        type=float,
+        default=DEFAULT_TOLERANCE_MM,
+        help="a length or the shoulder is flagged determined only when it is within this (default 10)",
+    )
     p.set_defaults(func=run)
 
 
@@ -40,7 +62,9 @@ def _is_3d_csv(path: Path) -> bool:
     return "psi" not in header and set(CSV3D_COLUMNS) <= header
 
 
-def load_input(path: Path) -> tuple[GraspPath | GraspPath3D, Truth | None]:
+def load_input(
+    path: Path, psi_unit: str = "rad", length_unit: str = "mm"
+) -> tuple[GraspPath | GraspPath3D, Truth | None]:
     """The path from a session directory (with its truth, if any) or a CSV file."""
     if path.is_dir():
         from dummyarm.capture.session import load_grasp_path, load_truth  # only sessions need capture
@@ -50,18 +74,47 @@ def load_input(path: Path) -> tuple[GraspPath | GraspPath3D, Truth | None]:
         return grasp, truth
     if not path.exists():
         raise DummyarmError(f"{path}: no such file or session directory")
-    return (read_csv3d(path) if _is_3d_csv(path) else read_csv(path)), None
+    if _is_3d_csv(path):
+        return read_csv3d(path, length_unit), None
+    return read_csv(path, psi_unit, length_unit), None
 
 
-def run_methods(grasp: GraspPath | GraspPath3D, method: str) -> list[EstimateResult]:
+def run_methods(
+    grasp: GraspPath | GraspPath3D, method: str, tolerance_mm: float = DEFAULT_TOLERANCE_MM
+) -> list[EstimateResult]:
     if isinstance(grasp, GraspPath3D):
         if method not in ("fit3d", "all"):
             raise DummyarmError(f"a 3D path (t,x,y,z,ux,uy,uz) is fitted by 'fit3d', not {method!r}")
-        return [estimate_fit_3d(grasp)]
-    if method == "fit3d":
-        raise DummyarmError("fit3d needs a 3D path with columns t,x,y,z,ux,uy,uz")
-    names = list(METHODS) if method == "all" else [method]
-    return [estimate(grasp, m) for m in names]
+        return [estimate_fit_3d(grasp, tolerance_mm)]
+    names = list(METHODS_2D) if method == "all" else [method]
+    return with_disagreements([METHODS[m](grasp, tolerance_mm=tolerance_mm) for m in names])
+
+
+def with_disagreements(results: list[EstimateResult]) -> list[EstimateResult]:
+    """Each result, warned wherever another method's determined value differs beyond both tolerances."""
+    out = []
+    for r in results:
+        extra = []
+        for o in results:
+            if o is r:
+                continue
+            for qty, a, b in (
+                ("l1", r.l1_mm, o.l1_mm),
+                ("l2", r.l2_mm, o.l2_mm),
+                (
+                    "shoulder",
+                    0.0,
+                    float(np.hypot(r.shoulder_x_mm - o.shoulder_x_mm, r.shoulder_z_mm - o.shoulder_z_mm)),
+                ),
+            ):
+                both = getattr(r, f"{qty}_determined") and getattr(o, f"{qty}_determined")
+                if both and abs(a - b) > r.tolerance_mm + o.tolerance_mm:
+                    extra.append(
+                        f"{qty} disagrees with {o.method} by {abs(a - b):.1f} mm, beyond both tolerances "
+                        f"(+-{r.tolerance_mm:g} mm each): at least one of them is wrong"
+                    )
+        out.append(dataclasses.replace(r, warnings=r.warnings + tuple(extra)) if extra else r)
+    return out
 
 
 def _json_num(v: float) -> float | None:
@@ -77,8 +130,10 @@ def _ci(p: tuple[float, float] | None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    grasp, truth = load_input(args.input)
-    results = run_methods(grasp, args.method)
+    if not (0.0 < args.tolerance_mm < 1000.0):
+        raise DummyarmError(f"--tolerance-mm must be in (0, 1000) mm; got {args.tolerance_mm:g}")
+    grasp, truth = load_input(args.input, args.psi_unit, args.length_unit)
+    results = run_methods(grasp, args.method, args.tolerance_mm)
     metrics = [
         table1_metrics(r, truth) if truth is not None and r.method != "fit3d" else None for r in results
     ]
@@ -91,13 +146,14 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2, allow_nan=False, default=lambda v: None))
         return 0
     print(f"{len(grasp.t_s)} samples from {args.input}")
-    head = ("method", "l1 mm", "95%", "l2 mm", "95%", "shoulder x", "z mm", "ms")
-    print("{:6} {:>8} {:>7} {:>8} {:>7} {:>11} {:>7} {:>8}".format(*head))
+    head = ("method", "l1 mm", "95%", "l2 mm", "95%", "shoulder x", "z mm", "determined", "ms")
+    print("{:6} {:>8} {:>7} {:>8} {:>7} {:>11} {:>7} {:>12} {:>8}".format(*head))
     for r in results:
+        det = ",".join(q for q in ("l1", "l2", "shoulder") if getattr(r, f"{q}_determined")) or "none"
         print(
             f"{r.method:6} {_fmt(r.l1_mm):>8} {_ci(r.l1_ci95_mm):>7} {_fmt(r.l2_mm):>8} "
             f"{_ci(r.l2_ci95_mm):>7} {_fmt(r.shoulder_x_mm):>11} {_fmt(r.shoulder_z_mm):>7} "
-            f"{r.runtime_s * 1e3:>8.2f}"
+            f"{det:>12} {r.runtime_s * 1e3:>8.2f}"
         )
     for r in results:
         for w in r.warnings:

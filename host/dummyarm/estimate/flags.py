@@ -40,7 +40,10 @@ def decide(
         return Flag(False, f"{name} not determined: no finite uncertainty (the path does not constrain it)")
     bound = margin * halfwidth_mm
     if bound <= tolerance_mm:
-        return Flag(True, f"{name} determined: {margin:g} x 95 % half-width {halfwidth_mm:.1f} mm <= {tolerance_mm:g} mm")
+        return Flag(
+            True,
+            f"{name} determined: {margin:g} x 95 % half-width {halfwidth_mm:.1f} mm <= {tolerance_mm:g} mm",
+        )
     return Flag(
         False,
         f"{name} not determined: {margin:g} x 95 % half-width {halfwidth_mm:.1f} mm > {tolerance_mm:g} mm",

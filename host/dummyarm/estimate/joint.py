@@ -177,7 +177,10 @@ def fit_joint_model(xz: np.ndarray, normal: np.ndarray, x0: np.ndarray | None = 
     r = residuals(theta, xi, ni)
     jac = jacobian(theta, xi, ni)
     n, p = jac.shape
-    bread = np.linalg.pinv(jac.T @ jac)
+    jtj = jac.T @ jac
+    # not pinv: a direction the data cannot identify (coplanar 3D elbow samples) must show as an
+    # infinite variance, not be projected away
+    bread = np.linalg.inv(jtj) if np.linalg.cond(jtj) < 1e12 else np.full(jtj.shape, np.inf)
     meat = (jac * (r**2)[:, None]).T @ jac
     cov = bread @ meat @ bread * (n / (n - p))  # HC1 sandwich
     tau, rho = correlation_time(r)
@@ -238,7 +241,9 @@ def estimate_fit(
     halves = [(c[1] - c[0]) / 2.0 for c in ci]
     sh_radius = shoulder_radius_mm(model.cov[2:4, 2:4]) * tq
     arc_deg = float(np.rad2deg(np.ptp(np.unwrap(q1))))
-    blockers = ["the fit ended on a bound of its search (the path does not constrain it)"] if model.at_bound else []
+    blockers = (
+        ["the fit ended on a bound of its search (the path does not constrain it)"] if model.at_bound else []
+    )
     f1 = decide("fit", "l_h1", halves[0], tolerance_mm, blockers)
     f2 = decide("fit", "l_h2", halves[1], tolerance_mm, blockers)
     fs = decide("fit", "shoulder", sh_radius, tolerance_mm, blockers)

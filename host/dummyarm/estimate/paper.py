@@ -33,6 +33,8 @@ THIN_STEP_MM = 2.0  # then one point per this much path votes (equal weight per 
 KERNEL_MIN_MM = 1.0  # the elbow votes' spread in r at least (the 1 mm grid)
 SUPPORT_BAND_MM = 3.0  # HT's grasp circle: the samples this close to it support it
 REST_MM = 3.0  # elbow points this close to the resting elbow (plus 3 sigma of its scatter) do not vote
+
+
 def check_grasp_arc(path: GraspPath) -> None:
     """Raise when the units are plainly wrong, or the path has no arc (a line, a point)."""
     check_units(path)
@@ -99,7 +101,9 @@ def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray) -> ElbowArc:
     if not pts:
         return ElbowArc(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, bool), 0, np.zeros(0, int))
     normals, has = zip(*(path_normals(p) for p in pts), strict=True)
-    return ElbowArc(np.concatenate(pts), np.concatenate(normals), np.concatenate(has), segs, np.concatenate(idx))
+    return ElbowArc(
+        np.concatenate(pts), np.concatenate(normals), np.concatenate(has), segs, np.concatenate(idx)
+    )
 
 
 def gap_starts(t_s: np.ndarray) -> np.ndarray:
@@ -109,7 +113,9 @@ def gap_starts(t_s: np.ndarray) -> np.ndarray:
     return np.flatnonzero(gap_mask(t_s)) + 1
 
 
-def _elbow_sensitivity(points: np.ndarray, normal: np.ndarray, circle: Circle, inliers: np.ndarray) -> np.ndarray:
+def _elbow_sensitivity(
+    points: np.ndarray, normal: np.ndarray, circle: Circle, inliers: np.ndarray
+) -> np.ndarray:
     """d(r, s, t)/d l_h2 of the elbow circle: the elbow points move by -n_i per mm of l_h2."""
     e = points[inliers] - np.array([circle.s_mm, circle.t_mm])
     u = e / np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-9)[:, None]
@@ -118,17 +124,12 @@ def _elbow_sensitivity(points: np.ndarray, normal: np.ndarray, circle: Circle, i
     return -np.linalg.lstsq(jac, dres, rcond=None)[0]
 
 
-def _identify(
-    path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERANCE_MM
-) -> EstimateResult:
+def _identify(path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
     check_grasp_arc(path)
     t0 = time.perf_counter()
     work = reduce_path(path)
     xz = work.xz_mm
-    if method == "ht":
-        grasp_circle = hough_circle(xz, work.normal)
-    else:
-        grasp_circle = ls_circle(xz)
+    grasp_circle = hough_circle(xz, work.normal) if method == "ht" else ls_circle(xz)
     l2 = grasp_circle.r_mm
     cov2, _, _ = circle_covariance(xz, grasp_circle, SUPPORT_BAND_MM if method == "ht" else None)
     var_l2 = float(cov2[0, 0]) + (1.0 / 12.0 if method == "ht" else 0.0)  # + the 1 mm grid
@@ -151,7 +152,7 @@ def _identify(
     if usable:
         if method == "ht":
             coarse = hough_circle(pts[arc.has_normal], arc.normals[arc.has_normal])
-            _, inl0, rms0 = circle_covariance(pts, coarse)
+            _, _, rms0 = circle_covariance(pts, coarse)
             width = max(KERNEL_MIN_MM, 2.0 * rms0) if np.isfinite(rms0) else KERNEL_MIN_MM
             elbow_circle = hough_circle_kernel(pts, coarse, width)
         else:
@@ -178,7 +179,9 @@ def _identify(
         if np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg:
             blockers.append(f"the elbow moved along an arc of only {arc_deg:.1f} deg; lift the elbow further")
     elif not blockers:
-        blockers.append(f"the elbow hardly left its rest ({pts.shape[0]} points 2 mm apart); lift the elbow further")
+        blockers.append(
+            f"the elbow hardly left its rest ({pts.shape[0]} points 2 mm apart); lift the elbow further"
+        )
     f2 = decide(method, "l_h2", l2_hw, tolerance_mm)
     if not f2.determined:  # eqs. 20/28 derive the elbow path from l_h2: nothing after it can be trusted
         blockers.append("l_h2, from which the elbow path is derived (eq. 21), is not determined")
@@ -191,7 +194,9 @@ def _identify(
         if not f.determined:
             warnings.append(f.reason)
     if arc is not None and arc.segments > 1:
-        warnings.append(f"the elbow path was split into {arc.segments} pieces at time gaps (not interpolated)")
+        warnings.append(
+            f"the elbow path was split into {arc.segments} pieces at time gaps (not interpolated)"
+        )
     warnings.extend(path_warnings(path))
     if np.isfinite(sx):
         elbow_t, q1, q2 = joint_angles(path.xz_mm, path.psi_rad, l2, np.array([sx, sz]))

@@ -237,7 +237,7 @@ def check_units(path: GraspPath) -> None:
 
 
 def gap_mask(t_s: np.ndarray) -> np.ndarray:
-    """(N - 1,) True where the step to the next sample is a gap (GAP_FACTOR x the median step, >= MIN_GAP_S)."""
+    """(N - 1,) True where the step to the next sample is a gap (GAP_FACTOR x median step, >= MIN_GAP_S)."""
     dt = np.diff(np.asarray(t_s, dtype=float))
     if dt.size == 0:
         return np.zeros(0, dtype=bool)

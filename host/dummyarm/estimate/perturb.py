@@ -15,7 +15,14 @@ from dummyarm.estimate.result import Truth
 
 def _take(path: GraspPath, truth: Truth, keep: np.ndarray) -> tuple[GraspPath, Truth]:
     p = GraspPath(path.t_s[keep], path.x_mm[keep], path.z_mm[keep], path.psi_rad[keep])
-    t = Truth(truth.l1_mm, truth.l2_mm, truth.shoulder_x_mm, truth.shoulder_z_mm, truth.q1_rad[keep], truth.q2_rad[keep])
+    t = Truth(
+        truth.l1_mm,
+        truth.l2_mm,
+        truth.shoulder_x_mm,
+        truth.shoulder_z_mm,
+        truth.q1_rad[keep],
+        truth.q2_rad[keep],
+    )
     return p, t
 
 
@@ -47,7 +54,11 @@ def add_noise(
 
 
 def add_outliers(
-    path: GraspPath, truth: Truth, rng: np.random.Generator, fraction: float, size_mm: tuple[float, float] = (20.0, 80.0)
+    path: GraspPath,
+    truth: Truth,
+    rng: np.random.Generator,
+    fraction: float,
+    size_mm: tuple[float, float] = (20.0, 80.0),
 ) -> tuple[GraspPath, Truth]:
     """A share of the samples displaced by size_mm in a random direction (a bad pose message)."""
     n = len(path)

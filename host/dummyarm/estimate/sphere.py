@@ -22,7 +22,7 @@ from dummyarm.estimate.joint import SLIP_AUTOCORR, _ci, fit_joint_model
 from dummyarm.estimate.path import GraspPath, GraspPath3D
 from dummyarm.estimate.result import EstimateResult
 
-COPLANAR_MM = 2.0  # the elbow path's spread out of its best plane below which it is planar
+COPLANAR_MM = 0.5  # the elbow path's rms spread out of its best plane below which it is planar
 
 
 def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -40,7 +40,9 @@ def as_3d(path: GraspPath) -> GraspPath3D:
     return GraspPath3D(path.t_s, xyz, axis, notes=path.notes)
 
 
-def estimate_fit_3d(path: GraspPath3D | GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
+def estimate_fit_3d(
+    path: GraspPath3D | GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM
+) -> EstimateResult:
     """l_h1, l_h2 and the 3D shoulder with 95 % intervals on all five; q_h1 elevation, q_h2 flexion."""
     if isinstance(path, GraspPath):
         path = as_3d(path)
@@ -51,7 +53,8 @@ def estimate_fit_3d(path: GraspPath3D | GraspPath, tolerance_mm: float = DEFAULT
     model = fit_joint_model(path.xyz_mm, path.forearm_axis)
     elbow = path.xyz_mm - model.theta[1] * path.forearm_axis
     mean, axes, off_plane = _plane(elbow[model.inliers])
-    planar = off_plane < max(COPLANAR_MM, 3.0 * model.sigma_mm)
+    # a circle lies on a family of spheres: the 3D fit says so by an infinite or huge variance
+    planar = off_plane < COPLANAR_MM or model.at_bound or not np.isfinite(model.cov).all()
     if planar:  # fit in the plane: 2D coordinates along its first two axes
         to2 = axes[:2]
         m2 = fit_joint_model((path.xyz_mm - mean) @ to2.T, path.forearm_axis @ to2.T)
@@ -74,6 +77,10 @@ def estimate_fit_3d(path: GraspPath3D | GraspPath, tolerance_mm: float = DEFAULT
     dof = int(inliers.sum()) - (4 if planar else 5)
     var = np.diag(cov)
     ci = [_ci(float(theta[k]), float(var[k]), dof) for k in range(5)]
+    if planar:  # the shoulder's coordinates along the plane's normal are not identified at all
+        for k in range(3):
+            if abs(axes[2][k]) > 1e-6:
+                ci[2 + k] = (-np.inf, np.inf)
     tq = float(stats.t.ppf(0.975, dof)) / 1.959964
     halves = [(c[1] - c[0]) / 2.0 for c in ci]
     ev = np.linalg.eigvalsh(cov[2:, 2:])
@@ -95,7 +102,8 @@ def estimate_fit_3d(path: GraspPath3D | GraspPath, tolerance_mm: float = DEFAULT
     if model.autocorr > SLIP_AUTOCORR:
         warnings.append(
             f"the residuals are systematic (lag-1 autocorrelation {model.autocorr:.2f}): the grasp may "
-            f"have slipped or the shoulder moved; intervals are widened {np.sqrt(model.correlation_time):.1f}x for it"
+            "have slipped or the shoulder moved; intervals are widened "
+            f"{np.sqrt(model.correlation_time):.1f}x for it"
         )
     warnings.extend(path.notes)
     return EstimateResult(

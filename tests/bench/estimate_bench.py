@@ -160,6 +160,10 @@ def main() -> None:
     circle_table()
     scaling_table()
     runtime_table(table1())
+    print("\n5. the trust table on the twin family (tests/bench/estimate_trust.py)")
+    from estimate_trust import run, targets
+
+    targets(run(quick="--quick" in sys.argv))
 
 
 if __name__ == "__main__":

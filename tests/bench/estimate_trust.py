@@ -23,7 +23,21 @@ from dummyarm.estimate.perturb import add_noise, add_outliers, backlash, drop_ga
 from dummyarm.twin.paths import family_specs, twin_path
 
 METHODS = ("ht", "ls", "fit")
-PAPER_MEAN_ABS_MM = {"ht": (11.0, 1.8, 13.7), "ls": (18.2, 20.5, 12.1)}  # Table 1: |dl1|, |dl2|, shoulder
+
+
+def paper_mean_abs_mm() -> dict[str, tuple[float, float, float]]:
+    """Table 1's mean |l_h1 error|, |l_h2 error| and shoulder error per method (6 experiments)."""
+    from dummyarm.reproduce.table import paper_rows
+
+    out = {}
+    for m in ("HT", "LS"):
+        rows = [r for r in paper_rows() if r["method"] == m]
+        out[m.lower()] = (
+            float(np.mean([abs(r["l_h1_est"] - r["l_h1"]) for r in rows])),
+            float(np.mean([abs(r["l_h2_est"] - r["l_h2"]) for r in rows])),
+            float(np.mean([r["mu_shoulder"] for r in rows])),
+        )
+    return out
 
 
 def cases(rng: np.random.Generator, path, truth) -> Iterator[tuple[str, object, object]]:
@@ -36,8 +50,17 @@ def cases(rng: np.random.Generator, path, truth) -> Iterator[tuple[str, object, 
         yield (f"lift{lift:.0f}", *noisy(*truncate_to_lift(path, truth, lift)))
     yield ("outliers", *noisy(*add_outliers(path, truth, rng, 0.03)))
     yield ("gap", *noisy(*drop_gap(path, truth, 10.0, 60)))
-    yield ("slip", *noisy(*slip(path, truth, 2.0)))
+    yield ("slip", *noisy(*slip(path, truth, 0.5)))
     yield ("backlash", *noisy(*backlash(path, truth, np.deg2rad(0.5))))
+
+
+def slip_family(quick: bool = False) -> Iterator[tuple[str, object, object]]:
+    """A 2 mm slip along the forearm during the lift: shown apart (docs/method.md, "Limits")."""
+    specs = family_specs()[:: 4 if quick else 1]
+    for i, spec in enumerate(specs):
+        path, truth = twin_path(spec)
+        p, t = add_noise(*slip(path, truth, 2.0), np.random.default_rng(1000 + i), 0.3, 0.002)
+        yield f"{spec.l1_mm:.0f}/{spec.l2_mm:.0f}/K{spec.stiffness_n_m:.0f}/slip2mm", p, t
 
 
 def family(quick: bool = False) -> Iterator[tuple[str, object, object]]:
@@ -67,11 +90,11 @@ def _covered(r, t) -> tuple[bool | None, bool | None, bool | None]:
     return inside(r.l1_ci95_mm, t.l1_mm), inside(r.l2_ci95_mm, t.l2_mm), None if sx is None else (sx and sz)
 
 
-def run(quick: bool = False) -> dict[str, dict[str, list]]:
+def run(quick: bool = False, paths: Iterator | None = None, title: str = "") -> dict[str, dict[str, list]]:
     rows: dict[str, list] = {m: [] for m in METHODS}
     disagree = 0
     n_paths = 0
-    for name, p, t in family(quick):
+    for name, p, t in family(quick) if paths is None else paths:
         n_paths += 1
         got = {}
         for m in METHODS:
@@ -87,7 +110,7 @@ def run(quick: bool = False) -> dict[str, dict[str, list]]:
             for j in range(i + 1, len(det)):
                 if abs(det[i][1].l1_mm - det[j][1].l1_mm) > det[i][1].tolerance_mm + det[j][1].tolerance_mm:
                     disagree += 1
-    print(f"trust table: {n_paths} twin paths, tolerance 10 mm (paper: 6 dummy experiments)")
+    print(f"\ntrust table{title}: {n_paths} twin paths, tolerance 10 mm (paper: 6 dummy experiments)")
     print(
         f"{'method':6} {'qty':8} {'mean|d| all':>11} {'mean|d| det':>11} {'determined':>10} "
         f"{'false det':>9} {'coverage':>9} {'paper mean|d|':>13}"
@@ -101,7 +124,7 @@ def run(quick: bool = False) -> dict[str, dict[str, list]]:
             fin = np.isfinite(err)
             false = int(np.sum(det & fin & (err > 10.0)) + np.sum(det & ~fin))
             cov = [c for c in (_covered(r, t)[k] for r, t in ok) if c is not None]
-            paper = PAPER_MEAN_ABS_MM.get(m)
+            paper = paper_mean_abs_mm().get(m)
             print(
                 f"{m:6} {qty:8} {np.nanmean(err):>11.1f} "
                 f"{np.nanmean(err[det]) if det.any() else np.nan:>11.1f} "
@@ -113,6 +136,43 @@ def run(quick: bool = False) -> dict[str, dict[str, list]]:
             print(f"{m:6} {failed} path(s) refused with an error (no estimate)")
     print(f"paths where two methods' determined l_h1 disagree beyond their tolerances: {disagree}")
     return rows
+
+
+def calibration(rows) -> None:
+    """The margin each method would need for <= 1 % false determined, and what it leaves determined."""
+    print("\ncalibration: false-determined rate and share determined vs the half-width margin")
+    for m in METHODS:
+        ok = [(r, t) for _, r, t in rows[m] if r is not None]
+        for k, qty in enumerate(("l1", "l2", "shoulder")):
+            key = "shoulder_radius_mm" if qty == "shoulder" else f"{qty}_halfwidth_mm"
+            hw = np.array([r.diagnostics.get(key, np.inf) for r, _ in ok])
+            err = np.array([abs(_errors(r, t)[k]) for r, t in ok])
+            blocked = np.array(
+                [
+                    not getattr(r, f"{qty}_determined") and "x 95 %" not in r.reasons.get(qty, "")
+                    for r, _ in ok
+                ]
+            )
+            cells = []
+            for margin in (1.0, 1.5, 2.0, 2.5, 3.0):
+                det = (margin * hw <= 10.0) & ~blocked
+                bad = det & ~(err <= 10.0)
+                cells.append(f"{margin:.1f}: {bad.sum() / max(det.sum(), 1):5.1%}/{det.mean():5.1%}")
+            print(f"{m:6} {qty:8} " + "  ".join(cells))
+
+
+def coverage_by_case(rows) -> None:
+    print("\ncoverage of the 95 % intervals by case (l1 / l2 / shoulder x and z)")
+    for m in METHODS:
+        by: dict[str, list] = {}
+        for name, r, t in rows[m]:
+            if r is not None:
+                by.setdefault(name.split("/")[-1], []).append(_covered(r, t))
+        cells = []
+        for case, cs in by.items():
+            a = np.array([[np.nan if c is None else float(c) for c in row] for row in cs])
+            cells.append(f"{case} " + "/".join(f"{v:.0%}" for v in np.nanmean(a, axis=0)))
+        print(f"{m:4} " + "  ".join(cells))
 
 
 def targets(rows) -> None:
@@ -134,8 +194,12 @@ def targets(rows) -> None:
 
 def main() -> None:
     warnings.simplefilter("ignore")
-    rows = run("--quick" in sys.argv)
+    quick = "--quick" in sys.argv
+    rows = run(quick)
     targets(rows)
+    calibration(rows)
+    coverage_by_case(rows)
+    run(paths=slip_family(quick), title=" with a 2 mm slip along the forearm (not in the rate above)")
     if "--worst" in sys.argv:
         for m in METHODS:
             bad = [

@@ -16,33 +16,44 @@ from dummyarm.estimate import (
 )
 from dummyarm.estimate.metrics import TABLE1_COLUMNS
 from dummyarm.estimate.observability import predicted_l1_halfwidth_mm
-from dummyarm.estimate.paper import estimate_ls
+from dummyarm.estimate.circle import ls_circle
 from dummyarm.estimate.safety import ELBOW_IN_SURFACE, Q1_OUT_OF_RANGE, Q2_OUT_OF_RANGE
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path, synthetic_path_3d
 
 
-@pytest.mark.parametrize("method", ["ht", "ls", "fit"])
-def test_online_estimates_converge_to_the_batch_answer(method):
-    path, _ = synthetic_path(PathSpec(lift_end_deg=35.0), seed=11)
-    online = OnlineEstimator(method, every=50)
-    seen = []
+def test_online_updates_track_the_batch_fit_without_rerunning_it():
+    path, truth = synthetic_path(PathSpec(lift_end_deg=35.0, n_points=600), seed=11)
+    online = OnlineEstimator()
+    seeds = []
+    states = []
+    orig_seed = online._seed
+
+    def counting_seed():
+        seeds.append(len(online))
+        orig_seed()
+
+    online._seed = counting_seed
     for row in zip(path.t_s, path.x_mm, path.z_mm, path.psi_rad, strict=True):
-        r = online.update(*row)
-        if r is not None:
-            seen.append(r)
-    batch = estimate(path, method)
-    final = online.estimate()
-    assert final.l1_mm == pytest.approx(batch.l1_mm, abs=1e-6)
-    assert final.l2_mm == pytest.approx(batch.l2_mm, abs=1e-6)
-    assert final.shoulder_x_mm == pytest.approx(batch.shoulder_x_mm, abs=1e-6)
-    assert len(seen) >= 3  # it produced estimates along the way, not only at the end
-    # the incremental LS sums give the batch LS forearm at every sample, here at the last
-    assert online.grasp_radius_mm() == pytest.approx(estimate_ls(path).l2_mm, rel=1e-9)
+        states.append(online.update(*row))
+    # truly incremental: a batch solve only after the sample count grew by a quarter (O(N) in all)
+    assert all(b >= 1.25 * a for a, b in zip(seeds, seeds[1:], strict=False))
+    assert len(seeds) <= 8
+    final, batch = states[-1], estimate_fit(path)
+    # the recursive updates after the last batch solve land on the batch answer
+    assert final.l1_mm == pytest.approx(batch.l1_mm, abs=0.3)
+    assert final.l2_mm == pytest.approx(batch.l2_mm, abs=0.05)
+    assert final.shoulder_x_mm == pytest.approx(batch.shoulder_x_mm, abs=0.3)
+    assert final.l1_halfwidth_mm == pytest.approx(batch.diagnostics["l1_halfwidth_mm"], rel=0.25)
+    assert final.l1_determined == batch.l1_determined
+    assert np.isnan(states[5].l1_mm) and not states[5].l1_determined  # nothing before the turn
+    assert online.result().l1_mm == pytest.approx(batch.l1_mm, abs=1e-3)
+    # the incremental LS sums give the batch LS forearm
+    assert online.grasp_radius_mm() == pytest.approx(ls_circle(path.xz_mm).r_mm, rel=1e-9)
 
 
 def test_online_rejects_a_nan_sample():
     with pytest.raises(DummyarmError, match="NaN"):
-        OnlineEstimator("ls").update(0.0, float("nan"), 0.0, 0.0)
+        OnlineEstimator().update(0.0, float("nan"), 0.0, 0.0)
 
 
 def test_sphere_fit_recovers_an_arm_lifted_out_of_the_sagittal_plane():

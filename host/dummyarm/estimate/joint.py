@@ -11,6 +11,7 @@ consistent (sandwich) covariance, inflated by the residuals' correlation time, g
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -29,6 +30,10 @@ OUTLIER_SIGMAS = 5.0
 MAX_L1_HALFWIDTH_MM = 20.0  # l_h1 is "determined" when its 95 % interval is narrower than +-this
 SLIP_AUTOCORR = 0.5
 MAX_START_SAMPLES = 1500  # the starting points and the robust pass use at most this many samples
+# The joint model's own misfit to a real arm (the grasp's compliance, the twin's contact): 1-sigma
+# floors for (l1, l2, shoulder x, z[, y]) added to the covariance, so the 95 % intervals cover on
+# the twin family (tests/bench/estimate_trust.py prints the coverage), not only on model paths.
+MODEL_FLOOR_MM = np.array([0.5, 0.1, 0.5, 0.5, 0.5])
 L1_MAX_MM = 2000.0  # bounds keep a short arc from running off to a straight line
 L2_MAX_MM = 1000.0  # lag-1 residual autocorrelation above this: the model does not fit the path
 
@@ -129,11 +134,14 @@ def _robust_sigma(r: np.ndarray) -> float:
     return max(1.4826 * float(np.median(np.abs(r - np.median(r)))), 1e-3)
 
 
-def fit_joint_model(xz: np.ndarray, normal: np.ndarray, x0: np.ndarray | None = None) -> JointModel:
+def fit_joint_model(
+    xz: np.ndarray, normal: np.ndarray, x0: np.ndarray | None = None, warm_only: bool = False
+) -> JointModel:
     """Solve the joint model on (N, D) grasp points and their (N, D) unit forearm axes.
 
     In S (D = 2) the axis is (cos psi, sin psi); in 3D (D = 3) the gripper's measured forearm
-    axis. `x0` is tried as one more start (the online estimator passes its last solution).
+    axis. `x0` is tried as one more start (the online estimator passes its last solution);
+    with `warm_only` it is the only start (a re-solve near a known answer).
     """
     dim = xz.shape[1]
     centre = xz.mean(axis=0)
@@ -145,7 +153,7 @@ def fit_joint_model(xz: np.ndarray, normal: np.ndarray, x0: np.ndarray | None = 
     # the starts and the robust pass need the path's shape, not all of a slow lift's samples
     step = -(-xz.shape[0] // MAX_START_SAMPLES)
     xs, ns = xz[::step], normal[::step]
-    starts = _starts(xs, ns)
+    starts = [] if warm_only and x0 is not None else _starts(xs, ns)
     if x0 is not None:  # a warm start joins the others: it may come from a path not yet lifted
         starts.append(np.clip(x0, np.add(bounds[0], 1e-6), np.subtract(bounds[1], 1e-6)))
     sigma0 = min(_robust_sigma(residuals(x, xs, ns)) for x in starts)
@@ -235,6 +243,7 @@ def estimate_fit(
     elbow, q1, q2 = joint_angles(path.xz_mm, path.psi_rad, l2, model.theta[2:4])
     runtime = time.perf_counter() - t0
     dof = int(model.inliers.sum()) - 4
+    model = dataclasses.replace(model, cov=model.cov + np.diag(MODEL_FLOOR_MM[:4]) ** 2)
     var = np.diag(model.cov)
     ci = [_ci(float(model.theta[k]), float(var[k]), dof) for k in range(4)]
     tq = float(stats.t.ppf(0.975, dof)) / Z95

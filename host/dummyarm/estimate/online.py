@@ -1,22 +1,58 @@
-"""Online estimation for the live view: the estimators updated as samples arrive.
+"""Online estimation: the joint fit (joint.py) updated sample by sample, for live use.
 
-Per sample the cost is O(1) in what is kept incrementally and one estimate every
-`every` samples: LS keeps the running sums of eq. 24's normal equations for the grasp circle
-(so l_h2 is exact at every sample without revisiting the path); `fit` adds its last solution
-to the solver's starting points; HT re-votes (the votes depend on l_h2 through the elbow path, and the
-fast H takes ~2 ms for 300 samples). Once every sample is in, `estimate()` equals the batch answer.
+Interface (what a caller feeding a live robot uses, one call per sample):
+
+    online = OnlineEstimator(tolerance_mm=10.0)
+    state = online.update(t_s, x_mm, z_mm, psi_rad)   # O(1): an OnlineState, every sample
+    result = online.result()                          # the batch fit on everything so far (costly)
+
+`OnlineState` has the current l_h1, l_h2, shoulder, their 95 % half-widths and the same honest
+flags as the batch fit (`flags.decide`). Until the grasp path has turned 10 deg nothing is
+identifiable and the state's values are NaN.
+
+How it stays cheap: a recursive Gauss-Newton update (recursive least squares on the joint
+model's residual, linearised at the current estimate: one 4x4 rank-one update per sample, a
+sample beyond 5 sigma skipped as an outlier) carries the estimate between batch re-solves, once
+the last solve determined every parameter to +-50 mm (before the lift it would diverge); the
+batch (`joint.fit_joint_model`) re-seeds it when the number of samples has doubled, or, when 20
+samples in a row do not fit the model (the lift began), once it has grown by 25 %; so the
+total work over N samples is O(N) and the mean per-sample cost is a few tens of microseconds
+(`tests/bench/estimate_online_bench.py`). LS's forearm circle is kept as eq. 24's running sums
+(`grasp_radius_mm`), exact at every sample.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.api import METHODS
 from dummyarm.estimate.circle import Circle
-from dummyarm.estimate.joint import estimate_fit
-from dummyarm.estimate.path import MIN_POINTS, GraspPath
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, Flag, decide, shoulder_radius_mm
+from dummyarm.estimate.joint import (
+    L1_MAX_MM,
+    L2_MAX_MM,
+    MODEL_FLOOR_MM,
+    correlation_time,
+    estimate_fit,
+    fit_joint_model,
+    jacobian,
+    residuals,
+)
+from dummyarm.estimate.paper import L1_PLAUSIBLE_MM
+from dummyarm.estimate.path import GraspPath
 from dummyarm.estimate.result import EstimateResult
+
+Z95 = 1.959964
+SEED_PSI_SPAN_RAD = np.deg2rad(10.0)  # the first batch solve waits for this much turn
+MIN_SEED_SAMPLES = 30
+SEED_SAMPLES = 1000  # a batch re-solve uses at most this many evenly spaced samples
+OUTLIER_SIGMAS = 5.0
+# Before the elbow has lifted, l_h1 and the shoulder are unknown and a linearisation about the
+# seed would diverge: updates start once every parameter's half-width is below this.
+LINEAR_HALFWIDTH_MM = 50.0
+MAX_REJECTED = 20
 
 
 class _RunningCircle:
@@ -46,44 +82,170 @@ class _RunningCircle:
         return Circle(float(np.sqrt(r2)), u[0] / 2 + self.origin[0], u[1] / 2 + self.origin[1], float("nan"))
 
 
-class OnlineEstimator:
-    """Feed samples with `update`; it returns a fresh estimate every `every` samples (else None)."""
+@dataclass(frozen=True)
+class OnlineState:
+    """The estimate after `n_samples` samples (mm); NaN until the path has turned enough."""
 
-    def __init__(self, method: str = "fit", every: int = 10) -> None:
-        if method not in METHODS:
-            raise DummyarmError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-        self.method = method
-        self.every = max(1, every)
-        self._cols: list[list[float]] = [[], [], [], []]
+    n_samples: int
+    l1_mm: float
+    l2_mm: float
+    shoulder_x_mm: float
+    shoulder_z_mm: float
+    l1_halfwidth_mm: float
+    l2_halfwidth_mm: float
+    shoulder_radius_mm: float
+    l1: Flag
+    l2: Flag
+    shoulder: Flag
+
+    @property
+    def l1_determined(self) -> bool:
+        return self.l1.determined
+
+    @property
+    def l2_determined(self) -> bool:
+        return self.l2.determined
+
+    @property
+    def shoulder_determined(self) -> bool:
+        return self.shoulder.determined
+
+
+class OnlineEstimator:
+    """Feed samples with `update` (cheap, every sample); `result()` is the batch fit on all of them."""
+
+    def __init__(self, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> None:
+        self.tolerance_mm = tolerance_mm
+        self._buf = np.empty((256, 4))
+        self._n = 0
         self._grasp = _RunningCircle()
-        self.last: EstimateResult | None = None
+        self._theta: np.ndarray | None = None
+        self._linear = False  # the seed determines every parameter well enough to linearise about it
+        self._at_bound = False
+        self._seeded_at = 0
+        self._rejected = 0  # outliers in a row: many mean the path left the model (the lift began)
+        self._p = np.zeros((4, 4))  # (sum j j^T)^-1: the covariance per unit residual variance
+        self._sum_r2 = 0.0
+        self._n_fit = 0
+        self._tau = 1.0
+        self._next_seed = MIN_SEED_SAMPLES
+        self._psi_min = np.inf
+        self._psi_max = -np.inf
+        self._lo = np.array([1.0, 1.0, -np.inf, -np.inf])
+        self._hi = np.array([L1_MAX_MM, L2_MAX_MM, np.inf, np.inf])
 
     def __len__(self) -> int:
-        return len(self._cols[0])
+        return self._n
 
     def grasp_radius_mm(self) -> float | None:
         """The LS forearm length l_h2 so far (eq. 27), from the running sums alone."""
         c = self._grasp.circle()
         return None if c is None else c.r_mm
 
-    def update(self, t_s: float, x_mm: float, z_mm: float, psi_rad: float) -> EstimateResult | None:
-        if not all(np.isfinite(v) for v in (t_s, x_mm, z_mm, psi_rad)):
-            raise DummyarmError(f"online estimator: sample {len(self)} has NaN/inf values")
-        for col, v in zip(self._cols, (t_s, x_mm, z_mm, psi_rad), strict=True):
-            col.append(float(v))
+    def update(self, t_s: float, x_mm: float, z_mm: float, psi_rad: float) -> OnlineState:
+        """Add one sample (s, mm, mm, rad) and return the estimate so far."""
+        row = (t_s, x_mm, z_mm, psi_rad)
+        if not all(np.isfinite(v) for v in row):
+            raise DummyarmError(f"online estimator: sample {self._n} has NaN/inf values")
+        if self._n and t_s <= self._buf[self._n - 1, 0]:
+            raise DummyarmError(f"online estimator: sample {self._n} is not later than the one before")
+        if self._n == self._buf.shape[0]:
+            self._buf = np.concatenate((self._buf, np.empty_like(self._buf)))
+        self._buf[self._n] = row
+        self._n += 1
         self._grasp.add(x_mm, z_mm)
-        if len(self) < MIN_POINTS or len(self) % self.every:
-            return None
-        try:
-            return self.estimate()
-        except DummyarmError:
-            return None  # not enough arc yet: wait for more samples
+        self._psi_min, self._psi_max = min(self._psi_min, psi_rad), max(self._psi_max, psi_rad)
+        if self._n >= self._next_seed and self._psi_max - self._psi_min >= SEED_PSI_SPAN_RAD:
+            self._seed()
+        elif self._theta is not None:
+            self._step(np.array([[x_mm, z_mm]]), np.array([[np.cos(psi_rad), np.sin(psi_rad)]]))
+        return self.state()
 
-    def estimate(self) -> EstimateResult:
-        """The estimate from every sample so far (the batch answer on the same samples)."""
-        path = GraspPath(*(np.asarray(c) for c in self._cols))
-        if self.method == "fit":
-            self.last = estimate_fit(path, x0=None if self.last is None else self.last.theta)
-        else:
-            self.last = METHODS[self.method](path)
-        return self.last
+    def _seed(self) -> None:
+        """A batch solve on every sample so far; the next one when the count has doubled."""
+        b = self._buf[: self._n]
+        xz, nrm = b[:, 1:3], np.column_stack((np.cos(b[:, 3]), np.sin(b[:, 3])))
+        step = -(-self._n // SEED_SAMPLES)  # the solve needs the path's shape, not every sample
+        try:
+            model = fit_joint_model(xz[::step], nrm[::step], self._theta, warm_only=self._linear)
+        except DummyarmError:
+            self._next_seed = 2 * self._n
+            return
+        r = residuals(model.theta, xz, nrm)
+        inl = np.abs(r - np.median(r)) <= OUTLIER_SIGMAS * max(1.4826 * float(np.median(np.abs(r))), 1e-3)
+        jac = jacobian(model.theta, xz[inl], nrm[inl])
+        jtj = jac.T @ jac
+        self._p = np.linalg.inv(jtj) if np.linalg.cond(jtj) < 1e12 else np.eye(4) * 1e12
+        self._theta = model.theta.copy()
+        self._n_fit = int(inl.sum())
+        self._sum_r2 = float(np.sum(r[inl] ** 2))
+        self._tau = correlation_time(r[inl])[0]
+        self._next_seed = 2 * self._n
+        self._seeded_at = self._n
+        hw = Z95 * np.sqrt(np.maximum(np.diag(self._p) * self._sum_r2 / self._n_fit * self._tau, 0.0))
+        plausible = L1_PLAUSIBLE_MM[0] <= model.theta[0] <= L1_PLAUSIBLE_MM[1]  # not a circle at rest
+        self._linear = bool(np.all(hw < LINEAR_HALFWIDTH_MM)) and not model.at_bound and plausible
+        self._at_bound = model.at_bound
+        self._rejected = 0
+        if model.at_bound and model.theta[0] < 2.0:
+            # the elbow has not lifted (l_h1 -> 0 fits a resting elbow): re-solve once the lift begins
+            self._next_seed = np.iinfo(np.int64).max
+        elif model.at_bound:  # an arc too short yet (l_h1 ran to its bound): re-solve soon
+            self._next_seed = int(np.ceil(1.25 * self._n))
+
+    def _step(self, xz: np.ndarray, nrm: np.ndarray) -> None:
+        """One recursive Gauss-Newton update with the new sample (skipped if it is an outlier)."""
+        theta = self._theta
+        r = float(residuals(theta, xz, nrm)[0])
+        sigma = np.sqrt(self._sum_r2 / max(self._n_fit, 1))
+        if abs(r) > OUTLIER_SIGMAS * max(sigma, 0.05):
+            self._rejected += 1
+            if self._rejected > MAX_REJECTED:
+                # re-solve soon, but only after 25 % more samples: the solves' total stays O(N)
+                self._next_seed = min(self._next_seed, int(np.ceil(1.25 * self._seeded_at)))
+            return
+        self._rejected = 0
+        if not self._linear:  # the seed is kept until the next solve
+            return
+        j = jacobian(theta, xz, nrm)[0]
+        pj = self._p @ j
+        k = pj / (1.0 + j @ pj)
+        self._theta = np.clip(theta - k * r, self._lo, self._hi)
+        self._p = self._p - np.outer(k, pj)
+        self._sum_r2 += r * r
+        self._n_fit += 1
+
+    def state(self) -> OnlineState:
+        nan = float("nan")
+        if self._theta is None:
+            none = Flag(False, "not determined: the grasp path has not turned 10 deg yet")
+            return OnlineState(self._n, nan, nan, nan, nan, np.inf, np.inf, np.inf, none, none, none)
+        sigma2 = self._sum_r2 / max(self._n_fit - 4, 1)
+        cov = self._p * sigma2 * self._tau + np.diag(MODEL_FLOOR_MM[:4]) ** 2
+        hw1, hw2 = (Z95 * float(np.sqrt(max(cov[k, k], 0.0))) for k in (0, 1))
+        sh = shoulder_radius_mm(cov[2:, 2:])
+        tol = self.tolerance_mm
+        l1, l2, sx, sz = (float(v) for v in self._theta)
+        bound = ["the last batch solve ended on a bound of its search"] if self._at_bound else []
+        return OnlineState(
+            self._n,
+            l1,
+            l2,
+            sx,
+            sz,
+            hw1,
+            hw2,
+            sh,
+            decide("fit", "l_h1", hw1, tol, bound),
+            decide("fit", "l_h2", hw2, tol, bound),
+            decide("fit", "shoulder", sh, tol, bound),
+        )
+
+    def path(self) -> GraspPath:
+        """Every sample so far as a path."""
+        b = self._buf[: self._n]
+        return GraspPath(b[:, 0].copy(), b[:, 1].copy(), b[:, 2].copy(), b[:, 3].copy())
+
+    def result(self) -> EstimateResult:
+        """The batch fit (`estimate_fit`) on every sample so far, warm-started from the online estimate."""
+        return estimate_fit(self.path(), x0=self._theta, tolerance_mm=self.tolerance_mm)

@@ -32,6 +32,7 @@ ARC_STEP_MM = 1.0  # a slow elbow path is block-averaged to advance about this m
 THIN_STEP_MM = 2.0  # then one point per this much path votes (equal weight per mm of arc)
 KERNEL_MIN_MM = 1.0  # the elbow votes' spread in r at least (the 1 mm grid)
 SUPPORT_BAND_MM = 3.0  # HT's grasp circle: the samples this close to it support it
+L1_PLAUSIBLE_MM = (100.0, float(RHO_MM))  # outside this an elbow circle is not a humerus
 REST_MM = 3.0  # elbow points this close to the resting elbow (plus 3 sigma of its scatter) do not vote
 
 
@@ -178,6 +179,12 @@ def _identify(path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERA
         ]
         if np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg:
             blockers.append(f"the elbow moved along an arc of only {arc_deg:.1f} deg; lift the elbow further")
+        if not L1_PLAUSIBLE_MM[0] <= l1 <= L1_PLAUSIBLE_MM[1]:
+            # a tiny circle through the resting elbow's cluster fits it well and means nothing
+            blockers.append(
+                f"l_h1 = {l1:.0f} mm is no humerus ({L1_PLAUSIBLE_MM[0]:.0f}-{L1_PLAUSIBLE_MM[1]:.0f} mm): "
+                "the elbow path is not one circle about a shoulder"
+            )
     elif not blockers:
         blockers.append(
             f"the elbow hardly left its rest ({pts.shape[0]} points 2 mm apart); lift the elbow further"

@@ -18,7 +18,7 @@ from scipy import stats
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide
-from dummyarm.estimate.joint import SLIP_AUTOCORR, _ci, fit_joint_model
+from dummyarm.estimate.joint import MODEL_FLOOR_MM, SLIP_AUTOCORR, _ci, fit_joint_model
 from dummyarm.estimate.path import GraspPath, GraspPath3D
 from dummyarm.estimate.result import EstimateResult
 
@@ -75,6 +75,7 @@ def estimate_fit_3d(
     q2 = np.arccos(np.clip(np.einsum("ij,ij->i", hu, path.forearm_axis), -1.0, 1.0))
     runtime = time.perf_counter() - t0
     dof = int(inliers.sum()) - (4 if planar else 5)
+    cov = cov + np.diag(MODEL_FLOOR_MM) ** 2
     var = np.diag(cov)
     ci = [_ci(float(theta[k]), float(var[k]), dof) for k in range(5)]
     if planar:  # the shoulder's coordinates along the plane's normal are not identified at all

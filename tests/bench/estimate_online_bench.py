@@ -36,7 +36,7 @@ def main() -> None:
     print(
         f"{'path':24} {'n':>5} {'mean ms':>8} {'median':>8} {'p99':>8} {'max':>8} {'batch ms':>9} {'dl1 mm':>7}"
     )
-    for name, (path, truth) in cases.items():
+    for name, (path, _) in cases.items():
         ts, state = feed(path)
         t0 = time.perf_counter()
         batch = estimate_fit(path)

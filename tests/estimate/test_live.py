@@ -1,5 +1,7 @@
 """Online estimation, the 3D variant, observability, the Table 1 metrics and the safety monitor."""
 
+import itertools
+
 import numpy as np
 import pytest
 from dummyarm.errors import DummyarmError
@@ -14,15 +16,15 @@ from dummyarm.estimate import (
     table1_metrics,
     table1_row,
 )
+from dummyarm.estimate.circle import ls_circle
 from dummyarm.estimate.metrics import TABLE1_COLUMNS
 from dummyarm.estimate.observability import predicted_l1_halfwidth_mm
-from dummyarm.estimate.circle import ls_circle
 from dummyarm.estimate.safety import ELBOW_IN_SURFACE, Q1_OUT_OF_RANGE, Q2_OUT_OF_RANGE
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path, synthetic_path_3d
 
 
 def test_online_updates_track_the_batch_fit_without_rerunning_it():
-    path, truth = synthetic_path(PathSpec(lift_end_deg=35.0, n_points=600), seed=11)
+    path, _ = synthetic_path(PathSpec(lift_end_deg=35.0, n_points=600), seed=11)
     online = OnlineEstimator()
     seeds = []
     states = []
@@ -36,7 +38,7 @@ def test_online_updates_track_the_batch_fit_without_rerunning_it():
     for row in zip(path.t_s, path.x_mm, path.z_mm, path.psi_rad, strict=True):
         states.append(online.update(*row))
     # truly incremental: a batch solve only after the sample count grew by a quarter (O(N) in all)
-    assert all(b >= 1.25 * a for a, b in zip(seeds, seeds[1:], strict=False))
+    assert all(b >= 1.25 * a for a, b in itertools.pairwise(seeds))
     assert len(seeds) <= 8
     final, batch = states[-1], estimate_fit(path)
     # the recursive updates after the last batch solve land on the batch answer

@@ -33,9 +33,8 @@ def main() -> None:
         "synthetic, 300 samples": synthetic_path(PathSpec(lift_end_deg=35.0), seed=1),
         "twin 300/200, K 130": twin_path(TwinPathSpec(300.0, 200.0, 130.0)),
     }
-    print(
-        f"{'path':24} {'n':>5} {'mean ms':>8} {'median':>8} {'p99':>8} {'max':>8} {'batch ms':>9} {'dl1 mm':>7}"
-    )
+    head = ("path", "n", "mean ms", "median", "p99", "max", "batch ms", "dl1 mm")
+    print("{:24} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9} {:>7}".format(*head))
     for name, (path, _) in cases.items():
         ts, state = feed(path)
         t0 = time.perf_counter()

@@ -20,7 +20,7 @@ from scipy import stats
 DEFAULT_TOLERANCE_MM = 10.0
 CHI2_2D_95 = float(stats.chi2.ppf(0.95, 2))
 # half-width multipliers per method, from the twin family (docs/method.md, "Honest flags")
-MARGIN = {"ht": 2.0, "ls": 2.0, "fit": 2.0, "fit3d": 2.0}
+MARGIN = {"ht": 1.5, "ls": 2.0, "fit": 2.0, "fit3d": 2.0}
 
 
 @dataclass(frozen=True)

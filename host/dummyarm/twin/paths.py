@@ -37,9 +37,14 @@ class TwinPathSpec:
     l2_mm: float = 200.0
     stiffness_n_m: float = 100.0  # 100: the elbow rises ~22 deg; 130: ~36 deg; 160: ~44 deg
     speed_fraction: float = 0.4
+    # dry friction (N m) and viscous damping (N m s) of the shoulder and elbow flexion joints, set
+    # on the compiled model (None: the MJCF's own); a printed joint with a pot is stiffer than MuJoCo's
+    joint_friction_nm: float | None = None
+    joint_damping_nms: float | None = None
 
     def key(self) -> str:
-        h = hashlib.sha256(json.dumps(asdict(self), sort_keys=True).encode())
+        fields = {k: v for k, v in asdict(self).items() if v is not None}  # new options keep old keys
+        h = hashlib.sha256(json.dumps(fields, sort_keys=True).encode())
         h.update(Path(hw.DEFAULT_PATH).read_bytes())
         for name in _SOURCES:
             h.update((Path(__file__).parent / name).read_bytes())
@@ -54,7 +59,16 @@ def _simulate(spec: TwinPathSpec) -> dict[str, np.ndarray]:
     k = spec.stiffness_n_m
     base = ImpedanceConfig()
     stiffness = (k, base.stiffness[1], k, *base.stiffness[3:])
-    traj = Twin(params, ImpedanceConfig(stiffness=stiffness), speed_fraction=spec.speed_fraction).identify()
+    twin = Twin(params, ImpedanceConfig(stiffness=stiffness), speed_fraction=spec.speed_fraction)
+    if spec.joint_friction_nm is not None or spec.joint_damping_nms is not None:
+        for name in ("shoulder_flexion", "elbow_flexion"):
+            dof = twin.model.joint(name).dofadr[0]
+            if spec.joint_friction_nm is not None:
+                twin.model.dof_frictionloss[dof] = spec.joint_friction_nm
+            if spec.joint_damping_nms is not None:
+                twin.model.dof_damping[dof] = spec.joint_damping_nms
+        twin.reset()  # settle and grasp again with the new joints
+    traj = twin.identify()
     quat = Rotation.from_matrix(traj.grasp_rotation).as_quat(scalar_first=True)
     frame = sagittal.frame_at_grasp(traj.grasp_m[0], quat[0])
     x, z, psi = sagittal.grasp_path(frame, traj.grasp_m, quat)

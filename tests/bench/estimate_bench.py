@@ -8,6 +8,8 @@
    (noise 0.5 mm, 0.003 rad, 10-bit truth), Table 1's metrics beside the paper's
    (dummyarm/reproduce/paper_table1.json).
 4. Runtime for 300 points beside the paper's (HT 1.7334 s, LS 0.0051 s; MATLAB on an i7-3630).
+5. The trust table (mean |error|, share determined, false-determined rate, coverage) on twin
+   paths beside the paper's mean errors (tests/bench/estimate_trust.py; a quarter of the family).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from skimage.measure import CircleModel
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))  # the repository root: the reference is a test helper
+sys.path.insert(0, str(HERE))  # the trust table's module beside this one
 from tests.support.reference_ht import hough_reference  # noqa: E402
 
 PAPER_S = {"ht": 1.7334, "ls": 0.0051}
@@ -160,10 +163,10 @@ def main() -> None:
     circle_table()
     scaling_table()
     runtime_table(table1())
-    print("\n5. the trust table on the twin family (tests/bench/estimate_trust.py)")
+    print("\n5. the trust table on a quarter of the twin family (all 450: tests/bench/estimate_trust.py)")
     from estimate_trust import run, targets
 
-    targets(run(quick="--quick" in sys.argv))
+    targets(run(quick=True))
 
 
 if __name__ == "__main__":

@@ -246,9 +246,12 @@ def _identify(path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERA
 def estimate_ht(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
     """Upsilon_HT, eq. 20: l_h2 = H(grasp path), l_h1 = H(elbow path by eq. 21), shoulder = F (eq. 19).
 
-    H is Algorithm 1 (`circle.hough_circle`): the grasp path votes along psi, the elbow path
-    along normals derived from its own tangent (only its samples on the arc, where the elbow
-    moves, have one). The shoulder is the median of F over the elbow's arc samples.
+    H is Algorithm 1 (`circle.hough_circle`): the grasp path votes along psi. Deviations on the
+    elbow path, each documented in docs/method.md ("Ambiguities"): the path is made time-aware
+    and resampled by length (`elbow_arc`), its normals come from symmetric chords, Algorithm 1's
+    winner is refined by eq. 13 voted without normals with each vote spread in r
+    (`circle.hough_circle_kernel`), and the shoulder is the winning circle's centre. The plain
+    Algorithm 1 is kept in tests/estimate/reference_ht.py. Flags and intervals: `flags`.
     """
     return _identify(path, "ht", tolerance_mm)
 
@@ -257,7 +260,8 @@ def estimate_ls(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> 
     """Upsilon_LS, eq. 28: l_h2 = LS(grasp path), l_h1 = LS(elbow path), shoulder = F (eq. 19).
 
     LS is the algebraic circle fit of eqs. 22-27 (`circle.ls_circle`) over every sample, as in
-    the paper: the lifting phase is not on the forearm's circle, which is why LS over-estimates
-    l_h2 (Table 1).
+    the paper: the lifting phase is not on the forearm's circle, which biases l_h2 (Table 1),
+    and eq. 21 carries that error into the elbow path (docs/reproduction.md measures how much).
+    The shoulder is the centre of eq. 27's elbow circle.
     """
     return _identify(path, "ls", tolerance_mm)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate import (
+    GraspPath3D,
     OnlineEstimator,
     SafetyLimits,
     SafetyMonitor,
@@ -138,3 +139,20 @@ def test_safety_monitor_refuses_a_model_without_a_shoulder():
         SafetyMonitor(estimate(path, "ht"))
     with pytest.raises(DummyarmError, match="low < high"):
         SafetyLimits(q1_range_rad=(1.0, 0.0))
+
+
+def test_fit3d_on_a_planar_lift_in_a_rotated_plane_finds_the_shoulder_in_that_plane():
+    # the issue: a planar lift in a plane turned 30 deg put the shoulder 20-89 mm off, no y interval
+    path, t = synthetic_path(PathSpec(lift_end_deg=35.0), seed=2)
+    a = np.deg2rad(30.0)
+    rot = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    xyz = np.column_stack((path.x_mm, np.zeros(len(path)), path.z_mm)) @ rot.T
+    axis = np.column_stack((np.cos(path.psi_rad), np.zeros(len(path)), np.sin(path.psi_rad))) @ rot.T
+    r = estimate_fit_3d(GraspPath3D(path.t_s, xyz, axis))
+    shoulder = np.array([t.shoulder_x_mm, 0.0, t.shoulder_z_mm]) @ rot.T
+    got = np.array([r.shoulder_x_mm, r.shoulder_y_mm, r.shoulder_z_mm])
+    assert np.linalg.norm(got - shoulder) < 3.0  # measured 0.7 mm, in the lift's own plane
+    assert abs(r.l1_mm - t.l1_mm) < 3.0 and r.l2_determined
+    # off the plane nothing is known: x and y (the plane's normal mixes them) are unbounded
+    assert r.shoulder_y_ci95_mm == (-np.inf, np.inf) and r.shoulder_x_ci95_mm == (-np.inf, np.inf)
+    assert not r.shoulder_determined and not r.l1_determined

@@ -200,3 +200,19 @@ def test_nan_and_empty_rows_are_dropped_and_counted_and_gaps_reported(path_rows,
     assert obj["n_samples"] == 300 - 40 - 3
     assert any("3 row(s)" in w and "dropped" in w for w in obj["warnings"])
     assert any("1 gap(s)" in w and "t = 1.98 s (0.41 s)" in w for w in obj["warnings"])
+
+
+def test_methods_that_disagree_beyond_their_tolerances_say_so():
+    import dataclasses
+
+    from dummyarm.estimate import estimate
+    from dummyarm.estimate.cli import with_disagreements
+
+    path, _ = synthetic_path(PathSpec(lift_end_deg=40.0), seed=3)
+    fit = dataclasses.replace(estimate(path, "fit"), l1_determined=True)  # the logic, not the flag
+    wrong = dataclasses.replace(fit, method="ht", l1_mm=fit.l1_mm + 25.0)
+    a, b = with_disagreements([fit, wrong])
+    assert any("l1 disagrees with ht by 25.0 mm" in w for w in a.warnings)
+    assert any("l1 disagrees with fit by 25.0 mm" in w for w in b.warnings)
+    close = dataclasses.replace(fit, method="ht", l1_mm=fit.l1_mm + 15.0)  # within 10 + 10 mm
+    assert with_disagreements([fit, close])[0].warnings == fit.warnings

@@ -251,7 +251,7 @@ def estimate_ht(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> 
     and resampled by length (`elbow_arc`), its normals come from symmetric chords, Algorithm 1's
     winner is refined by eq. 13 voted without normals with each vote spread in r
     (`circle.hough_circle_kernel`), and the shoulder is the winning circle's centre. The plain
-    Algorithm 1 is kept in tests/estimate/reference_ht.py. Flags and intervals: `flags`.
+    Algorithm 1 is kept in tests/support/reference_ht.py. Flags and intervals: `flags`.
     """
     return _identify(path, "ht", tolerance_mm)
 

@@ -20,9 +20,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dummyarm import params as hw
-from dummyarm import sagittal
 from dummyarm.estimate.path import GraspPath
 from dummyarm.estimate.result import Truth
+from dummyarm.timeline import sagittal
 
 CACHE_DIR = Path(__file__).resolve().parents[3] / "build" / "twin_paths"
 _SOURCES = ("mjcf.py", "controller.py", "sim.py", "motion.py", "lbr.py")

@@ -42,11 +42,13 @@ def decide(
     if bound <= tolerance_mm:
         return Flag(
             True,
-            f"{name} determined: {margin:g} x 95 % half-width {halfwidth_mm:.1f} mm <= {tolerance_mm:g} mm",
+            f"{name} determined: {margin:g} x 95 % half-width {halfwidth_mm:.1f} mm = {bound:.1f} "
+            f"<= {tolerance_mm:g} mm",
         )
     return Flag(
         False,
-        f"{name} not determined: {margin:g} x 95 % half-width {halfwidth_mm:.1f} mm > {tolerance_mm:g} mm",
+        f"{name} not determined: {margin:g} x 95 % half-width {halfwidth_mm:.1f} mm = {bound:.1f} "
+        f"> {tolerance_mm:g} mm",
     )
 
 

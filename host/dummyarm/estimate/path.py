@@ -156,6 +156,7 @@ def _read_columns(path: Path, columns: tuple[str, ...]) -> tuple[dict[str, np.nd
 
     chunks: dict[str, list[np.ndarray]] = {c: [] for c in columns}
     dropped = 0
+    reader = batch = cols = None
     try:
         reader = pacsv.open_csv(
             path,
@@ -177,6 +178,8 @@ def _read_columns(path: Path, columns: tuple[str, ...]) -> tuple[dict[str, np.nd
     except OSError as e:
         raise DummyarmError(f"cannot read {path}: {e}") from None
     data = {c: (np.concatenate(v) if v else np.zeros(0)) for c, v in chunks.items()}
+    del reader, batch, cols, chunks
+    pa.default_memory_pool().release_unused()  # the blocks' buffers, back to the system now
     return data, dropped + bad_rows
 
 

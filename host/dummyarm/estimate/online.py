@@ -187,6 +187,8 @@ class OnlineEstimator:
         self._linear = bool(np.all(hw < LINEAR_HALFWIDTH_MM)) and not model.at_bound and plausible
         self._at_bound = model.at_bound
         self._rejected = 0
+        if not self._linear:  # l_h1 still loose: look again after 25 % more samples, not 100 %
+            self._next_seed = int(np.ceil(1.25 * self._n))
         if model.at_bound and model.theta[0] < 2.0:
             # the elbow has not lifted (l_h1 -> 0 fits a resting elbow): re-solve once the lift begins
             self._next_seed = np.iinfo(np.int64).max

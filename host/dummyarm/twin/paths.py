@@ -45,7 +45,7 @@ class TwinPathSpec:
     def key(self) -> str:
         fields = {k: v for k, v in asdict(self).items() if v is not None}  # new options keep old keys
         h = hashlib.sha256(json.dumps(fields, sort_keys=True).encode())
-        h.update(Path(hw.DEFAULT_PATH).read_bytes())
+        h.update(Path(hw.load().source).read_bytes())
         for name in _SOURCES:
             h.update((Path(__file__).parent / name).read_bytes())
         return h.hexdigest()[:16]

@@ -1,9 +1,12 @@
 """Online estimation, the 3D variant, observability, the Table 1 metrics and the safety monitor."""
 
+import itertools
+
 import numpy as np
 import pytest
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate import (
+    GraspPath3D,
     OnlineEstimator,
     SafetyLimits,
     SafetyMonitor,
@@ -14,35 +17,46 @@ from dummyarm.estimate import (
     table1_metrics,
     table1_row,
 )
+from dummyarm.estimate.circle import ls_circle
 from dummyarm.estimate.metrics import TABLE1_COLUMNS
 from dummyarm.estimate.observability import predicted_l1_halfwidth_mm
-from dummyarm.estimate.paper import estimate_ls
 from dummyarm.estimate.safety import ELBOW_IN_SURFACE, Q1_OUT_OF_RANGE, Q2_OUT_OF_RANGE
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path, synthetic_path_3d
 
 
-@pytest.mark.parametrize("method", ["ht", "ls", "fit"])
-def test_online_estimates_converge_to_the_batch_answer(method):
-    path, _ = synthetic_path(PathSpec(lift_end_deg=35.0), seed=11)
-    online = OnlineEstimator(method, every=50)
-    seen = []
+def test_online_updates_track_the_batch_fit_without_rerunning_it():
+    path, _ = synthetic_path(PathSpec(lift_end_deg=35.0, n_points=600), seed=11)
+    online = OnlineEstimator()
+    seeds = []
+    states = []
+    orig_seed = online._seed
+
+    def counting_seed():
+        seeds.append(len(online))
+        orig_seed()
+
+    online._seed = counting_seed
     for row in zip(path.t_s, path.x_mm, path.z_mm, path.psi_rad, strict=True):
-        r = online.update(*row)
-        if r is not None:
-            seen.append(r)
-    batch = estimate(path, method)
-    final = online.estimate()
-    assert final.l1_mm == pytest.approx(batch.l1_mm, abs=1e-6)
-    assert final.l2_mm == pytest.approx(batch.l2_mm, abs=1e-6)
-    assert final.shoulder_x_mm == pytest.approx(batch.shoulder_x_mm, abs=1e-6)
-    assert len(seen) >= 3  # it produced estimates along the way, not only at the end
-    # the incremental LS sums give the batch LS forearm at every sample, here at the last
-    assert online.grasp_radius_mm() == pytest.approx(estimate_ls(path).l2_mm, rel=1e-9)
+        states.append(online.update(*row))
+    # truly incremental: a batch solve only after the sample count grew by a quarter (O(N) in all)
+    assert all(b >= 1.25 * a for a, b in itertools.pairwise(seeds))
+    assert len(seeds) <= 8
+    final, batch = states[-1], estimate_fit(path)
+    # the recursive updates after the last batch solve land on the batch answer
+    assert final.l1_mm == pytest.approx(batch.l1_mm, abs=0.3)
+    assert final.l2_mm == pytest.approx(batch.l2_mm, abs=0.05)
+    assert final.shoulder_x_mm == pytest.approx(batch.shoulder_x_mm, abs=0.3)
+    assert final.l1_halfwidth_mm == pytest.approx(batch.diagnostics["l1_halfwidth_mm"], rel=0.25)
+    assert final.l1_determined == batch.l1_determined
+    assert np.isnan(states[5].l1_mm) and not states[5].l1_determined  # nothing before the turn
+    assert online.result().l1_mm == pytest.approx(batch.l1_mm, abs=1e-3)
+    # the incremental LS sums give the batch LS forearm
+    assert online.grasp_radius_mm() == pytest.approx(ls_circle(path.xz_mm).r_mm, rel=1e-9)
 
 
 def test_online_rejects_a_nan_sample():
     with pytest.raises(DummyarmError, match="NaN"):
-        OnlineEstimator("ls").update(0.0, float("nan"), 0.0, 0.0)
+        OnlineEstimator().update(0.0, float("nan"), 0.0, 0.0)
 
 
 def test_sphere_fit_recovers_an_arm_lifted_out_of_the_sagittal_plane():
@@ -52,6 +66,18 @@ def test_sphere_fit_recovers_an_arm_lifted_out_of_the_sagittal_plane():
     s = np.array([r.shoulder_x_mm, r.shoulder_y_mm, r.shoulder_z_mm])
     assert np.linalg.norm(s - shoulder) < 15
     assert r.l1_ci95_mm[0] <= 300 <= r.l1_ci95_mm[1]
+    assert r.shoulder_y_ci95_mm[0] <= shoulder[1] <= r.shoulder_y_ci95_mm[1]  # all intervals, y too
+
+
+def test_fit3d_on_a_planar_path_marks_the_out_of_plane_direction_undetermined():
+    # the issue: exactly coplanar points gave l1 = 5e7 mm +- 0.15 mm, "determined"
+    path, truth = synthetic_path(PathSpec(lift_end_deg=40.0), seed=4)
+    r = estimate(path, "fit3d")  # fit3d is in METHODS; a path in S is taken as 3D with y = 0
+    assert not r.l1_determined and not r.shoulder_determined
+    assert "planar" in r.reasons["l1"] and "planar" in r.reasons["shoulder"]
+    assert r.shoulder_y_ci95_mm == (-np.inf, np.inf)
+    assert abs(r.l1_mm - truth.l1_mm) < 10 and r.l2_determined
+    assert r.to_json()["shoulder_y_ci95_mm"] == [None, None]
 
 
 def test_predicted_interval_shrinks_with_lift_and_grows_with_noise():
@@ -113,3 +139,20 @@ def test_safety_monitor_refuses_a_model_without_a_shoulder():
         SafetyMonitor(estimate(path, "ht"))
     with pytest.raises(DummyarmError, match="low < high"):
         SafetyLimits(q1_range_rad=(1.0, 0.0))
+
+
+def test_fit3d_on_a_planar_lift_in_a_rotated_plane_finds_the_shoulder_in_that_plane():
+    # the issue: a planar lift in a plane turned 30 deg put the shoulder 20-89 mm off, no y interval
+    path, t = synthetic_path(PathSpec(lift_end_deg=35.0), seed=2)
+    a = np.deg2rad(30.0)
+    rot = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    xyz = np.column_stack((path.x_mm, np.zeros(len(path)), path.z_mm)) @ rot.T
+    axis = np.column_stack((np.cos(path.psi_rad), np.zeros(len(path)), np.sin(path.psi_rad))) @ rot.T
+    r = estimate_fit_3d(GraspPath3D(path.t_s, xyz, axis))
+    shoulder = np.array([t.shoulder_x_mm, 0.0, t.shoulder_z_mm]) @ rot.T
+    got = np.array([r.shoulder_x_mm, r.shoulder_y_mm, r.shoulder_z_mm])
+    assert np.linalg.norm(got - shoulder) < 3.0  # measured 0.7 mm, in the lift's own plane
+    assert abs(r.l1_mm - t.l1_mm) < 3.0 and r.l2_determined
+    # off the plane nothing is known: x and y (the plane's normal mixes them) are unbounded
+    assert r.shoulder_y_ci95_mm == (-np.inf, np.inf) and r.shoulder_x_ci95_mm == (-np.inf, np.inf)
+    assert not r.shoulder_determined and not r.l1_determined

@@ -1,0 +1,214 @@
+"""The trust table: every method on the twin family, beside the paper's Table 1.
+
+The family (`dummyarm.twin.paths.family_specs`: l_h1 270..330 x l_h2 180..200 mm x three robot
+stiffnesses, elbow rises of ~22, 36 and 44 deg) is made once by the twin's physics and cached
+under build/twin_paths/ (about 2 s a path the first time). Each clean path is perturbed as a bench
+would (`dummyarm.estimate.perturb`): measurement noise, lifts cut short at 5-20 deg, outliers, a
+lost stretch of samples, a slipping grasp, play in the grasp. Per method and quantity it prints
+the mean |error|, the share flagged determined, the false-determined rate (determined but off by
+more than the tolerance; target <= 1 %) and the 95 % intervals' coverage, then the disagreement
+between methods. Run: `python tests/bench/estimate_trust.py [--quick]`.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from collections.abc import Iterator
+
+import numpy as np
+from dummyarm.errors import DummyarmError
+from dummyarm.estimate import estimate
+from dummyarm.estimate.perturb import add_noise, add_outliers, backlash, drop_gap, slip, truncate_to_lift
+from dummyarm.twin.paths import family_specs, twin_path
+
+METHODS = ("ht", "ls", "fit")
+
+
+def paper_mean_abs_mm() -> dict[str, tuple[float, float, float]]:
+    """Table 1's mean |l_h1 error|, |l_h2 error| and shoulder error per method (6 experiments)."""
+    from dummyarm.reproduce.table import paper_rows
+
+    out = {}
+    for m in ("HT", "LS"):
+        rows = [r for r in paper_rows() if r["method"] == m]
+        out[m.lower()] = (
+            float(np.mean([abs(r["l_h1_est"] - r["l_h1"]) for r in rows])),
+            float(np.mean([abs(r["l_h2_est"] - r["l_h2"]) for r in rows])),
+            float(np.mean([r["mu_shoulder"] for r in rows])),
+        )
+    return out
+
+
+def cases(rng: np.random.Generator, path, truth) -> Iterator[tuple[str, object, object]]:
+    def noisy(p, t, mm=0.3, rad=0.002):
+        return add_noise(p, t, rng, mm, rad)
+
+    yield ("clean", *noisy(path, truth, 0.1, 0.001))
+    yield ("noise", *noisy(path, truth, 0.6, 0.004))
+    for lift in (5.0, 10.0, 15.0, 20.0):
+        yield (f"lift{lift:.0f}", *noisy(*truncate_to_lift(path, truth, lift)))
+    yield ("outliers", *noisy(*add_outliers(path, truth, rng, 0.03)))
+    yield ("gap", *noisy(*drop_gap(path, truth, 10.0, 60)))
+    yield ("slip", *noisy(*slip(path, truth, 0.5)))
+    yield ("backlash", *noisy(*backlash(path, truth, np.deg2rad(0.5))))
+
+
+def slip_family(quick: bool = False) -> Iterator[tuple[str, object, object]]:
+    """A 2 mm slip along the forearm during the lift: shown apart (docs/method.md, "Limits")."""
+    specs = family_specs()[:: 4 if quick else 1]
+    for i, spec in enumerate(specs):
+        path, truth = twin_path(spec)
+        p, t = add_noise(*slip(path, truth, 2.0), np.random.default_rng(1000 + i), 0.3, 0.002)
+        yield f"{spec.l1_mm:.0f}/{spec.l2_mm:.0f}/K{spec.stiffness_n_m:.0f}/slip2mm", p, t
+
+
+def family(quick: bool = False) -> Iterator[tuple[str, object, object]]:
+    specs = family_specs()
+    if quick:
+        specs = specs[::4]
+    for i, spec in enumerate(specs):
+        path, truth = twin_path(spec)
+        rng = np.random.default_rng(i)
+        for name, p, t in cases(rng, path, truth):
+            yield f"{spec.l1_mm:.0f}/{spec.l2_mm:.0f}/K{spec.stiffness_n_m:.0f}/{name}", p, t
+
+
+def _errors(r, t) -> tuple[float, float, float]:
+    return (
+        r.l1_mm - t.l1_mm,
+        r.l2_mm - t.l2_mm,
+        float(np.hypot(r.shoulder_x_mm - t.shoulder_x_mm, r.shoulder_z_mm - t.shoulder_z_mm)),
+    )
+
+
+def _covered(r, t) -> tuple[bool | None, bool | None, bool | None]:
+    def inside(ci, v):
+        return None if ci is None or not np.all(np.isfinite(ci)) else bool(ci[0] <= v <= ci[1])
+
+    sx, sz = inside(r.shoulder_x_ci95_mm, t.shoulder_x_mm), inside(r.shoulder_z_ci95_mm, t.shoulder_z_mm)
+    return inside(r.l1_ci95_mm, t.l1_mm), inside(r.l2_ci95_mm, t.l2_mm), None if sx is None else (sx and sz)
+
+
+def run(quick: bool = False, paths: Iterator | None = None, title: str = "") -> dict[str, dict[str, list]]:
+    rows: dict[str, list] = {m: [] for m in METHODS}
+    disagree = 0
+    n_paths = 0
+    for name, p, t in family(quick) if paths is None else paths:
+        n_paths += 1
+        got = {}
+        for m in METHODS:
+            try:
+                r = estimate(p, m)
+            except DummyarmError as e:
+                rows[m].append((name, None, str(e)))
+                continue
+            got[m] = r
+            rows[m].append((name, r, t))
+        det = [(m, r) for m, r in got.items() if r.l1_determined]
+        for i in range(len(det)):
+            for j in range(i + 1, len(det)):
+                if abs(det[i][1].l1_mm - det[j][1].l1_mm) > det[i][1].tolerance_mm + det[j][1].tolerance_mm:
+                    disagree += 1
+    print(f"\ntrust table{title}: {n_paths} twin paths, tolerance 10 mm (paper: 6 dummy experiments)")
+    print(
+        f"{'method':6} {'qty':8} {'mean|d| all':>11} {'mean|d| det':>11} {'determined':>10} "
+        f"{'false det':>9} {'coverage':>9} {'paper mean|d|':>13}"
+    )
+    for m in METHODS:
+        ok = [(r, t) for _, r, t in rows[m] if r is not None]
+        for k, qty in enumerate(("l1", "l2", "shoulder")):
+            flag = [getattr(r, f"{qty}_determined") for r, _ in ok]
+            err = np.array([abs(_errors(r, t)[k]) for r, t in ok])
+            det = np.array(flag)
+            fin = np.isfinite(err)
+            false = int(np.sum(det & fin & (err > 10.0)) + np.sum(det & ~fin))
+            cov = [c for c in (_covered(r, t)[k] for r, t in ok) if c is not None]
+            paper = paper_mean_abs_mm().get(m)
+            print(
+                f"{m:6} {qty:8} {np.nanmean(err):>11.1f} "
+                f"{np.nanmean(err[det]) if det.any() else np.nan:>11.1f} "
+                f"{det.mean():>10.1%} {false / max(det.sum(), 1):>9.2%} "
+                f"{(np.mean(cov) if cov else np.nan):>9.1%} {(f'{paper[k]:.1f}' if paper else '-'):>13}"
+            )
+        failed = sum(1 for _, r, _ in rows[m] if r is None)
+        if failed:
+            print(f"{m:6} {failed} path(s) refused with an error (no estimate)")
+    print(f"paths where two methods' determined l_h1 disagree beyond their tolerances: {disagree}")
+    return rows
+
+
+def calibration(rows) -> None:
+    """The margin each method would need for <= 1 % false determined, and what it leaves determined."""
+    print("\ncalibration: false-determined rate and share determined vs the half-width margin")
+    for m in METHODS:
+        ok = [(r, t) for _, r, t in rows[m] if r is not None]
+        for k, qty in enumerate(("l1", "l2", "shoulder")):
+            key = "shoulder_radius_mm" if qty == "shoulder" else f"{qty}_halfwidth_mm"
+            hw = np.array([r.diagnostics.get(key, np.inf) for r, _ in ok])
+            err = np.array([abs(_errors(r, t)[k]) for r, t in ok])
+            blocked = np.array(
+                [
+                    not getattr(r, f"{qty}_determined") and "x 95 %" not in r.reasons.get(qty, "")
+                    for r, _ in ok
+                ]
+            )
+            cells = []
+            for margin in (1.0, 1.5, 2.0, 2.5, 3.0):
+                det = (margin * hw <= 10.0) & ~blocked
+                bad = det & ~(err <= 10.0)
+                cells.append(f"{margin:.1f}: {bad.sum() / max(det.sum(), 1):5.1%}/{det.mean():5.1%}")
+            print(f"{m:6} {qty:8} " + "  ".join(cells))
+
+
+def coverage_by_case(rows) -> None:
+    print("\ncoverage of the 95 % intervals by case (l1 / l2 / shoulder x and z)")
+    for m in METHODS:
+        by: dict[str, list] = {}
+        for name, r, t in rows[m]:
+            if r is not None:
+                by.setdefault(name.split("/")[-1], []).append(_covered(r, t))
+        cells = []
+        for case, cs in by.items():
+            a = np.array([[np.nan if c is None else float(c) for c in row] for row in cs])
+            cells.append(f"{case} " + "/".join(f"{v:.0%}" for v in np.nanmean(a, axis=0)))
+        print(f"{m:4} " + "  ".join(cells))
+
+
+def targets(rows) -> None:
+    """The issue's accuracy targets on the subsets they name."""
+    print("\ntargets on twin paths (lifts >= 20 deg for HT, >= 25 deg for fit; clean and noise cases)")
+    for m, lift_min in (("ht", 20.0), ("fit", 25.0)):
+        sel = []
+        for name, r, t in rows[m]:
+            if r is None or name.split("/")[-1] not in ("clean", "noise"):
+                continue
+            if np.rad2deg(np.ptp(t.q1_rad)) >= lift_min:
+                sel.append(_errors(r, t))
+        e = np.abs(np.array(sel))
+        print(
+            f"{m:4} n={len(e):3d}  mean |dl1| {e[:, 0].mean():5.1f} mm  |dl2| {e[:, 1].mean():5.2f} mm  "
+            f"shoulder {e[:, 2].mean():5.1f} mm"
+        )
+
+
+def main() -> None:
+    warnings.simplefilter("ignore")
+    quick = "--quick" in sys.argv
+    rows = run(quick)
+    targets(rows)
+    calibration(rows)
+    coverage_by_case(rows)
+    run(paths=slip_family(quick), title=" with a 2 mm slip along the forearm (not in the rate above)")
+    if "--worst" in sys.argv:
+        for m in METHODS:
+            bad = [
+                (name, _errors(r, t)[0], r.diagnostics.get("l1_halfwidth_mm"))
+                for name, r, t in rows[m]
+                if r is not None and r.l1_determined and abs(r.l1_mm - t.l1_mm) > 10
+            ]
+            print(m, "false l1:", bad[:20])
+
+
+if __name__ == "__main__":
+    main()

@@ -27,7 +27,8 @@ from collections.abc import Callable
 
 import numpy as np
 from dummyarm.robot.fri import fri_pb2
-from dummyarm.robot.fri.client import FriPoseDecoder, FriStream
+from dummyarm.robot.fri.client import FriStream
+from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
 from dummyarm.robot.fri.messages import LBR_MONITORING_MESSAGE_ID, decode
 from dummyarm.robot.fri.responder import Replier, real_time_priority

@@ -12,7 +12,7 @@ from dummyarm.dummy.links.serial import SerialDummyLink
 from dummyarm.dummy.protocol import Sample, encode
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.can.frames import CanPoseDecoder
-from dummyarm.robot.fri.client import FriPoseDecoder
+from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
 

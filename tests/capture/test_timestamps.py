@@ -26,7 +26,8 @@ from dummyarm.dummy.emulator import DummyDevice, sine_sweep
 from dummyarm.dummy.links.serial import SerialDummyLink
 from dummyarm.dummy.protocol import Sample
 from dummyarm.robot.fri import fri_pb2
-from dummyarm.robot.fri.client import FriPoseDecoder, FriStream
+from dummyarm.robot.fri.client import FriStream
+from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
 from dummyarm.robot.fri.messages import LBR_MONITORING_MESSAGE_ID, FriRejected, decode
 

@@ -6,7 +6,7 @@ import socket
 import numpy as np
 import pytest
 from dummyarm.robot.fri import fri_pb2
-from dummyarm.robot.fri.client import FriPoseDecoder
+from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.fri.messages import (
     LBR_COMMAND_MESSAGE_ID,
     LBR_MONITORING_MESSAGE_ID,

@@ -23,7 +23,7 @@ def robot_decoder(config: dict[str, Any]) -> Callable[[bytes, int], RobotSample 
     """A fresh decoder for a meta.json robot config: (raw unit, t_host_ns) -> a pose or None."""
     kind = config.get("kind")
     if kind == "fri":
-        from dummyarm.robot.fri.client import FriPoseDecoder
+        from dummyarm.robot.fri.decoder import FriPoseDecoder
         from dummyarm.robot.kinematics import TcpTransform
 
         tcp = TcpTransform(tuple(config["tcp_offset_m"]), tuple(config["tcp_quaternion_wxyz"]))

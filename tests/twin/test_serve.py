@@ -8,10 +8,17 @@ import threading
 import time
 
 import numpy as np
+from dummyarm import params as hw
+from dummyarm.robot import kinematics
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.fri.messages import LBR_COMMAND_MESSAGE_ID, SessionState
-from dummyarm.twin.bench import BenchOptions
+from dummyarm.robot.lbr_application import SPEED_FRACTION
+from dummyarm.twin import lbr
+from dummyarm.twin.bench import BenchOptions, EmulatedBench
+from dummyarm.twin.hold import HoldApplication
+from dummyarm.twin.patient import ActivePatient
 from dummyarm.twin.serve import default_fri_local, serve
+from dummyarm.twin.sim import Twin
 
 
 class JointPositionClient:
@@ -94,3 +101,66 @@ def test_the_controller_takes_port_30200_on_a_host_of_its_own():
     assert default_fri_local(("127.0.0.1", 30200)) == ("127.0.0.2", 30200)  # loopback: another address
     assert default_fri_local(("127.0.0.2", 40000)) == ("127.0.0.1", 30200)
     assert default_fri_local(("192.0.2.2", 30200)) == ("0.0.0.0", 30200)  # a client elsewhere
+
+
+def _hold_session(offset_rad: np.ndarray, hold_s: float, patient: ActivePatient | None = None):
+    """One `--motion hold` session against a client commanding the interpolator's joints + offset."""
+    client = JointPositionClient()
+    client.offset_rad = offset_rad
+    thread = threading.Thread(target=client.run, daemon=True)
+    thread.start()
+    lines: list[str] = []
+    try:
+        serve(300.0, 200.0, BenchOptions(), client.address, lines.append, fri_local=("127.0.0.2", 0),
+              motion="hold", hold_s=hold_s, patient=patient)  # fmt: skip
+    finally:
+        client.stop.set()
+        thread.join(2)
+    active = [
+        q for q, s in zip(client.measured, client.states, strict=True) if s == SessionState.COMMANDING_ACTIVE
+    ]
+    return lines, np.array(active)
+
+
+def test_the_hold_moves_its_set_point_to_a_joint_command_no_faster_than_the_speed_limit():
+    """The shared hold application (`twin.hold`) on a paced bench, against a real FRI client."""
+    client = JointPositionClient()
+    client.offset_rad = np.array([0.2, 0, 0, 0, 0, 0, 0])  # a jump on A1
+    thread = threading.Thread(target=client.run, daemon=True)
+    thread.start()
+    twin = Twin(hw.load())
+    setpoints = []
+    try:
+        with EmulatedBench(twin, BenchOptions(), lockstep=False, fri_client=client.address,
+                           open_host_links=False, fri_local=("127.0.0.2", 0)) as bench:  # fmt: skip
+            app = HoldApplication(bench)
+
+            def each(t: Twin) -> None:
+                app.step(t)
+                bench.step(t)
+                setpoints.append(app.setpoint_q.copy())
+
+            while bench.fri.session_state != SessionState.MONITORING_READY and twin.time_s < 5.0:
+                twin.advance(0.1, each)
+            bench.fri.start_commanding()
+            twin.advance(1.5, each)
+            assert bench.fri.session_state == SessionState.COMMANDING_ACTIVE
+    finally:
+        client.stop.set()
+        thread.join(2)
+    a1 = np.array(setpoints)[:, 0] - app.hold_q[0]
+    limit_rad_s = SPEED_FRACTION * lbr.MAX_SPEED_RAD_S[0]
+    assert np.max(np.diff(a1)) <= limit_rad_s * twin.model.opt.timestep * (1 + 1e-9)
+    assert 0.9 * limit_rad_s < a1[-1] < 0.2  # about 1.4 s of commanding at the limit, still on the way
+    position, _ = twin.controller.grasp_pose(app.setpoint_q)
+    assert np.allclose(twin.hold.position_m, position)  # the spring's set point is FK(q)
+
+
+def test_a_hold_applies_the_active_patient_from_the_start_of_commanding():
+    # a helping arm flexes at the elbow and pushes the compliant grasp up; a passive one rests
+    lines, active = _hold_session(np.zeros(7), hold_s=3.0, patient=ActivePatient.parse("help:15"))
+    assert lines[-1] == "FRI session closed: held for 3 s"
+    rise_m = kinematics.tcp_pose(active[-1])[2, 3] - kinematics.tcp_pose(active[0])[2, 3]
+    assert rise_m > 0.05
+    _, passive = _hold_session(np.zeros(7), hold_s=1.0)
+    assert abs(kinematics.tcp_pose(passive[-1])[2, 3] - kinematics.tcp_pose(passive[0])[2, 3]) < 0.005

@@ -26,6 +26,9 @@ from dummyarm.robot.fri.messages import SessionState
 CLIENT = Path(__file__).resolve().parents[1] / "support" / "fri_connected_client.py"
 CONTROLLER, CLIENT_ADDR = "192.0.2.1", "192.0.2.2"
 LIFT_M = 0.2  # the client commands the joints that lift the TCP by this much: a ~20 N pull
+# the hold's set point follows the command at most this fast: 10x the paper's 2.5 %, so that the
+# 3 s session sees the pull (at 2.5 % the set point gets ~6 cm up, less than the forearm's weight)
+SPEED_FRACTION = "0.25"
 
 
 def _ip(*args: str) -> None:
@@ -67,7 +70,8 @@ def test_a_connected_client_in_another_namespace_runs_a_whole_session(namespaces
     serve = subprocess.run(
         ["ip", "netns", "exec", ctl, sys.executable, "-c", "from dummyarm.cli import main; main()",
          "twin", "serve", "--motion", "hold", "--hold-s", "3", "--fri-period-ms", "10",
-         "--fri-local", f"{CONTROLLER}:30200", "--fri-client", f"{CLIENT_ADDR}:30200"],
+         "--fri-local", f"{CONTROLLER}:30200", "--fri-client", f"{CLIENT_ADDR}:30200",
+         "--speed-fraction", SPEED_FRACTION],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert serve.returncode == 0, serve.stderr

@@ -12,8 +12,12 @@ holding at the shoulder too is what loads the grasp, so `dummyarm identify` stop
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from dummyarm.errors import DummyarmError
+
+if TYPE_CHECKING:
+    from dummyarm.twin.sim import Twin
 
 RAMP_S = 2.0
 KINDS = ("resist", "help")
@@ -44,6 +48,12 @@ class ActivePatient:
         share = min(t_since_lift_s / RAMP_S, 1.0)
         sign = -1.0 if self.kind == "resist" else 1.0
         return sign * share * self.torque_nm
+
+    def apply(self, twin: Twin, t_since_lift_s: float | None) -> None:
+        """Set the torque about the twin's dummy's shoulder and elbow flexion for this step."""
+        names = [j.name for j in twin.params.joints]
+        dofs = [int(twin.dummy_dof[names.index(n)]) for n in FLEXION]
+        twin.data.qfrc_applied[dofs] = self.flexion_torque_nm(t_since_lift_s)
 
     def describe(self) -> str:
         return f"{self.kind}:{self.torque_nm:g} Nm at the shoulder and the elbow"

@@ -12,12 +12,14 @@ the client's replies by their latency against the send period. It opens the sess
   command matches the interpolator). A client's joints minus the interpolator position it was
   sent are a joint overlay that shifts the impedance set point by J dq; an echoing client (like
   the vendor's default one) changes nothing. The session closes at the motion's end (IDLE).
-- `hold` (robot/sunrise's application, what `dummyarm identify` drives): the grasp is held in
-  Cartesian impedance and commanding starts at MONITORING_READY. The interpolator's joints are
-  the held pose's; the client's joint command is absolute and the spring's set point is its
-  pose (FK of the commanded joints). The hold ends when the client stops answering (quality POOR
-  aborts commanding), when the force at the grasp exceeds `grasp_force_limit_n`, after
-  `hold_s`, or on `stop`; then the session closes (IDLE).
+- `hold` (robot/sunrise's application, what `dummyarm identify` drives; `twin.hold`): the grasp
+  is held in Cartesian impedance and commanding starts at MONITORING_READY. The interpolator's
+  joints are the held pose's; the client's joint command is absolute and the spring's set point
+  moves to its pose (FK of the commanded joints) within the speed limit. The hold ends when the
+  client stops answering (quality POOR aborts commanding), when the force at the grasp exceeds
+  `grasp_force_limit_n`, after `hold_s`, or on `stop`; then the session closes (IDLE).
+
+An active patient acts from the line's start, or from the hold's first COMMANDING_ACTIVE cycle.
 """
 
 from __future__ import annotations
@@ -34,8 +36,8 @@ from dummyarm import params as hw
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
-from dummyarm.twin.controller import Setpoint
-from dummyarm.twin.patient import FLEXION, ActivePatient
+from dummyarm.twin.hold import HoldApplication
+from dummyarm.twin.patient import ActivePatient
 from dummyarm.twin.sim import SETTLE_S, Twin
 
 OVERLAY_DEADBAND_RAD = 1e-4  # a command this close to the measured joints is an echo, not a move
@@ -92,12 +94,13 @@ def serve(
         else:
             announce(f"robot: PiPER frames on {options.can_interface} {bench.can_channel_info}")
 
-        flexion = [int(twin.dummy_dof[[j.name for j in params.joints].index(n)]) for n in FLEXION]
+        app: list[HoldApplication] = []  # the hold's, once it starts
 
         def each(t: Twin) -> None:
-            if patient is not None:  # active from the motion's start (docs/identify.md)
-                t_lift = t.time_s - t.motion_start_s if t.path is not None else None
-                t.data.qfrc_applied[flexion] = patient.flexion_torque_nm(t_lift)
+            if app:
+                app[0].step(t)
+            elif patient is not None and t.path is not None:  # active from the line's start
+                patient.apply(t, t.time_s - t.motion_start_s)
             bench.step(t)
             if fri is not None:
                 _drive_session(bench, t, seen, motion)
@@ -110,7 +113,8 @@ def serve(
             _wait_ready(bench, stop)
             bench.resync_wall()
             if motion == "hold" and fri is not None:
-                reason = _hold(bench, twin, each, hold_s, grasp_force_limit_n)
+                app.append(HoldApplication(bench, twin.speed_fraction, grasp_force_limit_n, patient))
+                reason = _hold(app[0], each, hold_s)
             else:
                 twin.identify(each)
                 reason = "the motion ended"
@@ -161,38 +165,20 @@ def _wait_ready(bench: EmulatedBench, stop: threading.Event) -> None:
         waited += period
 
 
-def _hold(
-    bench: EmulatedBench,
-    twin: Twin,
-    each: Callable[[Twin], None],
-    hold_s: float | None,
-    force_limit_n: float,
-) -> str:
+def _hold(app: HoldApplication, each: Callable[[Twin], None], hold_s: float | None) -> str:
     """The Sunrise application's position hold with a joint overlay, until one of its ends."""
-    from dummyarm.robot.fri.emulator import COMMANDING
     from dummyarm.robot.fri.messages import SessionState
 
-    fri = bench.fri
+    fri, twin = app.bench.fri, app.twin
     if fri.session_state != SessionState.MONITORING_READY:
         return f"no FRI client brought the session to MONITORING_READY in {READY_WAIT_S:g} s"
-    bench.ipo_hold_rad = twin.robot_q  # the hold's joint set point, whose pose is twin.hold
-
-    def follow(q_cmd: np.ndarray) -> None:
-        position, rotation = twin.controller.grasp_pose(q_cmd)
-        twin.hold = Setpoint(twin.controller.clamp_to_workspace(position), rotation)
-
-    bench.on_fri_command = follow
     fri.start_commanding()
     end = None if hold_s is None else twin.time_s + hold_s
-    n = len(twin.robot_q)
     while end is None or twin.time_s < end:
         twin.advance(HOLD_CHUNK_S, each)
-        if fri.session_state not in COMMANDING:
-            return "commanding aborted (FRI connection quality POOR: the client stopped answering)"
-        tau_ext = twin.data.qfrc_constraint[:n] + twin.data.qfrc_applied[:n]
-        force_n = float(np.linalg.norm(twin.controller.grasp_force_n(tau_ext)[:3]))
-        if force_n > force_limit_n:
-            return f"force at the grasp {force_n:.1f} N above {force_limit_n:g} N"
+        reason = app.end_reason()
+        if reason is not None:
+            return reason
     return f"held for {hold_s:g} s"
 
 

@@ -17,6 +17,8 @@ from dummyarm.robot.stream import open_robot
 
 from tests.support.robot_helpers import Q0, valid_monitoring, wait_until
 
+RESTART_REPLY_TIMEOUT_S = 30.0  # as long as the stream itself waits for a reply process to start
+
 
 def drain(client, seconds):
     samples, deadline = [], time.monotonic() + seconds
@@ -214,6 +216,9 @@ def test_controller_address_filter_rejects_other_senders(udp_probe):
 def test_the_reply_process_is_restarted_if_it_dies(fri_client, udp_probe):
     fri_client._proc.kill()  # the child this test's stream started
     assert wait_until(lambda: fri_client.stats["responder_restarts"] == 1)
+    # The new process may still be starting (a Python interpreter, slow on a loaded machine); the
+    # client's socket is the stream's own, so the datagram waits in it until the process answers.
+    udp_probe.settimeout(RESTART_REPLY_TIMEOUT_S)
     udp_probe.sendto(valid_monitoring(seq=5), fri_client.address)
     reply = fri_pb2.FRICommandMessage.FromString(udp_probe.recvfrom(2048)[0])
     assert reply.header.reflectedSequenceCounter == 5

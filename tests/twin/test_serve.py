@@ -164,3 +164,34 @@ def test_a_hold_applies_the_active_patient_from_the_start_of_commanding():
     assert rise_m > 0.05
     _, passive = _hold_session(np.zeros(7), hold_s=1.0)
     assert abs(kinematics.tcp_pose(passive[-1])[2, 3] - kinematics.tcp_pose(passive[0])[2, 3]) < 0.005
+
+
+def test_the_dummy_keeps_sampling_while_the_controller_waits_for_a_client():
+    from dummyarm.dummy.links.serial import SerialDummyLink
+
+    nobody = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    nobody.bind(("127.0.0.1", 0))  # a client address where nobody answers
+    lines: list[str] = []
+    stop = threading.Event()
+    session = threading.Thread(
+        target=serve,
+        args=(300.0, 200.0, BenchOptions(), nobody.getsockname(), lines.append, stop),
+        kwargs={"fri_local": ("127.0.0.2", 0), "motion": "hold"},
+        daemon=True,
+    )
+    session.start()
+    try:
+        deadline = time.monotonic() + 30.0
+        while not lines and time.monotonic() < deadline:
+            time.sleep(0.01)
+        with SerialDummyLink(lines[0].removeprefix("dummy: ")) as link:
+            time.sleep(1.5)  # past the grasp's settling, into the wait for a client
+            before = link.stats["samples"]
+            time.sleep(1.0)
+            during = link.stats["samples"] - before
+    finally:
+        stop.set()
+        session.join(10)
+        nobody.close()
+    assert 80 <= during <= 120  # 100 Hz, on the wall clock
+    assert lines[-1] == "FRI session closed: stopped"

@@ -229,10 +229,6 @@ class EmulatedBench:
 
     # --- stepping ---------------------------------------------------------------------------------
 
-    def resync_wall(self) -> None:
-        """Paced mode: the simulation's present is now (after a pause such as waiting for a client)."""
-        self._wall_start = time.monotonic() - self.twin.time_s
-
     def robot_period_s(self) -> float:
         if self.options.robot_link == "fri":
             return self.options.fri_send_period_ms / 1000

@@ -41,7 +41,8 @@ from dummyarm.twin.patient import ActivePatient
 from dummyarm.twin.sim import SETTLE_S, Twin
 
 OVERLAY_DEADBAND_RAD = 1e-4  # a command this close to the measured joints is an echo, not a move
-READY_WAIT_S = 30.0  # wall time the controller waits for a client before moving anyway
+READY_WAIT_S = 30.0  # time the controller waits for a client before moving anyway
+READY_POLL_S = 0.01  # how often (simulated time, paced) the wait looks at the session's state
 MOTIONS = ("line", "hold")
 HOLD_CHUNK_S = 0.1  # the hold's end conditions are looked at this often (simulated time)
 
@@ -110,8 +111,7 @@ def serve(
         reason = "stopped"
         try:
             twin.advance(SETTLE_S, each)
-            _wait_ready(bench, stop)
-            bench.resync_wall()
+            _wait_ready(bench, each)
             if motion == "hold" and fri is not None:
                 app.append(HoldApplication(bench, twin.speed_fraction, grasp_force_limit_n, patient))
                 reason = _hold(app[0], each, hold_s)
@@ -149,20 +149,17 @@ def _real_time() -> Iterator[None]:
             os.sched_setscheduler(0, policy, param)
 
 
-def _wait_ready(bench: EmulatedBench, stop: threading.Event) -> None:
-    """Keep the session alive (paced) until the client has brought it to MONITORING_READY."""
+def _wait_ready(bench: EmulatedBench, each: Callable[[Twin], None]) -> None:
+    """Run on (paced, the robot holding where it stands) until the client has brought the session
+    to MONITORING_READY: the controller keeps sending and the dummy keeps sampling at its rate
+    meanwhile, as a real bench does while nobody has connected yet."""
     if bench.fri is None:
         return
     from dummyarm.robot.fri.messages import SessionState
 
-    waited = 0.0
-    while bench.fri.session_state != SessionState.MONITORING_READY and waited < READY_WAIT_S:
-        if stop.is_set():
-            raise _Stopped
-        bench.fri.step()
-        period = bench.options.fri_send_period_ms / 1000
-        stop.wait(period)
-        waited += period
+    end_s = bench.twin.time_s + READY_WAIT_S
+    while bench.fri.session_state != SessionState.MONITORING_READY and bench.twin.time_s < end_s:
+        bench.twin.advance(READY_POLL_S, each)
 
 
 def _hold(app: HoldApplication, each: Callable[[Twin], None], hold_s: float | None) -> str:

@@ -173,12 +173,9 @@ class EmulatedBench:
         self.fri.open_session()
         self.commanded_q: np.ndarray | None = None
         self.last_ipo_rad: np.ndarray | None = None
-        self.on_fri_command: Callable[[np.ndarray], None] | None = None
 
     def _on_fri_command(self, q: np.ndarray) -> None:
         self.commanded_q = np.asarray(q, float)
-        if self.on_fri_command is not None:
-            self.on_fri_command(self.commanded_q)
 
     def _open_can(self, open_host_links: bool) -> None:
         import can

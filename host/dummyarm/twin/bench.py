@@ -173,12 +173,9 @@ class EmulatedBench:
         self.fri.open_session()
         self.commanded_q: np.ndarray | None = None
         self.last_ipo_rad: np.ndarray | None = None
-        self.on_fri_command: Callable[[np.ndarray], None] | None = None
 
     def _on_fri_command(self, q: np.ndarray) -> None:
         self.commanded_q = np.asarray(q, float)
-        if self.on_fri_command is not None:
-            self.on_fri_command(self.commanded_q)
 
     def _open_can(self, open_host_links: bool) -> None:
         import can
@@ -228,10 +225,6 @@ class EmulatedBench:
         return PiperState.from_pose(pos, quat, self.encoders.measure(self.twin.robot_q)[:6])
 
     # --- stepping ---------------------------------------------------------------------------------
-
-    def resync_wall(self) -> None:
-        """Paced mode: the simulation's present is now (after a pause such as waiting for a client)."""
-        self._wall_start = time.monotonic() - self.twin.time_s
 
     def robot_period_s(self) -> float:
         if self.options.robot_link == "fri":

@@ -20,6 +20,7 @@ from dummyarm.estimate import (
 from dummyarm.estimate.circle import ls_circle
 from dummyarm.estimate.metrics import TABLE1_COLUMNS
 from dummyarm.estimate.observability import predicted_l1_halfwidth_mm
+from dummyarm.estimate.online import REJECTED_RESEED_GROWTH
 from dummyarm.estimate.safety import ELBOW_IN_SURFACE, Q1_OUT_OF_RANGE, Q2_OUT_OF_RANGE
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path, synthetic_path_3d
 
@@ -38,8 +39,9 @@ def test_online_updates_track_the_batch_fit_without_rerunning_it():
     online._seed = counting_seed
     for row in zip(path.t_s, path.x_mm, path.z_mm, path.psi_rad, strict=True):
         states.append(online.update(*row))
-    # truly incremental: a batch solve only after the sample count grew by a quarter (O(N) in all)
-    assert all(b >= 1.25 * a for a, b in itertools.pairwise(seeds))
+    # truly incremental: a batch solve only after the sample count grew by a quarter, or by 5 %
+    # once the samples stop fitting the last solve (the lift began): O(N) in all
+    assert all(b >= REJECTED_RESEED_GROWTH * a for a, b in itertools.pairwise(seeds))
     assert len(seeds) <= 8
     final, batch = states[-1], estimate_fit(path)
     # the recursive updates after the last batch solve land on the batch answer
@@ -52,6 +54,22 @@ def test_online_updates_track_the_batch_fit_without_rerunning_it():
     assert online.result().l1_mm == pytest.approx(batch.l1_mm, abs=1e-3)
     # the incremental LS sums give the batch LS forearm
     assert online.grasp_radius_mm() == pytest.approx(ls_circle(path.xz_mm).r_mm, rel=1e-9)
+
+
+@pytest.mark.parametrize(("n_points", "turn_fraction"), [(1500, 0.85), (2000, 0.9)])
+def test_online_follows_an_elbow_that_lifts_only_in_the_last_samples(n_points, turn_fraction):
+    # a slow lift (identify's): the humerus shows only in the last 10-15 % of the samples, after
+    # the last "grown by 25 %" re-solve; the misfits must bring a re-solve in time (paced by 25 %,
+    # the state stayed on the resting elbow's l_h1 of a few mm, once even flagged determined)
+    spec = PathSpec(n_points=n_points, turn_fraction=turn_fraction, lift_end_deg=25.0)
+    path, truth = synthetic_path(spec, seed=1)
+    online = OnlineEstimator()
+    for row in zip(path.t_s, path.x_mm, path.z_mm, path.psi_rad, strict=True):
+        state = online.update(*row)
+    batch = estimate_fit(path)
+    assert state.l1_mm == pytest.approx(batch.l1_mm, abs=5.0)
+    assert state.l1_halfwidth_mm == pytest.approx(batch.diagnostics["l1_halfwidth_mm"], rel=0.5)
+    assert not state.l1_determined or abs(state.l1_mm - truth.l1_mm) <= online.tolerance_mm
 
 
 def test_online_rejects_a_nan_sample():

@@ -14,11 +14,13 @@ How it stays cheap: a recursive Gauss-Newton update (recursive least squares on 
 model's residual, linearised at the current estimate: one 4x4 rank-one update per sample, a
 sample beyond 5 sigma skipped as an outlier) carries the estimate between batch re-solves, once
 the last solve determined every parameter to +-50 mm (before the lift it would diverge); the
-batch (`joint.fit_joint_model`) re-seeds it when the number of samples has doubled, or, when 20
-samples in a row do not fit the model (the lift began), once it has grown by 25 %; so the
-total work over N samples is O(N) and the mean per-sample cost is a few tens of microseconds
-(`tests/bench/estimate_online_bench.py`). LS's forearm circle is kept as eq. 24's running sums
-(`grasp_radius_mm`), exact at every sample.
+batch (`joint.fit_joint_model`) re-seeds it when the number of samples has doubled (by 25 %
+while l_h1 is loose), or, when 20 samples in a row do not fit the model (the lift began), once
+it has grown by 5 %: on a slow lift the humerus may show only in the last 10 % of the samples,
+and a re-solve paced by 25 % would come after the lift has ended. The re-solves' sample counts
+grow geometrically, so the total work over N samples is O(N) and the mean per-sample cost stays
+well below a millisecond (`tests/bench/estimate_online_bench.py`). LS's forearm circle is kept
+as eq. 24's running sums (`grasp_radius_mm`), exact at every sample.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ OUTLIER_SIGMAS = 5.0
 # seed would diverge: updates start once every parameter's half-width is below this.
 LINEAR_HALFWIDTH_MM = 50.0
 MAX_REJECTED = 20
+REJECTED_RESEED_GROWTH = 1.05  # a re-solve after MAX_REJECTED misfits waits for this growth
 
 
 class _RunningCircle:
@@ -203,8 +206,10 @@ class OnlineEstimator:
         if abs(r) > OUTLIER_SIGMAS * max(sigma, 0.05):
             self._rejected += 1
             if self._rejected > MAX_REJECTED:
-                # re-solve soon, but only after 25 % more samples: the solves' total stays O(N)
-                self._next_seed = min(self._next_seed, int(np.ceil(1.25 * self._seeded_at)))
+                # the path left the last solve's model (the elbow began to lift): that is new
+                # information, and on a slow lift all of it may come in the last 25 % of the
+                # samples, so re-solve once the count has grown by 5 %; still O(N) in all
+                self._next_seed = min(self._next_seed, int(np.ceil(REJECTED_RESEED_GROWTH * self._seeded_at)))
             return
         self._rejected = 0
         if not self._linear:  # the seed is kept until the next solve

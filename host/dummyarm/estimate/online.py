@@ -18,9 +18,10 @@ batch (`joint.fit_joint_model`) re-seeds it when the number of samples has doubl
 while l_h1 is loose), or, when 20 samples in a row do not fit the model (the lift began), once
 it has grown by 5 %: on a slow lift the humerus may show only in the last 10 % of the samples,
 and a re-solve paced by 25 % would come after the lift has ended. The re-solves' sample counts
-grow geometrically, so the total work over N samples is O(N) and the mean per-sample cost stays
-well below a millisecond (`tests/bench/estimate_online_bench.py`). LS's forearm circle is kept
-as eq. 24's running sums (`grasp_radius_mm`), exact at every sample.
+grow geometrically, so the total work over N samples is O(N): the median update takes tens of
+microseconds, the mean with the re-solves under a millisecond
+(`tests/bench/estimate_online_bench.py`). LS's forearm circle is kept as eq. 24's running sums
+(`grasp_radius_mm`), exact at every sample.
 """
 
 from __future__ import annotations

@@ -56,7 +56,10 @@ def test_identify_stops_once_determined_with_the_accuracy_and_less_than_the_whol
     assert abs(est["l1_mm"] - l1) <= 3.0 and abs(est["l2_mm"] - l2) <= 1.0, est
     assert stop["commanded_lift_deg"] < doc["full_line"]["lift_deg"]
     assert stop["time_s"] < doc["full_line"]["time_s"]
-    assert doc["peak_force_n"] <= 40.0
+    # the force limit holds in every phase: the brake and the lowering included
+    over = doc["force_excursions"]
+    assert max((e["peak_n"] for e in over), default=0.0) == pytest.approx(doc["peak_force_n"]) or not over
+    assert doc["peak_force_n"] <= 40.0, over
     _within_limits(doc, truth)
     assert "stopped: determined" in run.stdout and "lowered to rest" in run.stdout
 

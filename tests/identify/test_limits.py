@@ -75,3 +75,16 @@ def test_speed_watch_flags_a_joint_over_its_limit():
         fast = fast or watch.check(k * 0.01, q + 0.015 + (k - 30) * 0.01 * 0.1)
     assert fast is not None and "A1" in fast
     assert watch.peak_share > 1.5  # its share of the 2.5 % limit itself
+
+
+def test_force_watch_reports_every_excursion_with_its_phase_and_peak():
+    watch = limits.ForceWatch(40.0)
+    samples = [("lifting", 10.0), ("stopping", 63.4), ("stopping", 41.0), ("stopping", 20.0)]
+    samples += [("lowering", 15.0), ("lowering", 81.7), ("lowering", 39.0)]
+    overs = []
+    for k, (phase, force) in enumerate(samples):
+        watch.update(0.01 * k, phase, force)
+        overs.append(watch.over)
+    assert overs == [False, True, True, False, False, True, False]
+    got = [(e.phase, e.peak_n, round(e.t_end_s - e.t_start_s, 3)) for e in watch.excursions]
+    assert got == [("stopping", 63.4, 0.01), ("lowering", 81.7, 0.0)]

@@ -7,7 +7,7 @@ import pytest
 from dummyarm.errors import DummyarmError
 from dummyarm.identify import ik
 from dummyarm.identify import path as lift
-from dummyarm.identify.commander import LOWERING, REST, Commander
+from dummyarm.identify.commander import LOWERING, RAMP_S, REST, Commander
 from dummyarm.robot import kinematics
 from dummyarm.twin.motion import x_r_offset_m
 from scipy.spatial.transform import Rotation
@@ -93,3 +93,25 @@ def test_the_line_end_is_a_stop(line):
     while not cmd.done:
         cmd.step(0.05)
     assert cmd.stopped.reason == "line_end" and cmd.s_max == pytest.approx(1.0, abs=1e-3)
+
+
+def test_a_held_lowering_brakes_to_rest_where_it_is_and_resumes_when_cleared(line):
+    cmd = Commander(line)
+    for _ in range(300):  # lift for 3 s
+        cmd.step(0.01)
+    cmd.stop("determined")
+    while cmd.phase != LOWERING or cmd.rate > -0.5 * cmd.rate_max:
+        cmd.step(0.01)  # brake, then lower at speed
+    cmd.held = True
+    s_held = cmd.s
+    for _ in range(300):
+        cmd.step(0.01)
+    assert cmd.rate == 0.0 and cmd.phase == LOWERING
+    assert s_held - cmd.s < 0.5 * cmd.rate_max * RAMP_S  # at most the braking ramp, then still
+    s_still = cmd.s
+    cmd.step(0.01)
+    assert cmd.s == s_still
+    cmd.held = False
+    while not cmd.done:
+        cmd.step(0.01)
+    assert cmd.s == 0.0 and cmd.stopped.reason == "determined"

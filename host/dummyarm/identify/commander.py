@@ -4,7 +4,8 @@ The command is the line's joint positions at path parameter s (`path.LiftPath`).
 up to the line's limit rate (every joint within 2.5 % of its maximum speed), with ramps of
 constant acceleration at either end, so the overlay never jumps. `stop(reason)` brakes to rest on
 the line and then lowers: s runs back to 0, the grasp pose the arm rested at, along the path it
-came. The line's end is a stop like any other.
+came. The line's end is a stop like any other. `held` (set by the loop while the grasp force is
+over its limit after a stop) brakes the lowering to rest where it is until it is cleared.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ class Commander:
         self.phase = LIFTING
         self.stopped: StopRecord | None = None
         self.s_max = 0.0  # the furthest point commanded
+        self.held = False  # lowering paused: the grasp force is over its limit
 
     def stop(self, reason: str, detail: str = "") -> None:
         """Brake and lower; the first stop decides the reason."""
@@ -70,6 +72,8 @@ class Commander:
             if self.rate <= 0.0:
                 self.rate = 0.0
                 self.phase = LOWERING
+        elif self.phase == LOWERING and self.held:
+            self._toward(0.0, dt_s)  # the same ramp as a stop: never a jerk into the arm
         elif self.phase == LOWERING:
             braking = self.rate**2 / (2.0 * self.accel)
             if self.s <= braking:

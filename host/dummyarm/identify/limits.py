@@ -12,6 +12,9 @@ Every robot sample is checked, in this order (the first that holds names the sto
 - speed: a measured joint faster than `speed_factor` times its 2.5 % limit (averaged over 0.1 s);
 - session: FRI leaving COMMANDING_ACTIVE, or its quality below GOOD;
 - determined: l_h1's 95 % half-width <= `target_mm` and both lengths determined.
+
+The force limit holds after a stop too: `ForceWatch` follows it in every phase, and while it is
+exceeded the loop holds the lowering (`Commander.held`); every excursion is reported.
 """
 
 from __future__ import annotations
@@ -106,6 +109,33 @@ def workspace_violation(
     if not (x_lo - m <= x <= x_hi + m and z_lo - m <= z <= z_hi + m):
         return f"grasp at x {x:.0f}, z {z:.0f} mm in S, outside the line's box by more than {m:g} mm"
     return None
+
+
+@dataclass
+class ForceExcursion:
+    """One stretch of samples with the grasp force over the limit."""
+
+    phase: str  # the commander's phase when it began
+    t_start_s: float
+    t_end_s: float
+    peak_n: float
+
+
+class ForceWatch:
+    """The grasp force against its limit in every phase; `over` while it is exceeded."""
+
+    def __init__(self, limit_n: float) -> None:
+        self.limit_n = limit_n
+        self.excursions: list[ForceExcursion] = []
+        self.over = False
+
+    def update(self, t_s: float, phase: str, force_n: float) -> None:
+        was, self.over = self.over, force_n > self.limit_n
+        if self.over and not was:
+            self.excursions.append(ForceExcursion(phase, t_s, t_s, force_n))
+        elif self.over:
+            last = self.excursions[-1]
+            last.t_end_s, last.peak_n = t_s, max(last.peak_n, force_n)
 
 
 class SpeedWatch:

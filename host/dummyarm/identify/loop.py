@@ -104,6 +104,7 @@ class _Loop:
         self.psi0: float | None = None
         self.psi_at_stop: float | None = None
         self.peak_force_n = 0.0
+        self.force_watch = limits.ForceWatch(cfg.rules.max_force_n)
         self.force_at_stop_n: float | None = None
         self.lowered = False
         self.t_stop_ns: int | None = None
@@ -158,6 +159,8 @@ class _Loop:
             else 0.0
         )
         self.peak_force_n = max(self.peak_force_n, force)
+        self.force_watch.update(t_s, cmd.phase, force)
+        cmd.held = cmd.phase != LIFTING and self.force_watch.over
         if cmd.phase == LIFTING:
             new = self.fit.update(t_s, x, z, psi)
             if new is not None:

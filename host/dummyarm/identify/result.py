@@ -62,6 +62,7 @@ class Outcome:
             "lowering_time_s": lowering_s,
             "problem": problem,
             "peak_force_n": loop.peak_force_n,
+            "force_excursions": [dataclasses.asdict(e) for e in loop.force_watch.excursions],
             "peak_joint_speed_share": None if loop.speed is None else loop.speed.peak_share,
             "speed_fraction": cfg.speed_fraction,
             "sagittal": None if path is None else path.frame.to_json(),
@@ -97,6 +98,12 @@ class Outcome:
                 f"l_h1 {_num(est['l1_mm'])} mm [{_num(ci1[0])}, {_num(ci1[1])}], "
                 f"l_h2 {_num(est['l2_mm'])} mm [{_num(ci2[0])}, {_num(ci2[1])}] (95 %); "
                 f"{'determined' if d['determined'] else 'NOT determined'}"
+            )
+        for e in d["force_excursions"]:
+            lines.append(
+                f"force over the {d['rules']['max_force_n']:g} N limit while {e['phase']}: "
+                f"{e['peak_n']:.1f} N at {e['t_start_s']:.2f} s for {e['t_end_s'] - e['t_start_s']:.2f} s"
+                + ("" if e["phase"] == "lifting" else " (lowering held until it fell)")
             )
         lines.append(
             "lowered to rest"

@@ -86,5 +86,5 @@ def test_force_watch_reports_every_excursion_with_its_phase_and_peak():
         watch.update(0.01 * k, phase, force)
         overs.append(watch.over)
     assert overs == [False, True, True, False, False, True, False]
-    got = [(e.phase, e.peak_n, round(e.t_end_s - e.t_start_s, 3)) for e in watch.excursions]
-    assert got == [("stopping", 63.4, 0.01), ("lowering", 81.7, 0.0)]
+    got = [(e.phase, e.peak_n, e.samples, round(e.t_end_s - e.t_start_s, 3)) for e in watch.excursions]
+    assert got == [("stopping", 63.4, 2, 0.01), ("lowering", 81.7, 1, 0.0)]

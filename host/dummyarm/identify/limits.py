@@ -119,6 +119,7 @@ class ForceExcursion:
     t_start_s: float
     t_end_s: float
     peak_n: float
+    samples: int = 1
 
 
 class ForceWatch:
@@ -136,6 +137,7 @@ class ForceWatch:
         elif self.over:
             last = self.excursions[-1]
             last.t_end_s, last.peak_n = t_s, max(last.peak_n, force_n)
+            last.samples += 1
 
 
 class SpeedWatch:

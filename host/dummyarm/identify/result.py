@@ -102,8 +102,8 @@ class Outcome:
         for e in d["force_excursions"]:
             lines.append(
                 f"force over the {d['rules']['max_force_n']:g} N limit while {e['phase']}: "
-                f"{e['peak_n']:.1f} N at {e['t_start_s']:.2f} s for {e['t_end_s'] - e['t_start_s']:.2f} s"
-                + ("" if e["phase"] == "lifting" else " (lowering held until it fell)")
+                f"{e['peak_n']:.1f} N at {e['t_start_s']:.2f} s, {e['samples']} sample(s)"
+                + ("" if e["phase"] == "lifting" else "; the lowering was held until it fell")
             )
         lines.append(
             "lowered to rest"

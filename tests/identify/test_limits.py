@@ -88,3 +88,9 @@ def test_force_watch_reports_every_excursion_with_its_phase_and_peak():
     assert overs == [False, True, True, False, False, True, False]
     got = [(e.phase, e.peak_n, e.samples, round(e.t_end_s - e.t_start_s, 3)) for e in watch.excursions]
     assert got == [("stopping", 63.4, 2, 0.01), ("lowering", 81.7, 1, 0.0)]
+
+
+def test_only_a_motion_against_the_force_pushes_into_it():
+    down = np.array([0.0, 0.0, -50.0])  # an arm pressing down on the grasp
+    assert not limits.pushes_into(down, np.array([0.0, 0.0, -1.0]))  # lowering yields to it
+    assert limits.pushes_into(down, np.array([0.1, 0.0, 1.0]))  # lifting presses into it

@@ -122,6 +122,11 @@ class ForceExcursion:
     samples: int = 1
 
 
+def pushes_into(force_n: np.ndarray, motion: np.ndarray) -> bool:
+    """Whether moving the grasp along `motion` goes against `force_n`, the force the arm exerts on it."""
+    return float(np.dot(force_n, motion)) < 0.0
+
+
 class ForceWatch:
     """The grasp force against its limit in every phase; `over` while it is exceeded."""
 

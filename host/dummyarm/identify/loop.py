@@ -30,7 +30,7 @@ from dummyarm.identify.path import LiftPath, plan
 from dummyarm.identify.result import Outcome
 from dummyarm.robot import lbr_application
 from dummyarm.robot.fri import fri_pb2
-from dummyarm.robot.fri.messages import Quality, SessionState
+from dummyarm.robot.fri.messages import Quality, SessionState, quality_name, state_name
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
@@ -153,14 +153,19 @@ class _Loop:
         if self.psi0 is None:
             self.psi0 = psi
         tau = np.array(msg.monitorData.externalTorque.value, float)
-        force = (
-            float(np.linalg.norm(limits.grasp_force_n(sample.joints_rad, tau, self.cfg.tcp)))
-            if tau.shape == (7,)
-            else 0.0
+        force_vec = (
+            limits.grasp_force_n(sample.joints_rad, tau, self.cfg.tcp) if tau.shape == (7,) else np.zeros(3)
         )
+        force = float(np.linalg.norm(force_vec))
         self.peak_force_n = max(self.peak_force_n, force)
         self.force_watch.update(t_s, cmd.phase, force)
-        cmd.held = cmd.phase != LIFTING and self.force_watch.over
+        # lowering into the force would press harder: hold; lowering with it (an arm pushing down)
+        # relieves it: go on
+        cmd.held = (
+            cmd.phase != LIFTING
+            and self.force_watch.over
+            and limits.pushes_into(force_vec, -_line_tangent(self.path, cmd.s))
+        )
         if cmd.phase == LIFTING:
             new = self.fit.update(t_s, x, z, psi)
             if new is not None:
@@ -190,9 +195,9 @@ class _Loop:
 
     def _session_lost(self) -> str | None:
         if self.state != SessionState.COMMANDING_ACTIVE:
-            return f"the FRI session left COMMANDING_ACTIVE (now {SessionState(self.state).name})"
+            return f"the FRI session left COMMANDING_ACTIVE (now {state_name(self.state)})"
         if self.quality < Quality.GOOD:
-            return f"FRI connection quality fell to {Quality(self.quality).name}"
+            return f"FRI connection quality fell to {quality_name(self.quality)}"
         return None
 
     def _check(
@@ -232,6 +237,12 @@ class _Loop:
             "l2_mm": None if snap is None else snap.l2_mm,
             "force_n": force_n,
         }
+
+
+def _line_tangent(path: LiftPath, s: float) -> np.ndarray:
+    """The grasp's direction of travel along the line at s, lifting (base frame, unnormalised)."""
+    k = min(int(min(max(s, 0.0), 1.0) * (len(path.s) - 1)), len(path.s) - 2)
+    return path.tcp_m[k + 1] - path.tcp_m[k]
 
 
 class _SessionLost(DummyarmError):

@@ -120,6 +120,7 @@ class ForceExcursion:
     t_end_s: float
     peak_n: float
     samples: int = 1
+    held: bool = False  # the lowering was held for it (it would have pressed into the force)
 
 
 def pushes_into(force_n: np.ndarray, motion: np.ndarray) -> bool:

@@ -166,6 +166,8 @@ class _Loop:
             and self.force_watch.over
             and limits.pushes_into(force_vec, -_line_tangent(self.path, cmd.s))
         )
+        if cmd.held:
+            self.force_watch.excursions[-1].held = True
         if cmd.phase == LIFTING:
             new = self.fit.update(t_s, x, z, psi)
             if new is not None:

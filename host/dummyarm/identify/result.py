@@ -103,7 +103,13 @@ class Outcome:
             lines.append(
                 f"force over the {d['rules']['max_force_n']:g} N limit while {e['phase']}: "
                 f"{e['peak_n']:.1f} N at {e['t_start_s']:.2f} s, {e['samples']} sample(s)"
-                + ("" if e["phase"] == "lifting" else "; the lowering was held until it fell")
+                + (
+                    "; the lowering was held until it fell"
+                    if e["held"]
+                    else ""
+                    if e["phase"] == "lifting"
+                    else "; not held: the lowering moved with the force, not into it"
+                )
             )
         lines.append(
             "lowered to rest"

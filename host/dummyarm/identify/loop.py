@@ -51,8 +51,6 @@ class IdentifyConfig:
     wait_s: float = 60.0  # how long to wait for the robot application to start commanding
     silence_s: float = 2.0  # no robot sample for this long while commanding: the link is lost
     on_processed: Callable[[int], None] | None = None  # the twin's lock-step: sequenceCounter handled
-    fit_period_s: float = 0.1  # robot time between full fits, at least
-    fit_share: float = 0.25  # of the robot's time full fits may take (inf: the twin's lock-step waits)
     on_status: Callable[[dict[str, Any]], None] | None = None
     view_mode: str | None = None  # None, "spawn" or "serve": a live rerun viewer
     view_rrd: bool = True  # write identify.rrd
@@ -92,7 +90,7 @@ class _Loop:
         self.robot, self.cfg, self.rules = robot, cfg, cfg.rules
         self.path: LiftPath | None = None
         self.commander: Commander | None = None
-        self.fit = OnlineFit(cfg.fit_period_s, cfg.fit_share)
+        self.fit = OnlineFit()
         self.snapshot: Snapshot | None = None
         self.estimate: EstimateResult | None = None  # the batch fit at the stop
         self.speed: limits.SpeedWatch | None = None

@@ -1,28 +1,19 @@
-"""The online estimator as the stop rule reads it: fed every sample, a `Snapshot` whenever one is due.
+"""The online estimator as the stop rule reads it: fed every sample, a `Snapshot` at each.
 
-`dummyarm.estimate.online.OnlineEstimator` is fed every sample. A full joint fit is costly and
-its cost grows with the path, so a fresh one is taken no more often than keeps its share of the
-robot's time below `MAX_SHARE` (and at least `MIN_PERIOD_S` apart): on the bench the loop then
-keeps up with the robot. The twin's lock-step waits for the loop, so there a fit is taken every
-`min_period_s` whatever it costs. An
-estimator whose `update()` already returns a cheap state every sample (it has `result()`) is
-read every sample. Either way the elbow and the arm's joint angles at the latest sample follow
-from the lengths and the shoulder by eqs. 29-30.
+`dummyarm.estimate.online.OnlineEstimator` returns a cheap state every sample (its batch fit is
+re-solved only as the path grows or stops fitting), so the stop rule reads it every sample. The
+elbow and the arm's joint angles at the latest sample follow from the lengths and the shoulder by
+eqs. 29-30.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
-import time
 from dataclasses import dataclass
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.online import OnlineEstimator
 from dummyarm.estimate.result import EstimateResult
-
-MAX_SHARE = 0.25  # of the robot's time that full fits may take
-MIN_PERIOD_S = 0.1  # robot time between full fits, at least
 
 
 @dataclass(frozen=True)
@@ -43,62 +34,29 @@ class Snapshot:
     grasp_xz_mm: tuple[float, float]
 
 
-def _ci_half(ci: tuple[float, float] | None) -> float:
-    return math.inf if ci is None else (ci[1] - ci[0]) / 2.0
-
-
 class OnlineFit:
-    """Feed with `update(t, x, z, psi)`; it returns a Snapshot when a fresh estimate is in, else None."""
+    """Feed with `update(t, x, z, psi)`; it returns a Snapshot once the estimator has lengths."""
 
-    def __init__(self, min_period_s: float = MIN_PERIOD_S, max_share: float = MAX_SHARE) -> None:
-        self.min_period_s, self.max_share = min_period_s, max_share
+    def __init__(self) -> None:
         self.estimator = OnlineEstimator()
-        self.cheap = hasattr(self.estimator, "result")  # a state every sample, the batch fit on demand
-        if not self.cheap:
-            self.estimator.every = 1 << 62  # update() only collects; estimate() when due
         self._first: tuple[float, float, float] | None = None
-        self._next_fit_s = 0.0
-        self.result: EstimateResult | None = None  # the last full fit
 
     def update(self, t_s: float, x_mm: float, z_mm: float, psi_rad: float) -> Snapshot | None:
         if self._first is None:
             self._first = (x_mm, z_mm, psi_rad)
         state = self.estimator.update(t_s, x_mm, z_mm, psi_rad)
-        if self.cheap:
-            if state is None or not math.isfinite(state.l1_mm):
-                return None
-            return self._snapshot(
-                t_s,
-                (x_mm, z_mm, psi_rad),
-                state.l1_mm,
-                state.l1_halfwidth_mm,
-                state.l2_mm,
-                state.l2_halfwidth_mm,
-                state.shoulder_x_mm,
-                state.shoulder_z_mm,
-                bool(state.l1_determined),
-            )
-        if t_s < self._next_fit_s:
+        if state is None or not math.isfinite(state.l1_mm):
             return None
-        wall = time.perf_counter()
-        try:
-            res = self.estimator.estimate()
-        except DummyarmError:
-            return None  # not enough arc yet
-        finally:
-            cost = time.perf_counter() - wall
-            self._next_fit_s = t_s + max(self.min_period_s, cost / self.max_share)
-        self.result = res
         return self._snapshot(
             t_s,
             (x_mm, z_mm, psi_rad),
-            res.l1_mm,
-            _ci_half(res.l1_ci95_mm),
-            res.l2_mm,
-            _ci_half(res.l2_ci95_mm),
-            res.shoulder_x_mm,
-            res.shoulder_z_mm,
-            res.l1_determined,
+            state.l1_mm,
+            state.l1_halfwidth_mm,
+            state.l2_mm,
+            state.l2_halfwidth_mm,
+            state.shoulder_x_mm,
+            state.shoulder_z_mm,
+            bool(state.l1_determined),
         )
 
     def _snapshot(
@@ -136,6 +94,7 @@ class OnlineFit:
 
     def final(self) -> EstimateResult | None:
         """The batch fit on every sample so far (None when the path is too short for any)."""
-        with contextlib.suppress(DummyarmError):
-            self.result = self.estimator.result() if self.cheap else self.estimator.estimate()
-        return self.result
+        try:
+            return self.estimator.result()
+        except DummyarmError:
+            return None

@@ -121,7 +121,6 @@ def run_twin(
             peak["q2"] = max(peak["q2"], q[3])
 
         icfg.on_processed = processed
-        icfg.fit_period_s, icfg.fit_share = 0.25, float("inf")  # the simulation waits for the fits
         icfg.capture = CaptureConfig(
             params=params,
             robot_config={"link": "fri", "tcp_m": list(icfg.tcp.offset_m), "twin": True, "commanding": True},

@@ -11,7 +11,9 @@ The cases run in turns, ROUNDS times CHUNK_S of simulated time each, timed in th
 time, and each row keeps its fastest round: on a shared machine, time spent waiting for a core or
 a round that another process slowed says nothing about our cost. (The wire row's devices and the
 FRI client's reply process run in other threads and processes, so its row is this thread's share.)
-The target (issue 14) is physics + controller at most 2x the bare physics, >= 25x real time.
+The target (issue 14) is physics + controller at most 2x the bare physics, >= 25x real time. The
+last lines give the controller's own cost per 1 ms cycle: physics + controller less the physics of
+the same motion, against the bare physics' step.
 """
 
 from __future__ import annotations
@@ -97,6 +99,11 @@ def main() -> None:
     for (name, _), wall in zip(cases, best, strict=True):
         print(f"{name:50s} {wall:8.3f} {CHUNK_S / wall:12.1f} {wall / base:12.2f}x")
     print(f"physics + controller against the physics of the same motion: {best[1] / same:.2f}x")
+    steps = CHUNK_S / twin.model.opt.timestep
+    own = best[1] - same
+    print(
+        f"the controller's own cost: {own / steps * 1e6:.1f} us per cycle, {own / base:.2f}x the bare physics"
+    )
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+from scipy.linalg import lapack
 
 from dummyarm.robot import lbr_application as app
 from dummyarm.twin import lbr
@@ -64,12 +65,18 @@ def robot_only_mjcf() -> str:
 
 @dataclass
 class Setpoint:
-    """The virtual equilibrium pose x_d and its first two derivatives (world frame)."""
+    """The virtual equilibrium pose x_d and its first two derivatives (world frame).
+
+    `conj_quat` is conj(quat(rotation)), filled by whoever knows it cheaply (the path, in the same
+    product as the pose) or else by the controller on first use: the pose error's rotation is then
+    one quaternion product per cycle.
+    """
 
     position_m: np.ndarray
     rotation: np.ndarray  # 3x3
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))  # v (m/s), omega (rad/s)
     acceleration: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    conj_quat: np.ndarray | None = None  # (w, x, y, z) of rotation^T
 
 
 class CartesianImpedance:
@@ -89,7 +96,10 @@ class CartesianImpedance:
     Lambda and so b, A, B are refreshed every MODEL_REFRESH_CYCLES (100 Hz), D and mu xd_d every
     SLOW_REFRESH_CYCLES (20 Hz), each exactly at that state. The feedback - the pose error with
     its saturated spring through this cycle's J, q, qd and the desired velocity - is new every
-    1 ms cycle.
+    1 ms cycle. The cycle is nine calls into MuJoCo and numpy on preallocated arrays: the gains
+    are kept as one transposed matrix, tau = (q, qd, -sat(K x_e), xd_d, 1) [-A^T; -B^T; J; D J; b^T],
+    so that mj_jacSite writes this cycle's J straight into it and the torque is one product, written
+    into the motors' controls.
     """
 
     def __init__(
@@ -104,6 +114,8 @@ class CartesianImpedance:
         _check_robot_first(model)
         self.site = model.site("grasp").id
         self._body = int(model.site_bodyid[self.site])
+        if not np.array_equal(model.site_quat[self.site], (1.0, 0.0, 0.0, 0.0)):
+            raise ValueError("the grasp site must have its body's orientation")
         self.k_diag = np.asarray(cfg.stiffness, float)
         self._spring_limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm, float)
         self._neg_spring_limit = -self._spring_limit
@@ -111,34 +123,42 @@ class CartesianImpedance:
         self._ws_max = tuple(float(v) for v in cfg.workspace_max_m)
         self.posture_rad = np.zeros(N_JOINTS) if posture_rad is None else np.asarray(posture_rad, float)
         nv, n = model.nv, N_JOINTS
-        # Work arrays, allocated once; the robot's columns are views (dofs 0..6).
-        self._jac = np.zeros((6, nv))
+        # The gains, one row per entry of z = (q, qd, -sat(K x_e), xd_d, 1); the spring's rows are
+        # J itself (all nv columns, as mj_jacSite writes them; the dummy's are zero, as the robot is
+        # its own tree), and the product uses the robot's columns.
+        self._gain_t = np.zeros((2 * n + 13, nv))
+        self._gain_r = self._gain_t[:, :n]
+        self._gain_a, self._gain_b = self._gain_t[:n, :n], self._gain_t[n : 2 * n, :n]
+        self._jac = self._gain_t[2 * n : 2 * n + 6]
+        self._jacp, self._jacr = self._jac[:3], self._jac[3:]
         self._j = self._jac[:, :n]
+        self._gain_c = self._gain_t[2 * n + 6 : 2 * n + 12, :n]
+        self._bias = self._gain_t[2 * n + 12, :n]
+        self._z = np.ones(2 * n + 13)
+        self._z_head = self._z[:-1]
+        self._tau = np.zeros(n)
+        self._ctrl = data.ctrl[:n]
         self._jminv = np.zeros((6, nv))  # rows of J M^-1 (M is symmetric)
         self._jminv_r = self._jminv[:, :n]
         self._jacdot = np.zeros((6, nv))
         self._lam_inv = np.zeros((6, 6))
+        self._lam_chol = np.zeros((6, 6))
         self._rne_plus = np.zeros(nv)
         self._rne_minus = np.zeros(nv)
         self._qvel = np.zeros(n)
-        # tau = b - G z with z = (q, qd, sat(K x_e), xd_d) and G = [A | B | J^T | -J^T D]
-        self._gain = np.zeros((n, 2 * n + 12))
-        self._gain_jt = self._gain[:, 2 * n : 2 * n + 6]
-        self._z = np.zeros(2 * n + 12)
-        self._z_spring = self._z[2 * n : 2 * n + 6]
-        self._z_velocity = self._z[2 * n + 6 :]
-        self._bias = np.zeros(n)
         self._damping = np.zeros((6, 6))
+        self._jt_d = np.zeros((n, 6))
+        self._jtdj = np.zeros((n, n))
+        self._proj_t = np.zeros((n, n))
         self._mu = np.zeros(6)
         self._eye = np.eye(n)
         self._h = np.zeros((6, n))
-        self._x_e = np.zeros(6)
+        self._minus_x_e = np.zeros(6)
+        self._x_e_p, self._x_e_r = self._minus_x_e[:3], self._minus_x_e[3:]
         self._kx = np.zeros(6)
-        self._rot = np.zeros(9)
-        self._rot33 = self._rot.reshape(3, 3)  # a view of the same memory
         self._quat = np.zeros(4)
         self._site_pos = data.site_xpos[self.site]  # views into the MjData: always current
-        self._site_mat = data.site_xmat[self.site].reshape(3, 3)
+        self._body_quat = data.xquat[self._body]
         self._q = data.qpos[:n]
         self._qd = data.qvel[:n]
         self._cycle = 0
@@ -160,52 +180,68 @@ class CartesianImpedance:
         """The robot's motor torques of eq. 12 (Nm) for the data's current state, less g(q).
 
         Gravity is the motors' gravcomp (MuJoCo's own g(q), added to these torques by mj_step2).
+        The result is the controller's own buffer, overwritten by the next call.
         """
+        return self._cycle_into(sp, self._tau)
+
+    def apply(self, sp: Setpoint) -> None:
+        """`torque(sp)` written straight into the robot's motors (the data's first N_JOINTS ctrl)."""
+        self._cycle_into(sp, self._ctrl)
+
+    def _cycle_into(self, sp: Setpoint, out: np.ndarray) -> np.ndarray:
         if self._cycle % MODEL_REFRESH_CYCLES == 0:
             self._refresh(sp, slow=self._cycle % SLOW_REFRESH_CYCLES == 0)
         self._cycle += 1
-        x_e = self._x_e
-        np.subtract(self._site_pos, sp.position_m, out=x_e[:3])
-        mujoco.mju_mulMatMatT(self._rot33, self._site_mat, sp.rotation)  # R Rd^T, world frame
-        mujoco.mju_mat2Quat(self._quat, self._rot)
-        mujoco.mju_quat2Vel(x_e[3:], self._quat, 1.0)
-        kx = np.multiply(self.k_diag, x_e, out=self._kx)
-        np.minimum(np.maximum(kx, self._neg_spring_limit, out=kx), self._spring_limit, out=self._z_spring)
-        # the stiff spring goes through this cycle's J; the rest through the refreshed gains
-        jac, gain, z = self._jac, self._gain, self._z
-        mujoco.mj_jacSite(self.model, self.data, jac[:3], jac[3:], self.site)
-        self._gain_jt[:] = self._j.T
-        z[:N_JOINTS] = self._q
-        z[N_JOINTS : 2 * N_JOINTS] = self._qd
-        self._z_velocity[:] = sp.velocity
-        return self._bias - gain @ z
+        conj = sp.conj_quat
+        if conj is None:
+            conj = sp.conj_quat = _conj_quat(sp.rotation)
+        kx = self._kx
+        # -x_e: x_d - x, and the rotation vector of R Rd^T (world frame) over a time step of -1
+        np.subtract(sp.position_m, self._site_pos, out=self._x_e_p)
+        mujoco.mju_mulQuat(self._quat, self._body_quat, conj)
+        mujoco.mju_quat2Vel(self._x_e_r, self._quat, -1.0)
+        np.multiply(self.k_diag, self._minus_x_e, out=kx)
+        np.minimum(np.maximum(kx, self._neg_spring_limit, out=kx), self._spring_limit, out=kx)
+        # the stiff spring goes through this cycle's J (written into the gains); the rest through
+        # the refreshed gains
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
+        np.concatenate((self._q, self._qd, kx, sp.velocity), out=self._z_head)
+        return np.dot(self._z, self._gain_r, out=out)
 
     def _refresh(self, sp: Setpoint, slow: bool) -> None:
         """The model terms of eq. 12 at the current state: J, M^-1, Lambda (eq. 7), D, mu (eq. 8)."""
-        m, d, cfg, n = self.model, self.data, self.config, N_JOINTS
+        m, d, cfg = self.model, self.data, self.config
         jac, jminv, lam_inv = self._jac, self._jminv, self._lam_inv
-        mujoco.mj_jacSite(m, d, jac[:3], jac[3:], self.site)
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site)
         mujoco.mj_solveM(m, d, jminv, jac)
         mujoco.mju_mulMatMatT(lam_inv, jminv, jac)
         j, jminv_r = self._j, self._jminv_r
-        lam = np.linalg.inv(lam_inv)
+        chol, _ = lapack.dpotrf(lam_inv, lower=1, clean=0)  # Lambda^-1 = L L^T
         if slow:
             self._damping = self.damping(lam_inv)
-        h = self._h = lam @ jminv_r  # J#^T
-        proj_t = self._eye - j.T @ h  # P^T, the dynamically consistent null-space projector
-        a = cfg.null_stiffness_nm_rad * proj_t
-        jt_d = j.T @ self._damping
-        gain = self._gain
-        gain[:, :n] = a
-        gain[:, n : 2 * n] = jt_d @ j + cfg.null_damping_nms_rad * proj_t
-        gain[:, 2 * n + 6 :] = -jt_d
+        h, _ = lapack.dpotrs(chol, jminv_r, lower=1)  # J#^T = Lambda J M^-1
+        self._h = h
+        proj_t = np.subtract(self._eye, np.matmul(j.T, h, out=self._proj_t), out=self._proj_t)  # P^T
+        # the transposed gains: -A^T = -k_n P, -B^T = -(J^T D J)^T - d_n P, (J^T D)^T
+        np.multiply(proj_t.T, -cfg.null_stiffness_nm_rad, out=self._gain_a)
+        jt_d = np.matmul(j.T, self._damping, out=self._jt_d)
+        np.multiply(proj_t.T, -cfg.null_damping_nms_rad, out=self._gain_b)
+        self._gain_b -= np.matmul(jt_d, j, out=self._jtdj).T
+        self._gain_c[:] = jt_d.T
         if slow:
             self._mu = np.zeros(6)
             if np.count_nonzero(sp.velocity):  # mu xd_d of eq. 8
-                qd_d = (lam @ sp.velocity) @ jminv
+                lam_v, _ = lapack.dpotrs(chol, sp.velocity, lower=1)
+                qd_d = lam_v @ jminv
                 mujoco.mj_jacDot(m, d, self._jacdot[:3], self._jacdot[3:], self._site_pos, self._body)
-                self._mu = lam @ (jminv_r @ self._coriolis_times(qd_d[:n]) - self._jacdot @ qd_d)
-        self._bias = a @ self.posture_rad + j.T @ (lam @ sp.acceleration + self._mu)
+                c_term = jminv_r @ self._coriolis_times(qd_d[:N_JOINTS]) - self._jacdot @ qd_d
+                self._mu, _ = lapack.dpotrs(chol, c_term, lower=1)
+        wrench = self._mu
+        if np.count_nonzero(sp.acceleration):
+            lam_a, _ = lapack.dpotrs(chol, sp.acceleration, lower=1)
+            wrench = lam_a + self._mu
+        # b = A q_0 + J^T (Lambda xdd_d + mu xd_d)
+        np.subtract(j.T @ wrench, self._gain_a.T @ self.posture_rad, out=self._bias)
 
     def _coriolis_times(self, v: np.ndarray) -> np.ndarray:
         """C(q, qd) v for the Christoffel-symbol C, by polarisation: (c(qd + v) - c(qd - v)) / 4.
@@ -275,3 +311,11 @@ def _check_robot_first(model: mujoco.MjModel) -> None:
     robot_root = model.body_rootid[model.dof_bodyid[0]]
     if np.any(model.body_rootid[model.dof_bodyid[N_JOINTS:]] == robot_root):
         raise ValueError("the LBR must be a kinematic tree of its own, separate from the dummy")
+
+
+def _conj_quat(rotation: np.ndarray) -> np.ndarray:
+    """conj(quat(R)) = quat(R^T), (w, x, y, z)."""
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation).ravel())
+    quat[1:] *= -1.0
+    return quat

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+import mujoco
 import numpy as np
 
 from dummyarm.errors import DummyarmError
@@ -48,16 +49,6 @@ def rot_y(angle_rad: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def _min_jerk(u: float) -> tuple[float, float, float]:
-    """s(u), ds/du, d2s/du2 of the minimum-jerk profile on u in [0, 1]."""
-    u = min(max(u, 0.0), 1.0)
-    return (
-        10 * u**3 - 15 * u**4 + 6 * u**5,
-        30 * u**2 - 60 * u**3 + 30 * u**4,
-        60 * u - 180 * u**2 + 120 * u**3,
-    )
-
-
 @dataclass(frozen=True)
 class IdentificationPath:
     """The commanded line P_xd from the grasp pose to x_R, with its time law."""
@@ -70,34 +61,61 @@ class IdentificationPath:
 
     @cached_property
     def _basis(self) -> np.ndarray:
-        """Rows giving (x_d, R_d, v, a) as one product with (1, s, cos, sin, ds/dt, d2s/dt2).
+        """Rows giving (x_d, R_d, v, a, conj q_d) as one product with
+        (1, s, cos, sin, ds/dt, d2s/dt2, cos/2, sin/2) of the turn s dpsi.
 
         R_d = rot_y(s dpsi) R_0 = Y0 R_0 + cos(s dpsi) Yc R_0 + sin(s dpsi) Ys R_0 is linear in
-        the cosine and sine, so one small product per 1 ms cycle replaces the per-field arithmetic.
+        the cosine and sine, and so is its quaternion's conjugate in those of the half angle,
+        conj(q_0) (cos, 0, -sin, 0): one small product per 1 ms cycle replaces the per-field
+        arithmetic (the controller's pose error takes the quaternion).
         """
         twist = np.concatenate([self.delta_m, [0.0, self.delta_psi_rad, 0.0]])
         r0 = self.start_rotation
         y0, yc = np.diag([0.0, 1.0, 0.0]), np.diag([1.0, 0.0, 1.0])
         ys = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
-        basis = np.zeros((6, 24))
+        conj_q0 = np.empty(4)
+        mujoco.mju_mat2Quat(conj_q0, np.ascontiguousarray(r0).ravel())
+        conj_q0[1:] *= -1.0
+        conj_q0_turned = np.empty(4)
+        mujoco.mju_mulQuat(conj_q0_turned, conj_q0, np.array([0.0, 0.0, -1.0, 0.0]))
+        basis = np.zeros((8, 28))
         basis[0, :12] = np.concatenate([self.start_m, (y0 @ r0).ravel()])
         basis[1, :3] = self.delta_m
         basis[2, 3:12] = (yc @ r0).ravel()
         basis[3, 3:12] = (ys @ r0).ravel()
         basis[4, 12:18] = twist
         basis[5, 18:24] = twist
+        basis[6, 24:] = conj_q0
+        basis[7, 24:] = conj_q0_turned
         return basis
 
     def setpoint(self, t_s: float) -> Setpoint:
         """The commanded pose at time t_s after the start (held at x_R afterwards)."""
-        s, ds, dds = _min_jerk(t_s / self.duration_s)
-        if not 0.0 <= t_s <= self.duration_s:
-            ds = dds = 0.0
+        return self.setpoints(np.array([t_s]))[0]
+
+    def setpoints(self, t_s: np.ndarray) -> list[Setpoint]:
+        """`setpoint` at each of the times t_s, in one product (a stretch of 1 ms cycles at once)."""
+        duration = self.duration_s
+        u = np.clip(t_s / duration, 0.0, 1.0)
+        s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))  # the minimum-jerk profile, Horner form
+        moving = (t_s >= 0.0) & (t_s <= duration)
+        rate = np.where(moving, 30.0 * u * u * (1.0 - u) * (1.0 - u) / duration, 0.0)
+        accel = np.where(moving, 60.0 * u * (1.0 + u * (-3.0 + 2.0 * u)) / duration**2, 0.0)
         angle = s * self.delta_psi_rad
-        rate, accel = ds / self.duration_s, dds / self.duration_s**2
-        row = np.array([1.0, s, math.cos(angle), math.sin(angle), rate, accel])
-        out = row @ self._basis
-        return Setpoint(out[:3], out[3:12].reshape(3, 3), out[12:18], out[18:24])
+        half = angle / 2
+        row_terms = [
+            np.ones_like(s),
+            s,
+            np.cos(angle),
+            np.sin(angle),
+            rate,
+            accel,
+            np.cos(half),
+            np.sin(half),
+        ]
+        rows = np.stack(row_terms, axis=1)
+        out = rows @ self._basis
+        return [Setpoint(o[:3], o[3:12].reshape(3, 3), o[12:18], o[18:24], o[24:]) for o in out]
 
 
 def plan(

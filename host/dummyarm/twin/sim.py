@@ -29,6 +29,7 @@ HOLD_MAX_S = 6.0  # after the line, the robot keeps pulling at x_R until the arm
 STALL_WINDOW_S = 1.0
 STALL_MM = 0.5
 RECORD_PERIOD_S = 0.01  # 100 Hz, as all the paper's streams
+PATH_CHUNK_CYCLES = 1000  # the path's set points are evaluated a second of cycles at a time
 # A robot posture with the tool pointing down over the dummy's side of the table; IK starts here.
 IK_SEED_RAD = np.array([-1.57, 0.9, 0.0, -1.3, 0.0, 0.9, -1.57])
 
@@ -78,6 +79,8 @@ class Twin:
         self.hold = Setpoint(np.zeros(3), np.eye(3))
         self.path: IdentificationPath | None = None
         self.motion_start_s = 0.0
+        self._chunk: list[Setpoint] = []  # the path's set points from cycle _chunk_start on
+        self._chunk_start = 0
         # FRI joint overlay: joint offsets (rad) a commanding client adds to the motion, or None
         self.joint_overlay: Callable[[float], np.ndarray | None] | None = None
         self.reset()
@@ -171,11 +174,23 @@ class Twin:
         mujoco.mj_jacSite(self.model, self.data, jp, jr, self.grasp_site)
         self.path = plan(pos, rot, np.vstack([jp, jr])[:, :N_ROBOT], speed_fraction=self.speed_fraction)
         self.motion_start_s = self.time_s
+        self._chunk = []
         return self.path
 
     def setpoint(self) -> Setpoint:
         """The commanded pose now: the path, else the hold pose; inside the workspace limit."""
-        sp = self.hold if self.path is None else self.path.setpoint(self.time_s - self.motion_start_s)
+        if self.path is None:
+            return self._in_workspace(self.hold)
+        dt = self.model.opt.timestep
+        i = round((self.time_s - self.motion_start_s) / dt) - self._chunk_start
+        if not 0 <= i < len(self._chunk):
+            self._chunk_start += i
+            times = (self._chunk_start + np.arange(PATH_CHUNK_CYCLES)) * dt
+            self._chunk = [self._in_workspace(sp) for sp in self.path.setpoints(times)]
+            i = 0
+        return self._chunk[i]
+
+    def _in_workspace(self, sp: Setpoint) -> Setpoint:
         clamped = self.controller.clamp_to_workspace(sp.position_m)
         if clamped is not sp.position_m:
             sp = Setpoint(clamped, sp.rotation)
@@ -202,7 +217,7 @@ class Twin:
                 mujoco.mju_quat2Mat(turn, quat)
                 position = self.controller.clamp_to_workspace(sp.position_m + dx[:3])
                 sp = Setpoint(position, turn.reshape(3, 3) @ sp.rotation, sp.velocity, sp.acceleration)
-        d.ctrl[:] = self.controller.torque(sp)
+        self.controller.apply(sp)
         self.last_setpoint = sp
         mujoco.mj_step2(m, d)
 

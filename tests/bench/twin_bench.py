@@ -2,8 +2,9 @@
 
 Rows, all timed in this process on the same scene (the dummy grasped, the identification line):
 - bare physics: mj_step of the scene with constant torques (the baseline the controller adds to);
-- physics of the same motion: mj_step replaying the controller's torques of the next row on a
-  second twin (the identical trajectory, state for state: the physics the controller drives);
+- physics of the same motion: mj_step replaying, on another twin, the torques a third twin's
+  controller gave in the same round, untimed (MuJoCo is deterministic: the trajectory of the
+  controller's row, state for state - the physics the controller drives);
 - physics + controller: the twin's step (eq. 12 from the robot's model every 1 ms);
 - bench over the wire: the same plus the emulated dummy on a pty and FRI over UDP in lock-step,
   read by the host's own links (as `dummyarm twin run` does, without the capture's writer).
@@ -43,24 +44,24 @@ def _bare(twin: Twin) -> Callable[[], float]:
     return run
 
 
-def _twin(twin: Twin, each=None, torques: list[np.ndarray] | None = None) -> Callable[[], float]:
+def _twin(twin: Twin, each: Callable[[Twin], None] | None = None) -> Callable[[], float]:
     twin.start_motion()
-
-    def record(t: Twin) -> None:
-        torques.append(t.data.ctrl.copy())
 
     def run() -> float:
         t0 = time.thread_time()
-        twin.advance(CHUNK_S, each if torques is None else record)
+        twin.advance(CHUNK_S, each)
         return time.thread_time() - t0
 
     return run
 
 
-def _replay(twin: Twin, torques: list[np.ndarray]) -> Callable[[], float]:
+def _replay(twin: Twin, recorder: Twin) -> Callable[[], float]:
     twin.start_motion()
+    torques: list[np.ndarray] = []
+    record = _twin(recorder, lambda t: torques.append(t.data.ctrl.copy()))
 
     def run() -> float:
+        record()  # untimed
         t0 = time.thread_time()
         for tau in torques:
             twin.data.ctrl[:] = tau
@@ -77,15 +78,14 @@ def main() -> None:
     bare = Twin(params, speed_fraction=0.4)
     bare.data.ctrl[:] = 0.0
     twin = Twin(params, speed_fraction=0.4)
-    replayed = Twin(params, speed_fraction=0.4)
-    torques: list[np.ndarray] = []
+    replayed, recorder = Twin(params, speed_fraction=0.4), Twin(params, speed_fraction=0.4)
     wired = Twin(params, speed_fraction=0.4)
     with EmulatedBench(wired, BenchOptions(robot_link="fri", fri_send_period_ms=10)) as bench:
         bench.dummy.raw_tap = bench.robot.raw_tap = None
         cases = [
             ("bare physics (baseline)", _bare(bare)),
-            ("physics + impedance controller", _twin(twin, torques=torques)),
-            ("physics of the same motion (replayed torques)", _replay(replayed, torques)),
+            ("physics + impedance controller", _twin(twin)),
+            ("physics of the same motion (replayed torques)", _replay(replayed, recorder)),
             ("bench over the wire (pty + FRI/UDP, lock-step)", _twin(wired, bench.step)),
         ]
         best = [float("inf")] * len(cases)

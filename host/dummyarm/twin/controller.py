@@ -171,9 +171,15 @@ class CartesianImpedance:
         Lambda^-1 = L L^T and Phi = L Psi this is the symmetric problem L^T K L Psi = Psi diag(w),
         and Q = L^-T Psi.
         """
-        chol = np.linalg.cholesky(lam_inv)
-        w, psi = np.linalg.eigh((chol.T * self.k_diag) @ chol)
-        q = np.linalg.solve(chol.T, psi)
+        chol, info = lapack.dpotrf(lam_inv, lower=1, clean=1)
+        if info:
+            raise ValueError("Lambda^-1 is not positive definite")
+        return self._damping_from(chol)
+
+    def _damping_from(self, chol: np.ndarray) -> np.ndarray:
+        """`damping` from Lambda^-1's lower Cholesky factor L (upper triangle zero)."""
+        w, psi, _ = lapack.dsyevd((chol.T * self.k_diag) @ chol)
+        q, _ = lapack.dpotrs(chol, chol @ psi, lower=1)  # (L L^T)^-1 L Psi = L^-T Psi
         return (q * (2.0 * self.config.damping_ratio * np.sqrt(np.maximum(w, 0.0)))) @ q.T
 
     def torque(self, sp: Setpoint) -> np.ndarray:
@@ -216,9 +222,9 @@ class CartesianImpedance:
         mujoco.mj_solveM(m, d, jminv, jac)
         mujoco.mju_mulMatMatT(lam_inv, jminv, jac)
         j, jminv_r = self._j, self._jminv_r
-        chol, _ = lapack.dpotrf(lam_inv, lower=1, clean=0)  # Lambda^-1 = L L^T
+        chol, _ = lapack.dpotrf(lam_inv, lower=1, clean=1)  # Lambda^-1 = L L^T
         if slow:
-            self._damping = self.damping(lam_inv)
+            self._damping = self._damping_from(chol)
         h, _ = lapack.dpotrs(chol, jminv_r, lower=1)  # J#^T = Lambda J M^-1
         self._h = h
         proj_t = np.subtract(self._eye, np.matmul(j.T, h, out=self._proj_t), out=self._proj_t)  # P^T

@@ -33,6 +33,7 @@ def _check_session(out: Path) -> dict:
     session = session_io.load(out)
     assert session.complete and session.robot is not None and session.dummy is not None
     assert len(session.robot.t_ns) > 100 and len(session.dummy.t_ns) > 100
+    assert doc["ground_truth"] == "dummy"
     return doc
 
 
@@ -106,4 +107,21 @@ def test_ctrl_c_mid_lift_lowers_the_arm_and_leaves_a_readable_session(tmp_path):
     assert doc["stop"]["reason"] == "operator" and doc["lowered"], doc["stop"]
     assert 20.0 <= doc["stop"]["commanded_lift_deg"] < 60.0
     truth = json.loads((out / "truth.json").read_text())
+    _within_limits(doc, truth)
+
+
+def test_without_the_dummy_the_estimate_comes_from_the_robot_path_alone(tmp_path):
+    """A bench without --serial: the twin's dummy sends but nothing records it. identify still
+    lifts, stops once determined and lowers; the session holds the robot alone and says so."""
+    out = tmp_path / "s"
+    run = _identify(out, "--no-dummy")
+    assert run.returncode == 0, run.stderr[-2000:]
+    doc = json.loads((out / "identify.json").read_text())
+    session = session_io.load(out)
+    assert session.complete and session.dummy is None and len(session.robot.t_ns) > 100
+    assert session.meta["dummy"] is None and doc["ground_truth"] is None
+    assert "no ground truth" in run.stdout
+    est, truth = doc["estimate"], json.loads((out / "truth.json").read_text())
+    assert doc["stop"]["reason"] == "determined", doc["stop"]
+    assert abs(est["l1_mm"] - truth["l1_mm"]) <= 3.0 and abs(est["l2_mm"] - truth["l2_mm"]) <= 1.0, est
     _within_limits(doc, truth)

@@ -121,7 +121,7 @@ def _dispatch(session: Session, event: object) -> None:
 
 
 def record(
-    dummy: DummyLink,
+    dummy: DummyLink | None,
     robot: RobotStream | None,
     out_dir: str | Path,
     config: CaptureConfig | None = None,
@@ -129,6 +129,9 @@ def record(
     duration_s: float | None = None,
 ) -> CaptureResult:
     """Capture `dummy` (and `robot`) into `out_dir` until `stop` is set or `duration_s` passes.
+
+    Without a dummy (`dummy=None`, `identify` on a bench without `--serial`) the session holds the
+    robot alone: its path, and no ground truth.
 
     The streams stay open (the caller owns them). A failed write (a full disk, a file size limit)
     ends the capture at once: everything flushed before it stays readable, meta.json says what
@@ -145,7 +148,11 @@ def record(
     if not out.is_dir():
         out = prepare_out_dir(out)
     items: queue.SimpleQueue = queue.SimpleQueue()
-    streams: list[tuple[Stream, str]] = [(dummy, "dummy")] + ([(robot, "robot")] if robot is not None else [])
+    streams: list[tuple[Stream, str]] = [
+        (s, k) for s, k in ((dummy, "dummy"), (robot, "robot")) if s is not None
+    ]
+    if not streams:
+        raise DummyarmError("a capture needs the dummy, the robot or both")
     # Taps first, then the session's start time: a unit received before that start is dropped
     # with its decoded sample, so every recorded sample has its raw bytes beside it.
     for s, _ in streams:
@@ -166,7 +173,7 @@ def record(
         for s, k in streams
     ]
     pinger = None
-    if config.ping_period_s and dummy.supports_ping:
+    if config.ping_period_s and dummy is not None and dummy.supports_ping:
         pinger = threading.Thread(
             target=_pinger,
             args=(dummy, config.ping_period_s, items, stop_pinger),

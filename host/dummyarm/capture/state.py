@@ -96,12 +96,15 @@ class Session:
     """The writer's state between events."""
 
     def __init__(
-        self, out_dir: Path, dummy: DummyLink, robot: RobotStream | None, config: CaptureConfig
+        self, out_dir: Path, dummy: DummyLink | None, robot: RobotStream | None, config: CaptureConfig
     ) -> None:
         self.out_dir, self.dummy, self.robot, self.config = out_dir, dummy, robot, config
-        self.calibration = config.calibration or capture_calibration.for_link(
-            dummy, config.params, config.calibration_file
-        )
+        self.calibration = None
+        if dummy is not None:
+            self.calibration = config.calibration or capture_calibration.for_link(
+                dummy, config.params, config.calibration_file
+            )
+        self.streams = [k for k, s in (("dummy", dummy), ("robot", robot)) if s is not None]
         self.joint_names = [j.name for j in config.params.joints]
         self.session_id = uuid.uuid4().hex
         self.host_to_unix_ns = time.time_ns() - clock.now_ns()
@@ -213,8 +216,7 @@ class Session:
     def check_silence(self) -> None:
         now = clock.now_ns()
         limit = self.config.silence_s * 1e9
-        streams = ["dummy"] + (["robot"] if self.robot is not None else [])
-        for kind in streams:
+        for kind in self.streams:
             last = self.last_seen_ns.get(kind, self.started_host_ns)
             if kind not in self.silent and now - last > limit:
                 self.silent.add(kind)
@@ -227,8 +229,8 @@ class Session:
             elapsed_s=(clock.now_ns() - self.started_host_ns) * 1e-9,
             dummy_hz=self.window["dummy"] / dt_s if dt_s > 0 else 0.0,
             robot_hz=self.window["robot"] / dt_s if dt_s > 0 else 0.0,
-            lost_samples=int(self.dummy.stats.get("lost_samples", 0)),
-            crc_errors=int(self.dummy.stats.get("BAD_CRC", 0)),
+            lost_samples=0 if self.dummy is None else int(self.dummy.stats.get("lost_samples", 0)),
+            crc_errors=0 if self.dummy is None else int(self.dummy.stats.get("BAD_CRC", 0)),
             rejected={
                 k.removeprefix("rejected_"): v for k, v in self.counts.items() if k.startswith("rejected_")
             },
@@ -260,7 +262,9 @@ class Session:
             "ended_cleanly": ended_cleanly,
             "problems": problems,
             "events": list(self.events),
-            "dummy": {
+            "dummy": None
+            if self.dummy is None
+            else {
                 **_describe(self.dummy),
                 "joint_names": self.joint_names,
                 "calibration": capture_calibration.to_json(self.calibration),

@@ -29,7 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     link.add_argument(
         "--twin", action="store_true", help="run against the twin (FRI over UDP, dummy on a pty)"
     )
-    p.add_argument("--serial", metavar="PORT", help="the dummy's serial port (ground truth; recorded)")
+    p.add_argument(
+        "--serial",
+        metavar="PORT",
+        help="the dummy's serial port: recorded beside the robot as the ground truth (optional: "
+        "the estimate is the robot's path alone)",
+    )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="session directory to create")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
     p.add_argument("--target-mm", type=float, default=5.0, help="stop at this 95 %% half-width of l_h1 (mm)")
@@ -51,6 +56,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     twin.add_argument("--fri-period-ms", type=int, default=10)
     twin.add_argument(
         "--active-patient", metavar="resist:NM|help:NM", help="the twin's arm resists or helps at the elbow"
+    )
+    twin.add_argument(
+        "--no-dummy",
+        action="store_true",
+        help="leave the twin's dummy unrecorded: a session without ground truth (a bench without --serial)",
     )
     p.set_defaults(func=cmd_identify)
 
@@ -111,12 +121,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
     patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
     if args.twin and (args.serial or args.tcp):
         raise DummyarmError("--twin brings its own dummy and gripper: leave out --serial and --tcp")
-    if not args.twin and not args.serial:
-        raise DummyarmError(
-            "--serial PORT is needed: the session records the dummy (its sensors are the truth)"
-        )
     if not args.twin and patient is not None:
         raise DummyarmError("--active-patient is a property of the twin's arm; use it with --twin")
+    if not args.twin and args.no_dummy:
+        raise DummyarmError("--no-dummy is for --twin; on a bench, leave out --serial")
     address = None if args.twin else _fri_address(args.fri)
     params = load_params(args.params)
     prepare_out_dir(args.out, force=args.force, create=False)  # refused before any port opens
@@ -150,6 +158,7 @@ def _run_twin(args: argparse.Namespace, icfg: Any, patient: Any, stop: threading
         bench=BenchOptions(fri_send_period_ms=args.fri_period_ms, seed=args.seed),
         speed_fraction=max(args.speed_fraction, 0.025),
         patient=patient,
+        record_dummy=not args.no_dummy,
     )
     cfg.bench.validate()
     previous = sys.getswitchinterval()
@@ -170,7 +179,7 @@ def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, st
 
     host, port = address
     with contextlib.ExitStack() as stack:
-        dummy = stack.enter_context(open_dummy("serial", port=args.serial))
+        dummy = stack.enter_context(open_dummy("serial", port=args.serial)) if args.serial else None
         robot = stack.enter_context(FriStream(port=port, host=host, tcp=icfg.tcp, commanding=True))
         icfg.capture.robot_config = {
             "link": "fri",
@@ -182,5 +191,10 @@ def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, st
             f"identify: FRI on {host}:{port}; start the robot application (Ctrl-C stops and lowers)",
             file=sys.stderr,
         )
+        if dummy is None:
+            print(
+                "identify: no --serial: the session records the robot alone (no ground truth)",
+                file=sys.stderr,
+            )
         out = prepare_out_dir(args.out, force=args.force)  # the ports are open: the session is ours
         return identify(robot, dummy, out, icfg, stop)

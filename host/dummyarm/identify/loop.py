@@ -249,10 +249,14 @@ class _SessionLost(DummyarmError):
     pass
 
 
-def identify(robot: Any, dummy: Any, out_dir: Path, cfg: IdentifyConfig, stop: threading.Event) -> Outcome:
+def identify(
+    robot: Any, dummy: Any | None, out_dir: Path, cfg: IdentifyConfig, stop: threading.Event
+) -> Outcome:
     """Run one identification; `stop` set by the operator (Ctrl-C) stops and lowers.
 
-    `robot` is a commanding FRI stream (it has `command_joints`); both streams stay open.
+    `robot` is a commanding FRI stream (it has `command_joints`); both streams stay open. The
+    estimate uses the robot's path alone; `dummy` (its link, or None) is only recorded beside it,
+    as the ground truth.
     """
     items: queue.SimpleQueue = queue.SimpleQueue()
     tee = _Tee(robot, items)

@@ -68,6 +68,8 @@ class Outcome:
             "sagittal": None if path is None else path.frame.to_json(),
             "rules": {k: getattr(cfg.rules, k) for k in cfg.rules.__dataclass_fields__},
             "session_ended_cleanly": capture.ended_cleanly,
+            # the dummy's own sensors, recorded beside the robot; None: a robot-only session
+            "ground_truth": None if capture.meta.get("dummy") is None else "dummy",
         }
         (out_dir / RESULT_NAME).write_text(json.dumps(doc, indent=1, default=_jsonable), encoding="utf-8")
         return cls(doc, out_dir, capture)
@@ -98,6 +100,11 @@ class Outcome:
                 f"l_h1 {_num(est['l1_mm'])} mm [{_num(ci1[0])}, {_num(ci1[1])}], "
                 f"l_h2 {_num(est['l2_mm'])} mm [{_num(ci2[0])}, {_num(ci2[1])}] (95 %); "
                 f"{'determined' if d['determined'] else 'NOT determined'}"
+            )
+        if d["ground_truth"] is None:
+            lines.append(
+                "no dummy in this session (no --serial): the estimate is the robot's path alone, "
+                "with no ground truth to compare it to"
             )
         for e in d["force_excursions"]:
             lines.append(

@@ -21,6 +21,7 @@ with the line cut there the elbow never lifts.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +52,7 @@ class TwinConfig:
     bench: BenchOptions = field(default_factory=BenchOptions)
     speed_fraction: float = SPEED_FRACTION  # the robot's own limit (the host's line obeys its own too)
     patient: ActivePatient | None = None
+    record_dummy: bool = True  # False: the dummy is simulated but its link is left unconnected
 
 
 class LockstepBench(EmulatedBench):
@@ -58,12 +60,21 @@ class LockstepBench(EmulatedBench):
 
     fri_commanding = True
 
-    def __init__(self, twin: Twin, options: BenchOptions) -> None:
+    def __init__(self, twin: Twin, options: BenchOptions, record_dummy: bool = True) -> None:
         self.host_seq = -1  # sequenceCounter the host loop has handled
         self.host_gone = threading.Event()
         super().__init__(twin, options, lockstep=True)
         # the simulation pauses while the host fits; that is not a silent controller
         self.robot.inner.silence_timeout_s = HOST_TIMEOUT_S
+        if not record_dummy:
+            # A bench without --serial: the dummy sends, the host does not record it. Its port is
+            # read and dropped here, so that it never fills and the lock-step still sees it sent.
+            threading.Thread(target=self._drop_dummy, name="twin-dummy-unread", daemon=True).start()
+
+    def _drop_dummy(self) -> None:
+        with contextlib.suppress(DummyarmError, OSError):
+            while not self.host_gone.is_set():
+                self.dummy.recv(0.1)
 
     def _step_robot(self) -> None:
         super()._step_robot()
@@ -106,7 +117,7 @@ def run_twin(
     params = hw.load().with_lengths(cfg.l1_mm, cfg.l2_mm)
     out = prepare_out_dir(out_dir, force)
     twin = Twin(params, speed_fraction=cfg.speed_fraction, shoulder_xy_m=SHOULDER_XY_M)
-    bench = LockstepBench(twin, cfg.bench)
+    bench = LockstepBench(twin, cfg.bench, cfg.record_dummy)
     with bench:
         # the grasp is held from where the twin placed it; the host judges force itself (see above)
         hold = HoldApplication(bench, cfg.speed_fraction, force_limit_n=None, patient=cfg.patient)
@@ -140,7 +151,7 @@ def run_twin(
         app = threading.Thread(target=_application, args=(bench, hold, errors), name="twin-app", daemon=True)
         app.start()
         try:
-            outcome = identify(robot, bench.dummy, out, icfg, stop)
+            outcome = identify(robot, bench.dummy if cfg.record_dummy else None, out, icfg, stop)
         finally:
             bench.host_gone.set()
             app.join(timeout=30.0)

@@ -69,7 +69,8 @@ class Setpoint:
 
     `conj_quat` is conj(quat(rotation)), filled by whoever knows it cheaply (the path, in the same
     product as the pose) or else by the controller on first use: the pose error's rotation is then
-    one quaternion product per cycle.
+    one quaternion product per cycle. A set point is a value: make a new one rather than change
+    the arrays of one the controller has seen.
     """
 
     position_m: np.ndarray
@@ -97,9 +98,10 @@ class CartesianImpedance:
     SLOW_REFRESH_CYCLES (20 Hz), each exactly at that state. The feedback - the pose error with
     its saturated spring through this cycle's J, q, qd and the desired velocity - is new every
     1 ms cycle. The cycle is nine calls into MuJoCo and numpy on preallocated arrays: the gains
-    are kept as one transposed matrix, tau = (q, qd, -sat(K x_e), xd_d, 1) [-A^T; -B^T; J; D J; b^T],
+    are kept as one transposed matrix, tau = (q, qd, xd_d, -sat(K x_e), 1) [-A^T; -B^T; D J; J; b^T],
     so that mj_jacSite writes this cycle's J straight into it and the torque is one product, written
-    into the motors' controls.
+    into the motors' controls. With h = J#^T = Lambda J M^-1 and P = I - h^T J the first three
+    blocks are one product too: [k_n h^T; d_n h^T - J^T D; D] J - [k_n I; d_n I; 0].
     """
 
     def __init__(
@@ -123,17 +125,24 @@ class CartesianImpedance:
         self._ws_max = tuple(float(v) for v in cfg.workspace_max_m)
         self.posture_rad = np.zeros(N_JOINTS) if posture_rad is None else np.asarray(posture_rad, float)
         nv, n = model.nv, N_JOINTS
-        # The gains, one row per entry of z = (q, qd, -sat(K x_e), xd_d, 1); the spring's rows are
+        # The gains, one row per entry of z = (q, qd, xd_d, -sat(K x_e), 1); the spring's rows are
         # J itself (all nv columns, as mj_jacSite writes them; the dummy's are zero, as the robot is
         # its own tree), and the product uses the robot's columns.
         self._gain_t = np.zeros((2 * n + 13, nv))
         self._gain_r = self._gain_t[:, :n]
-        self._gain_a, self._gain_b = self._gain_t[:n, :n], self._gain_t[n : 2 * n, :n]
-        self._jac = self._gain_t[2 * n : 2 * n + 6]
+        self._gain_model = self._gain_t[: 2 * n + 6, :n]  # -A^T, -B^T, D J
+        self._gain_a = self._gain_t[:n, :n]
+        self._jac = self._gain_t[2 * n + 6 : 2 * n + 12]
         self._jacp, self._jacr = self._jac[:3], self._jac[3:]
         self._j = self._jac[:, :n]
-        self._gain_c = self._gain_t[2 * n + 6 : 2 * n + 12, :n]
         self._bias = self._gain_t[2 * n + 12, :n]
+        self._gain_lhs = np.zeros((2 * n + 6, 6))  # [k_n h^T; d_n h^T - J^T D; D]
+        self._lhs_b = self._gain_lhs[n : 2 * n]
+        self._damping = self._gain_lhs[2 * n :]
+        self._gain_const = np.zeros((2 * n + 6, n))
+        self._gain_const[:n] = -cfg.null_stiffness_nm_rad * np.eye(n)
+        self._gain_const[n : 2 * n] = -cfg.null_damping_nms_rad * np.eye(n)
+        self._h_t_d = np.zeros((n, 6))
         self._z = np.ones(2 * n + 13)
         self._z_head = self._z[:-1]
         self._tau = np.zeros(n)
@@ -146,12 +155,7 @@ class CartesianImpedance:
         self._rne_plus = np.zeros(nv)
         self._rne_minus = np.zeros(nv)
         self._qvel = np.zeros(n)
-        self._damping = np.zeros((6, 6))
-        self._jt_d = np.zeros((n, 6))
-        self._jtdj = np.zeros((n, n))
-        self._proj_t = np.zeros((n, n))
         self._mu = np.zeros(6)
-        self._eye = np.eye(n)
         self._h = np.zeros((6, n))
         self._minus_x_e = np.zeros(6)
         self._x_e_p, self._x_e_r = self._minus_x_e[:3], self._minus_x_e[3:]
@@ -211,7 +215,7 @@ class CartesianImpedance:
         # the stiff spring goes through this cycle's J (written into the gains); the rest through
         # the refreshed gains
         mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
-        np.concatenate((self._q, self._qd, kx, sp.velocity), out=self._z_head)
+        np.concatenate((self._q, self._qd, sp.velocity, kx), out=self._z_head)
         return np.dot(self._z, self._gain_r, out=out)
 
     def _refresh(self, sp: Setpoint, slow: bool) -> None:
@@ -224,16 +228,14 @@ class CartesianImpedance:
         j, jminv_r = self._j, self._jminv_r
         chol, _ = lapack.dpotrf(lam_inv, lower=1, clean=1)  # Lambda^-1 = L L^T
         if slow:
-            self._damping = self._damping_from(chol)
+            self._damping[:] = self._damping_from(chol)
         h, _ = lapack.dpotrs(chol, jminv_r, lower=1)  # J#^T = Lambda J M^-1
         self._h = h
-        proj_t = np.subtract(self._eye, np.matmul(j.T, h, out=self._proj_t), out=self._proj_t)  # P^T
-        # the transposed gains: -A^T = -k_n P, -B^T = -(J^T D J)^T - d_n P, (J^T D)^T
-        np.multiply(proj_t.T, -cfg.null_stiffness_nm_rad, out=self._gain_a)
-        jt_d = np.matmul(j.T, self._damping, out=self._jt_d)
-        np.multiply(proj_t.T, -cfg.null_damping_nms_rad, out=self._gain_b)
-        self._gain_b -= np.matmul(jt_d, j, out=self._jtdj).T
-        self._gain_c[:] = jt_d.T
+        lhs = self._gain_lhs
+        np.multiply(h.T, cfg.null_stiffness_nm_rad, out=lhs[:N_JOINTS])
+        np.matmul(j.T, self._damping, out=self._lhs_b)
+        np.subtract(np.multiply(h.T, cfg.null_damping_nms_rad, out=self._h_t_d), self._lhs_b, out=self._lhs_b)
+        np.add(np.matmul(lhs, j, out=self._gain_model), self._gain_const, out=self._gain_model)
         if slow:
             self._mu = np.zeros(6)
             if np.count_nonzero(sp.velocity):  # mu xd_d of eq. 8

@@ -81,6 +81,8 @@ class Twin:
         self.motion_start_s = 0.0
         self._chunk: list[Setpoint] = []  # the path's set points from cycle _chunk_start on
         self._chunk_start = 0
+        self._dt = self.model.opt.timestep
+        self._held: tuple[Setpoint | None, Setpoint | None] = (None, None)  # hold, and in the workspace
         # FRI joint overlay: joint offsets (rad) a commanding client adds to the motion, or None
         self.joint_overlay: Callable[[float], np.ndarray | None] | None = None
         self.reset()
@@ -180,9 +182,12 @@ class Twin:
     def setpoint(self) -> Setpoint:
         """The commanded pose now: the path, else the hold pose; inside the workspace limit."""
         if self.path is None:
-            return self._in_workspace(self.hold)
-        dt = self.model.opt.timestep
-        i = round((self.time_s - self.motion_start_s) / dt) - self._chunk_start
+            hold, held = self._held
+            if hold is not self.hold:
+                self._held = hold, held = self.hold, self._in_workspace(self.hold)
+            return held
+        dt = self._dt
+        i = round((self.data.time - self.motion_start_s) / dt) - self._chunk_start
         if not 0 <= i < len(self._chunk):
             self._chunk_start += i
             times = (self._chunk_start + np.arange(PATH_CHUNK_CYCLES)) * dt

@@ -116,6 +116,8 @@ def replay(path: str | Path, out_rrd: str | Path | None = None) -> ReplayReport:
 
 
 def _replay_dummy(session: Session, report: ReplayReport, view: SessionView) -> None:
+    if session.meta.get("dummy") is None:  # a robot-only session (identify without --serial)
+        return
     t_host, _, counts10 = decode_serial(session.raw.get("serial", []), report.counts)
     angles = session.calibration.angles_rad(counts10)
     dummy = session.dummy

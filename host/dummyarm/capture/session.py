@@ -89,6 +89,8 @@ class Session:
     @property
     def calibration(self) -> Calibration:
         """The table the capture applied (kept in meta.json)."""
+        if self.meta.get("dummy") is None:
+            raise DummyarmError(f"{self.path}: the session recorded no dummy, so it has no calibration")
         return capture_calibration.from_json(self.meta["dummy"]["calibration"])
 
 

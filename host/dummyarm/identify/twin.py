@@ -29,11 +29,13 @@ from typing import Any
 
 import numpy as np
 from dummyarm import params as hw
+from dummyarm.capture import session as session_io
 from dummyarm.capture.record import CaptureConfig, prepare_out_dir
 from dummyarm.errors import DummyarmError
 from dummyarm.identify.loop import IdentifyConfig, identify
 from dummyarm.identify.result import Outcome
 from dummyarm.robot.lbr_application import SPEED_FRACTION
+from dummyarm.timeline.sagittal import points_in_plane
 from dummyarm.twin.bench import BenchOptions, EmulatedBench, _wait_until
 from dummyarm.twin.hold import HoldApplication
 from dummyarm.twin.patient import ActivePatient
@@ -157,7 +159,26 @@ def run_twin(
             app.join(timeout=30.0)
         if errors:
             raise errors[0]
+        truth.update(_shoulder_in_session(out, twin))
         truth["shoulder_flexion_max_deg"] = peak["q1"]
         truth["elbow_flexion_max_deg"] = peak["q2"]
         truth["robot_rest_error_rad"] = float(np.max(np.abs(twin.robot_q - hold.hold_q)))
     return outcome, truth
+
+
+def _shoulder_in_session(out: Path, twin: Twin) -> dict[str, Any]:
+    """The shoulder in the session's sagittal frame, as `twin run`'s truth.json gives it.
+
+    `dummyarm estimate` compares an estimate with these keys; without them an identify session's
+    truth.json could not be read there.
+    """
+    frame = session_io.load(out).frame
+    if frame is None:  # no robot pose was recorded: nothing to place the shoulder in
+        return {}
+    shoulder_s = points_in_plane(frame, np.array(twin.layout.shoulder_pos_m)[None, :])[0]
+    return {
+        "shoulder_x_mm": float(shoulder_s[0]),
+        "shoulder_z_mm": float(shoulder_s[2]),
+        "shoulder_y_mm": float(shoulder_s[1]),
+        "frame": "the session's sagittal frame (meta.json 'sagittal'), mm",
+    }

@@ -161,18 +161,41 @@ def calibration(rows) -> None:
             print(f"{m:6} {qty:8} " + "  ".join(cells))
 
 
+COVERAGE_TARGET = (0.90, 0.98)  # the issue's band for 95 % intervals on twin paths
+
+
 def coverage_by_case(rows) -> None:
-    print("\ncoverage of the 95 % intervals by case (l1 / l2 / shoulder x and z)")
+    """Coverage per method, quantity and condition beside the target (the paper gives no intervals)."""
+    lo, hi = COVERAGE_TARGET
+    print(
+        f"\ncoverage of the 95 % intervals by condition (target {lo:.0%}-{hi:.0%}; * outside it; "
+        "the paper reports no intervals)"
+    )
+    conds: list[str] = []
     for m in METHODS:
-        by: dict[str, list] = {}
-        for name, r, t in rows[m]:
-            if r is not None:
-                by.setdefault(name.split("/")[-1], []).append(_covered(r, t))
+        for name, _, _ in rows[m]:
+            if name.split("/")[-1] not in conds:
+                conds.append(name.split("/")[-1])
+    print(
+        f"{'condition':10}" + "".join(f"{m + ' ' + q:>14}" for m in METHODS for q in ("l1", "l2", "shoulder"))
+    )
+    for cond in [*conds, "all"]:
         cells = []
-        for case, cs in by.items():
-            a = np.array([[np.nan if c is None else float(c) for c in row] for row in cs])
-            cells.append(f"{case} " + "/".join(f"{v:.0%}" for v in np.nanmean(a, axis=0)))
-        print(f"{m:4} " + "  ".join(cells))
+        for m in METHODS:
+            cs = [
+                _covered(r, t)
+                for name, r, t in rows[m]
+                if r is not None and cond in ("all", name.split("/")[-1])
+            ]
+            for k in range(3):
+                vals = [c[k] for c in cs if c[k] is not None]
+                if not vals:
+                    cells.append(f"{'-':>14}")
+                    continue
+                v = float(np.mean(vals))
+                mark = " " if lo <= v <= hi else "*"
+                cells.append(f"{v:>12.1%}{mark} ")
+        print(f"{cond:10}" + "".join(cells))
 
 
 def targets(rows) -> None:

@@ -12,6 +12,7 @@ from dummyarm.estimate import (
     forward,
     joint_angles,
 )
+from dummyarm.estimate.flags import MARGIN_FIT_WITH_FAULTS
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path
 
 PAPER_ARMS = [(330, 200), (330, 180), (300, 200), (300, 180), (270, 200), (270, 180)]
@@ -58,7 +59,9 @@ def test_fit_recovers_lengths_and_shoulder_within_its_interval(l1, l2):
     assert err_s < 10.0
     for qty, err in (("l1", abs(r.l1_mm - l1)), ("shoulder", err_s)):
         assert getattr(r, f"{qty}_determined") == (
-            r.diagnostics[f"{qty}_halfwidth_mm" if qty == "l1" else "shoulder_radius_mm"] * 2.0 <= 10.0
+            r.diagnostics[f"{qty}_halfwidth_mm" if qty == "l1" else "shoulder_radius_mm"]
+            * MARGIN_FIT_WITH_FAULTS
+            <= 10.0
         )
         assert not getattr(r, f"{qty}_determined") or err <= 10.0, qty
 

@@ -21,6 +21,9 @@ DEFAULT_TOLERANCE_MM = 10.0
 CHI2_2D_95 = float(stats.chi2.ppf(0.95, 2))
 # half-width multipliers per method, from the twin family (docs/method.md, "Honest flags")
 MARGIN = {"ht": 1.5, "ls": 2.0, "fit": 2.0, "fit3d": 2.0}
+# the batch fit's intervals carry the grasp's slip and play (faults.py), so on the twin family the
+# interval itself is the bound; the online estimator's intervals leave the faults out: MARGIN["fit"]
+MARGIN_FIT_WITH_FAULTS = 1.0
 
 
 @dataclass(frozen=True)
@@ -30,10 +33,15 @@ class Flag:
 
 
 def decide(
-    method: str, name: str, halfwidth_mm: float, tolerance_mm: float, blockers: list[str] | None = None
+    method: str,
+    name: str,
+    halfwidth_mm: float,
+    tolerance_mm: float,
+    blockers: list[str] | None = None,
+    margin: float | None = None,
 ) -> Flag:
     """The flag for one quantity from its 95 % half-width (mm) and any reason that blocks it."""
-    margin = MARGIN[method]
+    margin = MARGIN[method] if margin is None else margin
     if blockers:
         return Flag(False, f"{name} not determined: " + "; ".join(blockers))
     if not np.isfinite(halfwidth_mm):

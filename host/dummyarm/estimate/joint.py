@@ -6,7 +6,8 @@ on the circle of radius l_h1 about the shoulder. That holds while the elbow rest
 and the shoulder is fitted, not chained from the elbow (the paper's stated weakness, Sec. V).
 Residual r_i = |x_hG,i - l_h2 n_i - S| - l_h1, solved by scipy's least_squares: a robust pass
 (soft-L1), outliers beyond 5 robust sigmas dropped, then a plain pass whose heteroscedasticity-
-consistent (sandwich) covariance, inflated by the residuals' correlation time, gives the 95 % intervals.
+consistent (sandwich) covariance, inflated by the residuals' correlation time, plus the grasp's
+slip and play (a consider covariance, faults.py), gives the 95 % intervals.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ import numpy as np
 from scipy import optimize, stats
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
+from dummyarm.estimate.faults import fault_covariance
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, decide, shoulder_radius_mm
 from dummyarm.estimate.paper import Z95, check_grasp_arc
 from dummyarm.estimate.path import GraspPath, path_warnings, reduce_path
 from dummyarm.estimate.pose import joint_angles
@@ -49,6 +51,7 @@ class JointModel:
     autocorr: float  # lag-1 autocorrelation of the residuals
     correlation_time: float  # samples; the covariance is inflated by it
     at_bound: bool = False  # a parameter ended on its bound: the path does not determine the model
+    play_rad: float = 0.0  # the forearm-angle lag estimated from the residuals (faults.py)
 
 
 def residuals(theta: np.ndarray, xz_mm: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -193,10 +196,14 @@ def fit_joint_model(
     cov = bread @ meat @ bread * (n / (n - p))  # HC1 sandwich
     tau, rho = correlation_time(r)
     cov = cov * tau  # n samples carry the information of n / tau independent ones
+    play = 0.0
+    if np.isfinite(cov).all():  # the grasp's slip and play, which the residuals hide (faults.py)
+        fault_cov, play = fault_covariance(theta, xi, ni, jac, r, tau)
+        cov = cov + fault_cov
     lo, hi = bounds
     span = hi - lo
     at_bound = bool(np.any((theta - lo < 1e-3 * span) | (hi - theta < 1e-3 * span)))
-    return JointModel(theta, cov, float(np.sqrt(np.mean(r**2))), inliers, rho, tau, at_bound)
+    return JointModel(theta, cov, float(np.sqrt(np.mean(r**2))), inliers, rho, tau, at_bound, play)
 
 
 def correlation_time(r: np.ndarray) -> tuple[float, float]:
@@ -253,9 +260,10 @@ def estimate_fit(
     blockers = (
         ["the fit ended on a bound of its search (the path does not constrain it)"] if model.at_bound else []
     )
-    f1 = decide("fit", "l_h1", halves[0], tolerance_mm, blockers)
-    f2 = decide("fit", "l_h2", halves[1], tolerance_mm, blockers)
-    fs = decide("fit", "shoulder", sh_radius, tolerance_mm, blockers)
+    f1, f2, fs = (
+        decide("fit", name, hw, tolerance_mm, blockers, MARGIN_FIT_WITH_FAULTS)
+        for name, hw in (("l_h1", halves[0]), ("l_h2", halves[1]), ("shoulder", sh_radius))
+    )
     warnings = [f.reason for f in (f1, f2, fs) if not f.determined]
     if not f1.determined:
         warnings[0] += f" (elbow arc {arc_deg:.1f} deg; lift the elbow further)"
@@ -295,6 +303,7 @@ def estimate_fit(
             "outliers": float(n_out),
             "residual_autocorr": model.autocorr,
             "correlation_time_samples": model.correlation_time,
+            "play_deg": float(np.rad2deg(model.play_rad)),
             "l1_halfwidth_mm": halves[0],
             "l2_halfwidth_mm": halves[1],
             "shoulder_radius_mm": sh_radius,

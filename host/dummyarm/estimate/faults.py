@@ -1,0 +1,87 @@
+"""The grasp's faults in the joint fit's covariance: a consider analysis of slip and play.
+
+On the twin family the fit's residuals are white (correlation time ~1) on every case, and yet its
+noise intervals missed the truth on a third of the paths with a slipping grasp or play in it:
+the misses are biases from effects the two-link model leaves out, not correlated noise, so no
+HAC or block-bootstrap variance can see them (a wider HAC bandwidth only shrinks the sandwich,
+whose scores sum to zero at the solution; tests/bench/estimate_trust.py prints both). The
+classical remedy for unestimated systematic parameters is the consider covariance (Schmidt 1966;
+Tapley, Schutz & Born, "Statistical Orbit Determination", 2004, ch. 6): a nuisance c with
+variance s^2 moves the least-squares solution by A c, A = (J^T J)^-1 J^T dr/dc, which adds
+A s^2 A^T to the covariance. Two faults of a grasp, each with its own profile along the path:
+
+- slip: the grasp gives along the forearm as the load of the lift grows, c mm at the top of the
+  lift, in proportion to the humerus's rise (seen as a forearm that lengthens). Its effect is
+  almost entirely absorbed by l_h1 and the shoulder, so the path cannot estimate it: c gets a
+  stated prior, SLIP_PRIOR_MM.
+- play: the forearm-angle reading lags the motion by up to half the play, with the sign of the
+  motion (a backlash operator on the smoothed angle; the twin's forearm turns past vertical and
+  back, so the lag flips mid-lift). Its effect is partly visible in the residuals, so c is
+  estimated from them (the residuals regressed on the part of its profile the model cannot
+  absorb), and c^2 is estimated without bias by c_hat^2 - var(c_hat), clipped at zero (var from
+  the residuals and their correlation time): about zero on a path without play.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+SLIP_PRIOR_MM = 0.25  # 1-sigma give of the grasp along the forearm over a lift: 0.5 mm is 2 sigma
+PLAY_HALF_RAD = np.deg2rad(0.25)  # the backlash operator's half-width for the lag's profile
+SMOOTH_SAMPLES = 25  # the play's direction comes from the angle smoothed over this many samples
+
+
+def _backlash(angle: np.ndarray, half: float) -> np.ndarray:
+    out = []
+    seen = float(angle[0])
+    for a in angle.tolist():  # the reading moves only once the play is taken up
+        seen = min(max(seen, a - half), a + half)
+        out.append(seen)
+    return np.asarray(out)
+
+
+def _turn_plane(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(angle of each axis in the plane it turns in, the in-plane unit vector perpendicular to it)."""
+    _, _, vt = np.linalg.svd(axis, full_matrices=False)
+    a, b = vt[0], vt[1]
+    angle = np.unwrap(np.arctan2(axis @ b, axis @ a))
+    perp = -np.sin(angle)[:, None] * a + np.cos(angle)[:, None] * b
+    return angle, perp
+
+
+def fault_profiles(theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: np.ndarray) -> np.ndarray:
+    """(N, 2) d r_i / d c for slip (per mm at the lift's top) and play (per rad of lag), time order."""
+    e = xz_mm - theta[1] * axis - theta[2:]
+    ue = e / np.linalg.norm(e, axis=1)[:, None]
+    rest = np.median(ue[: max(5, ue.shape[0] // 20)], axis=0)
+    rise = np.arccos(np.clip(ue @ (rest / np.linalg.norm(rest)), -1.0, 1.0))
+    progress = np.clip(rise / max(float(rise.max()), 1e-9), 0.0, 1.0)
+    angle, perp = _turn_plane(axis)
+    smooth = uniform_filter1d(angle, SMOOTH_SAMPLES, mode="nearest")
+    lag = (_backlash(smooth, PLAY_HALF_RAD) - smooth) / PLAY_HALF_RAD  # -1..1, the sign of the lag
+    # smoothed like the lag: a factor built from each sample's own noisy angle would correlate
+    # with that sample's residual and fake a play (errors in variables)
+    lever = uniform_filter1d(np.einsum("ij,ij->i", ue, perp), SMOOTH_SAMPLES, mode="nearest")
+    g_play = theta[1] * lag * lever
+    return np.column_stack((jac[:, 1] * progress, g_play))
+
+
+def fault_covariance(
+    theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: np.ndarray, r: np.ndarray, tau: float
+) -> tuple[np.ndarray, float]:
+    """(the faults' consider covariance of theta (mm^2), the play estimated from the residuals (rad)).
+
+    Inputs are the inliers in time order at the solution: samples, unit forearm axes, the
+    Jacobian, the residuals and their correlation time (samples).
+    """
+    g = fault_profiles(theta, xz_mm, axis, jac)
+    a = np.linalg.solve(jac.T @ jac, jac.T @ g)  # (p, 2): how far each fault moves theta
+    g_play = g[:, 1] - jac @ a[:, 1]  # what the model cannot absorb of a play
+    gg = float(g_play @ g_play)
+    if gg <= 1e-12:
+        return (a * np.array([SLIP_PRIOR_MM**2, 0.0])) @ a.T, 0.0
+    play = -float(g_play @ r) / gg
+    var_play = tau * float(np.mean((r + play * g_play) ** 2)) / gg
+    var = np.array([SLIP_PRIOR_MM**2, max(play**2 - var_play, 0.0)])
+    return (a * var) @ a.T, play

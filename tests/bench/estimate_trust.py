@@ -198,6 +198,66 @@ def coverage_by_case(rows) -> None:
         print(f"{cond:10}" + "".join(cells))
 
 
+def _hac_cov(jac: np.ndarray, r: np.ndarray, lags: int) -> np.ndarray:
+    """Newey-West (Bartlett kernel) sandwich with `lags` lags, HC1-scaled."""
+    score = jac * r[:, None]
+    meat = score.T @ score
+    for k in range(1, lags + 1):
+        g = score[k:].T @ score[:-k]
+        meat += (1.0 - k / (lags + 1.0)) * (g + g.T)
+    bread = np.linalg.inv(jac.T @ jac)
+    n, p = jac.shape
+    return bread @ meat @ bread * n / (n - p)
+
+
+def _andrews_lags(r: np.ndarray) -> int:
+    """Andrews (1991) AR(1) plug-in bandwidth for the Bartlett kernel."""
+    rho = float(np.clip(np.corrcoef(r[1:], r[:-1])[0, 1], -0.97, 0.97))
+    alpha = 4.0 * rho**2 / ((1.0 - rho) ** 2 * (1.0 + rho) ** 2)
+    return int(np.ceil(1.1447 * (alpha * r.size) ** (1.0 / 3.0)))
+
+
+def diagnosis(quick: bool = True) -> None:
+    """What the fit's l_h1 intervals miss: correlated noise (HAC) or the grasp's faults (faults.py)."""
+    from dummyarm.estimate import joint
+    from dummyarm.estimate.faults import fault_covariance
+    from dummyarm.estimate.path import reduce_path
+
+    variants = ("HC1", "HC1*tau", "NW Andrews", "NW 20", "NW 100", "faults")
+    by: dict[str, list] = {}
+    for name, p, t in family(quick):
+        w = reduce_path(p)
+        try:
+            m = joint.fit_joint_model(w.xz_mm, w.normal)
+        except DummyarmError:
+            continue
+        xi, ni = w.xz_mm[m.inliers], w.normal[m.inliers]
+        r = joint.residuals(m.theta, xi, ni)
+        jac = joint.jacobian(m.theta, xi, ni)
+        if not np.isfinite(m.cov).all():
+            continue
+        hc1 = _hac_cov(jac, r, 0)
+        covs = [hc1, hc1 * m.correlation_time]
+        covs += [_hac_cov(jac, r, lags) for lags in (_andrews_lags(r), 20, 100)]
+        covs.append(covs[1] + fault_covariance(m.theta, xi, ni, jac, r, m.correlation_time)[0])
+        floor = np.diag(joint.MODEL_FLOOR_MM[:4] ** 2)
+        err = abs(m.theta[0] - t.l1_mm)
+        hit = [err <= 1.96 * np.sqrt((c + floor)[0, 0]) for c in covs]
+        by.setdefault(name.split("/")[-1], []).append((*hit, m.correlation_time, m.autocorr))
+    print(
+        f"\ndiagnosis ({'a quarter of ' if quick else ''}the family): the fit's l_h1 coverage with each "
+        "covariance, and the residuals' correlation time tau and lag-1 autocorrelation (medians)"
+    )
+    print(f"{'condition':10}" + "".join(f"{v:>12}" for v in variants) + f"{'tau':>7}{'rho1':>7}")
+    for cond, rows_ in by.items():
+        a = np.array(rows_, dtype=float)
+        print(
+            f"{cond:10}"
+            + "".join(f"{v:>12.0%}" for v in a[:, : len(variants)].mean(axis=0))
+            + f"{np.median(a[:, -2]):>7.1f}{np.median(a[:, -1]):>7.2f}"
+        )
+
+
 def targets(rows) -> None:
     """The issue's accuracy targets on the subsets they name."""
     print("\ntargets on twin paths (lifts >= 20 deg for HT, >= 25 deg for fit; clean and noise cases)")
@@ -222,6 +282,7 @@ def main() -> None:
     targets(rows)
     calibration(rows)
     coverage_by_case(rows)
+    diagnosis(quick=quick or "--diagnose-all" not in sys.argv)
     run(paths=slip_family(quick), title=" with a 2 mm slip along the forearm (not in the rate above)")
     if "--worst" in sys.argv:
         for m in METHODS:

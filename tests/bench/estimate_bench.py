@@ -9,7 +9,8 @@
    (dummyarm/reproduce/paper_table1.json).
 4. Runtime for 300 points beside the paper's (HT 1.7334 s, LS 0.0051 s; MATLAB on an i7-3630).
 5. The trust table (mean |error|, share determined, false-determined rate, coverage) on twin
-   paths beside the paper's mean errors (tests/bench/estimate_trust.py; a quarter of the family).
+   paths beside the paper's mean errors, and the coverage per condition beside the 90-98 %
+   target (tests/bench/estimate_trust.py; a quarter of the family).
 """
 
 from __future__ import annotations
@@ -164,9 +165,11 @@ def main() -> None:
     scaling_table()
     runtime_table(table1())
     print("\n5. the trust table on a quarter of the twin family (all 450: tests/bench/estimate_trust.py)")
-    from estimate_trust import run, targets
+    from estimate_trust import coverage_by_case, run, targets
 
-    targets(run(quick=True))
+    rows = run(quick=True)
+    targets(rows)
+    coverage_by_case(rows)
 
 
 if __name__ == "__main__":

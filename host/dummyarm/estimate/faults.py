@@ -60,8 +60,8 @@ def fault_profiles(theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: 
     angle, perp = _turn_plane(axis)
     smooth = uniform_filter1d(angle, SMOOTH_SAMPLES, mode="nearest")
     lag = (_backlash(smooth, PLAY_HALF_RAD) - smooth) / PLAY_HALF_RAD  # -1..1, the sign of the lag
-    # smoothed like the lag: a factor built from each sample's own noisy angle would correlate
-    # with that sample's residual and fake a play (errors in variables)
+    # smoothed like the lag, so the profile does not carry each sample's own angle noise, which
+    # is also in that sample's residual
     lever = uniform_filter1d(np.einsum("ij,ij->i", ue, perp), SMOOTH_SAMPLES, mode="nearest")
     g_play = theta[1] * lag * lever
     return np.column_stack((jac[:, 1] * progress, g_play))

@@ -13,6 +13,7 @@ from dummyarm.estimate import (
     joint_angles,
 )
 from dummyarm.estimate.flags import MARGIN_FIT_WITH_FAULTS
+from dummyarm.estimate.perturb import backlash
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path
 
 PAPER_ARMS = [(330, 200), (330, 180), (300, 200), (300, 180), (270, 200), (270, 180)]
@@ -105,6 +106,25 @@ def test_fit_intervals_cover_the_truth_at_the_nominal_rate():
     rate = hits / n
     # binomial(120, 0.95): 0.90..0.99 holds with probability > 0.99
     assert np.all(rate >= 0.90) and np.all(rate <= 0.99), rate
+
+
+def test_play_in_the_angle_reading_is_estimated_and_the_intervals_widen_to_cover_it():
+    # 1 deg of play: the reading lags 0.5 deg, which biases l2 by ~2 mm; the noise-only interval
+    # (+-0.65 mm) covered l2 on 0 of 40 such paths, the one with the play's term on 40 of 40
+    hits, play, half = [], [], []
+    for seed in range(20):
+        path, t = synthetic_path(
+            PathSpec(noise_mm=0.3, psi_noise_rad=0.002, lift_end_deg=35.0), seed=500 + seed
+        )
+        r = estimate_fit(backlash(path, t, np.deg2rad(1.0))[0])
+        hits.append(
+            r.l1_ci95_mm[0] <= t.l1_mm <= r.l1_ci95_mm[1] and r.l2_ci95_mm[0] <= t.l2_mm <= r.l2_ci95_mm[1]
+        )
+        play.append(abs(r.diagnostics["play_deg"]))
+        half.append((r.l2_ci95_mm[1] - r.l2_ci95_mm[0]) / 2.0)
+    assert np.mean(hits) >= 0.9, hits
+    assert 0.35 <= np.median(play) <= 0.75, play  # measured 0.57 deg for a 0.5 deg lag
+    assert np.median(half) <= 6.0, half  # measured 4.8 mm
 
 
 def test_a_grasp_slipping_during_the_lift_shows_up_in_l1_not_l2():

@@ -2,12 +2,14 @@
 confidence, within the tolerance (default 10 mm).
 
 Every method states a 95 % half-width for l_h1, l_h2 and the shoulder (the shoulder's is the
-radius of its 95 % region). The flag is true when MARGIN[method] x half-width <= tolerance and
-nothing blocks it (too short an arc, a fit that hit a bound, units). The margins were calibrated
-on the twin family (`dummyarm.twin.paths`, perturbed by `dummyarm.estimate.perturb`: 5 humerus x
-3 forearm lengths x 3 lifts, noise, outliers, gaps, slip, backlash, truncated lifts) so that at
-most 1 % of "determined" values are off by more than the tolerance; `tests/bench/estimate_bench.py`
-prints the rate measured per method.
+radius of its 95 % region). The flag is true when margin x half-width <= tolerance and nothing
+blocks it (too short an arc, a fit that hit a bound, units); the margin is MARGIN[method], or
+MARGIN_FIT_WITH_FAULTS for the batch fit, whose intervals carry the grasp's faults. The margins
+were calibrated on the twin family (`dummyarm.twin.paths`, perturbed by
+`dummyarm.estimate.perturb`: 5 humerus x 3 forearm lengths x 3 lifts, noise, outliers, gaps,
+slip, backlash, truncated lifts) so that at most 1 % of "determined" values are off by more than
+the tolerance; `tests/bench/estimate_trust.py` prints the rate measured per method and the
+calibration for margins 1-3.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ DEFAULT_TOLERANCE_MM = 10.0
 CHI2_2D_95 = float(stats.chi2.ppf(0.95, 2))
 # half-width multipliers per method, from the twin family (docs/method.md, "Honest flags")
 MARGIN = {"ht": 1.5, "ls": 2.0, "fit": 2.0, "fit3d": 2.0}
+# the batch fit's intervals carry the grasp's slip and play (faults.py), so on the twin family the
+# interval itself is the bound; the online estimator's intervals leave the faults out: MARGIN["fit"]
+MARGIN_FIT_WITH_FAULTS = 1.0
 
 
 @dataclass(frozen=True)
@@ -30,10 +35,15 @@ class Flag:
 
 
 def decide(
-    method: str, name: str, halfwidth_mm: float, tolerance_mm: float, blockers: list[str] | None = None
+    method: str,
+    name: str,
+    halfwidth_mm: float,
+    tolerance_mm: float,
+    blockers: list[str] | None = None,
+    margin: float | None = None,
 ) -> Flag:
     """The flag for one quantity from its 95 % half-width (mm) and any reason that blocks it."""
-    margin = MARGIN[method]
+    margin = MARGIN[method] if margin is None else margin
     if blockers:
         return Flag(False, f"{name} not determined: " + "; ".join(blockers))
     if not np.isfinite(halfwidth_mm):

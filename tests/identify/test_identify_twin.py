@@ -126,9 +126,16 @@ def test_without_the_dummy_the_estimate_comes_from_the_robot_path_alone(tmp_path
     assert abs(est["l1_mm"] - truth["l1_mm"]) <= 3.0 and abs(est["l2_mm"] - truth["l2_mm"]) <= 1.0, est
     _within_limits(doc, truth)
     # The session is an ordinary one for the other commands: each reads it without the dummy.
-    for cmd in (["estimate", str(out), "--json"], ["replay", str(out)], ["export", str(out), "--out", str(tmp_path / "x")]):
-        done = subprocess.run([sys.executable, "-m", "dummyarm", *cmd], capture_output=True, text=True, timeout=120)
+    for cmd in (
+        ["estimate", str(out), "--json"],
+        ["replay", str(out)],
+        ["export", str(out), "--out", str(tmp_path / "x")],
+    ):
+        done = subprocess.run(
+            [sys.executable, "-m", "dummyarm", *cmd], capture_output=True, text=True, timeout=120
+        )
         assert done.returncode == 0 and "Traceback" not in done.stderr, (cmd, done.stderr[-1500:])
-    assert "vs truth" in subprocess.run(
+    note = subprocess.run(
         [sys.executable, "-m", "dummyarm", "estimate", str(out)], capture_output=True, text=True, timeout=120
-    ).stdout
+    )
+    assert note.returncode == 0 and "no ground truth" in note.stderr, note.stderr[-1500:]

@@ -245,13 +245,17 @@ def read_truth(path: str | Path) -> dict[str, Any] | None:
 
 def load_truth(path: str | Path) -> Truth | None:
     """Ground truth of a session: truth.json's lengths and shoulder, with the dummy's own sensor
-    angles q_h1 (shoulder_flexion) and q_h2 (elbow_flexion) on the grasp path's time base."""
+    angles q_h1 (shoulder_flexion) and q_h2 (elbow_flexion) on the grasp path's time base.
+
+    None without truth.json, and for a session that recorded no dummy (`identify` without
+    `--serial`): the dummy's sensors are the ground truth, so such a session has none.
+    """
     doc = read_truth(path)
     if doc is None:
         return None
     session = load(path)
     if session.dummy is None:
-        raise DummyarmError(f"{session.path}: truth needs the dummy's joint angles ({msgs.JOINTS_TOPIC})")
+        return None
     _, _, index = grasp_path_of(session)
     return Truth(
         float(doc["l1_mm"]),

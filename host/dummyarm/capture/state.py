@@ -89,7 +89,7 @@ class CaptureConfig:
 
 
 def _describe(stream: Stream) -> dict[str, Any]:
-    return {"source": type(stream).__name__, "info": stream.info, "stats": dict(stream.stats)}
+    return {"source": stream.source, "info": stream.info, "stats": dict(stream.stats)}
 
 
 class Session:

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -68,10 +69,13 @@ def load_input(
     """The path from a session directory (with its truth, if any) or a CSV file."""
     if path.is_dir():
         from dummyarm.capture.session import load_grasp_path, load_truth, warn_if_inconsistent
+        from dummyarm.capture.writer import TRUTH_NAME
 
         warn_if_inconsistent(path)  # only sessions need capture
         grasp = load_grasp_path(path)
         truth = load_truth(path)
+        if truth is None and (path / TRUTH_NAME).is_file():
+            print(f"note: {path} recorded no dummy: no ground truth to compare with", file=sys.stderr)
         return grasp, truth
     if not path.exists():
         raise DummyarmError(f"{path}: no such file or session directory")

@@ -63,6 +63,9 @@ class _Tee(RobotStream):
     def __init__(self, inner: RobotStream, out: queue.SimpleQueue) -> None:
         super().__init__()
         self.inner, self.stats, self._out = inner, inner.stats, out
+        # Declared on the base class, so __getattr__ would never reach the inner stream's: meta.json
+        # needs the real decoder for replay to re-decode the datagrams.
+        self.decoder, self.info = inner.decoder, inner.info
         self._last: bytes | None = None
         inner.raw_tap = self._raw
 
@@ -75,6 +78,10 @@ class _Tee(RobotStream):
         if sample is not None and self._last is not None:
             self._out.put((sample, self._last))
         return sample
+
+    @property
+    def source(self) -> str:
+        return self.inner.source
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)

@@ -61,6 +61,11 @@ class Stream(ABC, Generic[T]):
             if deadline is not None and time.monotonic() >= deadline:
                 return None
 
+    @property
+    def source(self) -> str:
+        """What produces the records, as meta.json names it (a wrapper names what it wraps)."""
+        return type(self).__name__
+
     def _tap(self, record: RawRecord) -> None:
         if self.raw_tap is not None:
             self.raw_tap(record)

@@ -44,6 +44,10 @@ class SimClockStamped(RobotStream):
             return dataclasses.replace(sample, t_host_ns=t_ns, t_robot_ns=t_ns)
         return dataclasses.replace(sample, t_host_ns=t_ns)
 
+    @property
+    def source(self) -> str:
+        return self.inner.source
+
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
 

@@ -28,6 +28,11 @@ class Joint:
     adc_pin: str
     cal_counts: tuple[int, int]
     cal_deg: tuple[float, float]
+    # what the printed joint resists turning with (the twin applies them): dry friction torque,
+    # viscous damping and the reflected inertia of what turns with it
+    friction_nm: float = 0.0
+    damping_nms: float = 0.0
+    armature_kg_m2: float = 0.0
 
     @property
     def adc_channel(self) -> int:
@@ -94,6 +99,9 @@ class HardwareParams:
             )
         if len(self.joints) != 6:
             raise DummyarmError(f"{self.source}: expected 6 joints, found {len(self.joints)}")
+        for j in self.joints:
+            if min(j.friction_nm, j.damping_nms, j.armature_kg_m2) < 0.0:
+                raise DummyarmError(f"{self.source}: joint {j.name} has a negative friction, damping or armature")
 
 
 def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
@@ -116,6 +124,9 @@ def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
                 adc_pin=j["adc_pin"],
                 cal_counts=tuple(j["cal_counts"]),
                 cal_deg=tuple(j["cal_deg"]),
+                friction_nm=float(j.get("friction_nm", 0.0)),
+                damping_nms=float(j.get("damping_nms", 0.0)),
+                armature_kg_m2=float(j.get("armature_kg_m2", 0.0)),
             )
             for j in doc["joints"]
         )

@@ -30,10 +30,6 @@ from dummyarm.twin.inertials import BodyInertial, dummy_inertials
 # Where the dummy's shoulder flexion axis sits on the table (m): to the robot's right (-y), far
 # enough out that the robot reaches the grasp of every paper length and the lifted forearm.
 SHOULDER_XY_M = (0.50, -0.45)
-# Printed joints with potentiometers: dry friction of the bushings and a little viscous drag.
-JOINT_FRICTION_NM = 0.02
-JOINT_DAMPING_NMS = 0.02
-JOINT_ARMATURE = 2e-4
 TABLE_FRICTION = 0.6  # PLA on a laminated bench top
 TIMESTEP_S = 0.001  # the controller's 1 kHz
 
@@ -91,13 +87,16 @@ def _v(mm: tuple[float, ...], minus_mm: tuple[float, ...] = (0.0, 0.0, 0.0)) -> 
 
 
 def _joint(params: HardwareParams, name: str, cad: dict, body_mm: tuple[float, float, float]) -> str:
-    """A hinge at the CAD's joint axis (origin and direction), with the params.toml range."""
+    """A hinge at the CAD's joint axis (origin and direction), with params.toml's range, friction,
+    damping and armature."""
     frame = cad["joints"][name]
-    lo, hi = params.joint(name).range_deg
+    joint = params.joint(name)
+    lo, hi = joint.range_deg
     axis = " ".join(f"{a:g}" for a in frame["axis"])
     return (
         f'<joint name="{name}" class="dummy" pos="{_v(frame["origin_mm"], body_mm)}" axis="{axis}" '
-        f'range="{lo:g} {hi:g}"/>'
+        f'range="{lo:g} {hi:g}" frictionloss="{joint.friction_nm:.9g}" damping="{joint.damping_nms:.9g}" '
+        f'armature="{joint.armature_kg_m2:.9g}"/>'
     )
 
 
@@ -158,7 +157,6 @@ def scene(params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOULDER_
   <option timestep="{TIMESTEP_S}" integrator="implicitfast" cone="elliptic"/>
   <default>
     <default class="dummy">
-      <joint damping="{JOINT_DAMPING_NMS}" frictionloss="{JOINT_FRICTION_NM}" armature="{JOINT_ARMATURE}"/>
       <geom contype="0" conaffinity="2" friction="{TABLE_FRICTION} 0.005 0.0001" rgba="0.85 0.85 0.8 1"/>
     </default>
     <default class="visual">

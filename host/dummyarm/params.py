@@ -69,6 +69,7 @@ class HardwareParams:
     source: Path
     mount: dict[str, float] = dataclasses.field(default_factory=dict)
     weights: dict[str, object] = dataclasses.field(default_factory=dict)
+    friction: dict[str, object] = dataclasses.field(default_factory=dict)
 
     def joint(self, name: str) -> Joint:
         for j in self.joints:
@@ -101,7 +102,9 @@ class HardwareParams:
             raise DummyarmError(f"{self.source}: expected 6 joints, found {len(self.joints)}")
         for j in self.joints:
             if min(j.friction_nm, j.damping_nms, j.armature_kg_m2) < 0.0:
-                raise DummyarmError(f"{self.source}: joint {j.name} has a negative friction, damping or armature")
+                raise DummyarmError(
+                    f"{self.source}: joint {j.name} has a negative friction, damping or armature"
+                )
 
 
 def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
@@ -149,6 +152,7 @@ def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
             source=Path(str(p)),  # a real file: pip installs packages unzipped
             mount=dict(doc.get("mount", {})),
             weights=dict(doc.get("weights", {})),
+            friction=dict(doc.get("friction", {})),
         )
     except KeyError as e:
         raise DummyarmError(f"{p}: missing entry {e}") from None

@@ -56,15 +56,12 @@ def test_identify_stops_once_determined_with_the_accuracy_and_less_than_the_whol
     assert abs(est["l1_mm"] - l1) <= 3.0 and abs(est["l2_mm"] - l2) <= 1.0, est
     assert stop["commanded_lift_deg"] < doc["full_line"]["lift_deg"]
     assert stop["time_s"] < doc["full_line"]["time_s"]
-    # The force limit holds while the host lifts. After the stop, the CAD twin's hand (0.79 kg,
-    # its centre of mass past a nearly free wrist) can fall across its wrist range onto the
-    # opposite stop: a one- or two-sample knock of 60-90 N through the grasp (docs/identify.md).
-    # The host cannot prevent it; it must report every such excursion, with its phase.
-    over = doc["force_excursions"]
-    assert max((e["peak_n"] for e in over), default=0.0) == pytest.approx(doc["peak_force_n"]) or not over
-    assert doc["stop"]["force_n"] <= 40.0
-    assert all(e["phase"] in ("stopping", "lowering") and e["samples"] <= 3 for e in over), over
-    assert (doc["peak_force_n"] > 40.0) == bool(over)
+    # The force limit holds in every phase (lifting, the stop, lowering), with no excursion: the
+    # dummy's wrist damper (params.toml [friction]) keeps the hand from falling across its wrist
+    # range onto a stop as the forearm passes vertical, which knocked the grasp with 60-90 N.
+    assert doc["force_excursions"] == [], doc["force_excursions"]
+    assert doc["peak_force_n"] <= doc["rules"]["max_force_n"] == 40.0
+    assert doc["stop"]["force_n"] <= doc["peak_force_n"]
     _within_limits(doc, truth)
     assert "stopped: determined" in run.stdout and "lowered to rest" in run.stdout
 

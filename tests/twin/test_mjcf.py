@@ -91,3 +91,28 @@ def test_robot_grasp_frame_is_the_hosts_tcp():
         pose = kinematics.tcp_pose(q)
         np.testing.assert_allclose(data.site_xpos[site], pose[:3, 3], atol=1e-9)
         np.testing.assert_allclose(data.site_xmat[site].reshape(3, 3), pose[:3, :3], atol=1e-9)
+
+
+def test_dummy_joints_resist_turning_as_the_parameter_file_says():
+    """Each hinge's dry friction, damping and armature are its params.toml entry; the wrist is damped."""
+    import dataclasses
+
+    params = hw.load()
+    model = mujoco.MjModel.from_xml_string(mjcf.scene(params))
+    for j in params.joints:
+        dof = model.joint(j.name).dofadr[0]
+        assert model.dof_frictionloss[dof] == pytest.approx(j.friction_nm)
+        assert model.dof_damping[dof] == pytest.approx(j.damping_nms)
+        assert model.dof_armature[dof] == pytest.approx(j.armature_kg_m2)
+    high = params.friction["pot_torque_nm"][1]
+    assert all(high <= j.friction_nm for j in params.joints)  # a pot's torque at least, plus its bearing
+    assert params.joint("wrist_flexion").damping_nms >= 0.2  # what the hand's knock needs (params.toml)
+    # the wrist damper's rating is the damping at the speed it is rated at
+    rated = params.friction["wrist_damper_rated_torque_nm"]
+    speed_rad_s = params.friction["wrist_damper_rated_speed_rpm"] * 2 * np.pi / 60
+    assert rated / speed_rad_s == pytest.approx(params.joint("wrist_flexion").damping_nms, rel=0.02)
+    bad = dataclasses.replace(params.joints[3], friction_nm=-0.01)
+    from dummyarm.errors import DummyarmError
+
+    with pytest.raises(DummyarmError, match="negative friction"):
+        dataclasses.replace(params, joints=(*params.joints[:3], bad, *params.joints[4:])).validate()

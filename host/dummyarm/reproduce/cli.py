@@ -62,7 +62,7 @@ def _identify_experiments(text: str) -> tuple[int, ...]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from dummyarm.reproduce import figures, table
+    from dummyarm.reproduce import figures, ls_row, table
     from dummyarm.reproduce.experiments import EXPERIMENTS, run_all
     from dummyarm.twin.motion import check_speed_fraction
 
@@ -93,8 +93,12 @@ def _run(args: argparse.Namespace) -> int:
         + "\nMean signed length errors (paper's in parentheses):\n\n"
         + table.summary(rows)
     )
-    (out / "table1.md").write_text(md, encoding="utf-8")
     paths = {r.exp: r.paths for r in results}
+    md += (
+        "\n## LS with the dummy's joint friction and wrist damper (params.toml), path features\n\n"
+        + ls_row.markdown(paths, rows, table.paper_rows())
+    )
+    (out / "table1.md").write_text(md, encoding="utf-8")
     lengths = {exp: (l1, l2) for exp, l1, l2 in EXPERIMENTS}
     figures.fig4(paths[1], out / "fig4_grasp_path.png")
     figures.fig5(paths[1], out / "fig5_elbow_and_joints.png")

@@ -4,7 +4,8 @@ For the six Table 1 arms (twin, robot stiffness 100 N/m, 40 % speed), with the d
 params.toml gives them (the pots' catalogue torque plus the bearings' design value, the wrist
 damper), with the twin's earlier joints (0.02 N m, 0.02 N m s), and with stiffer printed joints
 (dry friction 0.3 and 0.6 N m, damping 0.5 N m s; all three on shoulder and elbow flexion, set on
-the compiled model by `dummyarm.twin.paths`), prints the path features of
+the compiled model by `dummyarm.twin.paths`), and with a stiffer robot (160 and 400 N/m: longer
+lifts), prints the path features of
 `dummyarm.reproduce.ls_row` (the forearm angle psi where the elbow starts to lift, the lift's
 span, how far psi turns during the lift, the share of samples before it), LS (eq. 28 over every
 sample, as the paper) beside the paper's, and LS's l_h1 over the lift samples alone with the true
@@ -27,6 +28,8 @@ VARIANTS = {
     "friction 0.3 N m": {"joint_friction_nm": 0.3},
     "friction 0.6 N m": {"joint_friction_nm": 0.6},
     "damping 0.5 N m s": {"joint_damping_nms": 0.5},
+    "robot x/z stiffness 160 N/m (longer lift)": {"stiffness_n_m": 160.0},
+    "robot x/z stiffness 400 N/m": {"stiffness_n_m": 400.0},
 }
 
 
@@ -50,7 +53,7 @@ def main() -> None:
         print("{:8} {:>8} {:>5} {:>5} {:>6} {:>7} {:>8} {:>7} {:>8} {:>8} {:>8}".format(*head))
         errors = []
         for l1, l2 in ARMS:
-            path, truth = twin_path(TwinPathSpec(l1, l2, 100.0, **extra))
+            path, truth = twin_path(TwinPathSpec(l1, l2, **{"stiffness_n_m": 100.0, **extra}))
             f = features(path.x_mm, path.z_mm, path.psi_rad, truth.q1_rad, l2)
             ls = estimate(path, "ls")
             p = paper[(l1, l2)]
@@ -62,7 +65,7 @@ def main() -> None:
                 f"{p['l_h1_est']:>8.1f} {f.l1_lift_true_l2_mm:>8.1f} {f.dl1_dl2:>8.1f}"
             )
         print(f"mean LS l_h1 error {np.mean(errors):+.1f} mm (paper -10.2 mm)")
-    print("\npaper: LS l_h2 +16..+33 mm off and l_h1 -28..+9 mm off, so |d l1/d l2| < ~1.5 on its bench")
+    print("\npaper: LS l_h2 +16..+33 mm off and l_h1 -28..+3 mm off, so |d l1/d l2| < ~1.1 on its bench")
 
 
 if __name__ == "__main__":

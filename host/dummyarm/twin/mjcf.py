@@ -6,9 +6,11 @@ IV-B). The arm lies extended from the shoulder towards -x, so the identification
 (towards +x, +z from the grasp) lifts the forearm about the elbow and towards the shoulder.
 
 The dummy's six hinges are the CAD's (dummyarm.hardware.layout.key_dimensions: axis points and
-directions, the ring centre), with params.toml's ranges; positive shoulder and elbow flexion lift
-the arm. Its bodies' masses, centres of mass and inertias are the CAD's too (dummyarm.twin.
-inertials: printed parts, lead shot, bought parts). Only the elbow and wrist blocks touch the
+directions, the ring centre), with params.toml's ranges and what each resists turning with (dry
+friction, damping, armature: the pots' catalogue torque, the bearings' design value, the wrist
+damper; params.toml [friction]); positive shoulder and elbow flexion lift the arm. Its bodies'
+masses, centres of mass and inertias are the CAD's too (dummyarm.twin.inertials: printed parts,
+lead shot, bought parts). Only the elbow and wrist blocks touch the
 table (the bone shafts and the ring are thinner than the blocks); the robot and gripper do not
 collide. The grasp is a weld between the gripper's grasp site and the ring site: the stable,
 no-slip grasp the paper assumes, made stiff (time constant 2 ms, impedance 0.99-0.999) because

@@ -5,8 +5,9 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 from dummyarm.estimate.metrics import TABLE1_COLUMNS
-from dummyarm.reproduce import figures, table
+from dummyarm.reproduce import figures, ls_row, table
 from dummyarm.reproduce.experiments import run_experiment
 
 
@@ -26,6 +27,14 @@ def test_an_experiment_gives_table1_rows_and_the_files(tmp_path):
     md = table.markdown(result.rows)
     assert "| 6 | 270 | 180 | HT |" in md and "(297.0)" in md  # the paper's HT l_h1 beside ours
     assert "(174.0)" in md and "n/d" not in md
+    # The LS row's path features, beside the paper's LS (docs/reproduction.md): LS on the lift alone
+    # with the true l_h2 finds the humerus; the chain through LS's own l_h2 is what is sensitive.
+    p = result.paths
+    f = ls_row.features(*(np.asarray(p[k]) for k in ("x_mm", "z_mm", "psi_rad", "truth_q1_rad")), 180.0)
+    assert abs(f.l1_lift_true_l2_mm - 270.0) < 2.0
+    assert 80.0 < f.lift_at_psi_deg < 100.0 and 20.0 < f.lift_span_deg < 45.0 and f.dl1_dl2 < -1.5
+    ls_md = ls_row.markdown({6: p}, result.rows, table.paper_rows())
+    assert "| 6 | 270 / 180 |" in ls_md and "(268.9)" in ls_md and "(198.3)" in ls_md
     figures.fig4(result.paths, tmp_path / "fig4.png")
     figures.fig5(result.paths, tmp_path / "fig5.png")
     figures.fig6([(6, 270.0, 180.0, result.paths)], tmp_path / "fig6.png")

@@ -106,7 +106,7 @@ def test_dummy_joints_resist_turning_as_the_parameter_file_says():
         assert model.dof_armature[dof] == pytest.approx(j.armature_kg_m2)
     high = params.friction["pot_torque_nm"][1]
     assert all(high <= j.friction_nm for j in params.joints)  # a pot's torque at least, plus its bearing
-    assert params.joint("wrist_flexion").damping_nms >= 0.2  # what the hand's knock needs (params.toml)
+    assert params.joint("wrist_flexion").damping_nms >= 0.2  # below it the knock nears 40 N (params.toml)
     # the wrist damper's rating is the damping at the speed it is rated at
     rated = params.friction["wrist_damper_rated_torque_nm"]
     speed_rad_s = params.friction["wrist_damper_rated_speed_rpm"] * 2 * np.pi / 60

@@ -28,6 +28,11 @@ class Joint:
     adc_pin: str
     cal_counts: tuple[int, int]
     cal_deg: tuple[float, float]
+    # what the printed joint resists turning with (the twin applies them): dry friction torque,
+    # viscous damping and the reflected inertia of what turns with it
+    friction_nm: float = 0.0
+    damping_nms: float = 0.0
+    armature_kg_m2: float = 0.0
 
     @property
     def adc_channel(self) -> int:
@@ -64,6 +69,7 @@ class HardwareParams:
     source: Path
     mount: dict[str, float] = dataclasses.field(default_factory=dict)
     weights: dict[str, object] = dataclasses.field(default_factory=dict)
+    friction: dict[str, object] = dataclasses.field(default_factory=dict)
 
     def joint(self, name: str) -> Joint:
         for j in self.joints:
@@ -94,6 +100,11 @@ class HardwareParams:
             )
         if len(self.joints) != 6:
             raise DummyarmError(f"{self.source}: expected 6 joints, found {len(self.joints)}")
+        for j in self.joints:
+            if min(j.friction_nm, j.damping_nms, j.armature_kg_m2) < 0.0:
+                raise DummyarmError(
+                    f"{self.source}: joint {j.name} has a negative friction, damping or armature"
+                )
 
 
 def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
@@ -116,6 +127,9 @@ def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
                 adc_pin=j["adc_pin"],
                 cal_counts=tuple(j["cal_counts"]),
                 cal_deg=tuple(j["cal_deg"]),
+                friction_nm=float(j.get("friction_nm", 0.0)),
+                damping_nms=float(j.get("damping_nms", 0.0)),
+                armature_kg_m2=float(j.get("armature_kg_m2", 0.0)),
             )
             for j in doc["joints"]
         )
@@ -138,6 +152,7 @@ def load(path: str | os.PathLike[str] | None = None) -> HardwareParams:
             source=Path(str(p)),  # a real file: pip installs packages unzipped
             mount=dict(doc.get("mount", {})),
             weights=dict(doc.get("weights", {})),
+            friction=dict(doc.get("friction", {})),
         )
     except KeyError as e:
         raise DummyarmError(f"{p}: missing entry {e}") from None

@@ -60,11 +60,11 @@ class ElbowArc:
     index: np.ndarray  # (M,) the original sample each point sits at (for the l_h2 sensitivity)
 
 
-def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray) -> ElbowArc:
+def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray, gap_after: np.ndarray | None = None) -> ElbowArc:
     """The elbow path (eq. 21) made time-aware for H: split at gaps, robustly smoothed, resampled by length.
 
-    1. Split at time gaps (`path.gaps`): nothing is interpolated across a gap; each piece is
-       treated alone and their points vote together.
+    1. Split at time gaps (`gap_after`, else found from t_s): nothing is interpolated across a
+       gap; each piece is treated alone and their points vote together.
     2. Per piece, a 5-sample running median (a lone outlier cannot move the path), then block
        means of k samples, k chosen so a block advances about ARC_STEP_MM (a slow lift at 100 Hz
        moves the elbow hundredths of a mm per sample).
@@ -76,7 +76,8 @@ def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray) -> ElbowArc:
     head = e[: max(5, e.shape[0] // 20)]
     rest = np.median(head, axis=0)
     scatter = 1.4826 * float(np.median(np.hypot(*(head - rest).T)))
-    pieces = np.split(np.arange(e.shape[0]), gap_starts(t_s))
+    cuts = gap_starts(t_s) if gap_after is None else np.flatnonzero(gap_after) + 1
+    pieces = np.split(np.arange(e.shape[0]), cuts)
     pts, idx, segs = [], [], 0
     for piece in pieces:
         if piece.size < 5:
@@ -143,7 +144,7 @@ def _identify(path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERA
     blockers: list[str] = []
     cis: list[tuple[float, float] | None] = [None, None, None]
     if method == "ht":
-        arc = elbow_arc(work.t_s, elbow)
+        arc = elbow_arc(work.t_s, elbow, work.gap_after)
         pts, normal_of = arc.points, work.normal[arc.index] if arc.index.size else np.zeros((0, 2))
     else:  # eq. 28: LS over every elbow sample, as the paper writes it
         pts, normal_of = elbow, work.normal

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.decimate import arc_length_means
 
 CSV_COLUMNS = ("t", "x", "z", "psi")
 CSV3D_COLUMNS = ("t", "x", "y", "z", "ux", "uy", "uz")
@@ -43,6 +44,9 @@ class GraspPath:
     z_mm: np.ndarray
     psi_rad: np.ndarray
     notes: tuple[str, ...] = ()  # what reading the input changed (rows dropped), for every result
+    # (N - 1,) True where the step to the next sample is a gap; None: found from t_s (`gap_mask`).
+    # A decimated path carries its source's gaps: its own time steps are long wherever the robot rested.
+    gaps: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t = _as_column("t", self.t_s, None)
@@ -59,8 +63,19 @@ class GraspPath:
                 f"(t = {self.t_s[i]:g} s after {self.t_s[i - 1]:g} s); the samples must be in time order"
             )
 
+        if self.gaps is not None:
+            g = np.asarray(self.gaps, dtype=bool)
+            if g.shape != (self.t_s.size - 1,):
+                raise DummyarmError(f"grasp path: gaps must have shape ({self.t_s.size - 1},), got {g.shape}")
+            object.__setattr__(self, "gaps", g)
+
     def __len__(self) -> int:
         return int(self.t_s.size)
+
+    @property
+    def gap_after(self) -> np.ndarray:
+        """(N - 1,) True where the step to the next sample is a gap."""
+        return gap_mask(self.t_s) if self.gaps is None else self.gaps
 
     @property
     def xz_mm(self) -> np.ndarray:
@@ -108,7 +123,7 @@ LENGTH_UNITS_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 PSI_UNITS_RAD = {"rad": 1.0, "deg": np.pi / 180.0}
 GAP_FACTOR = 5.0  # a step in time this many median sample intervals long is a gap ...
 MIN_GAP_S = 0.05  # ... and at least this long
-MAX_ESTIMATION_SAMPLES = 20000  # longer paths are averaged in blocks of consecutive samples first
+MAX_ESTIMATION_SAMPLES = 20000  # longer paths are decimated by arc length first (`decimate`)
 
 
 def _check_text(path: Path) -> list[str]:
@@ -250,7 +265,7 @@ def gap_mask(t_s: np.ndarray) -> np.ndarray:
 def path_warnings(path: GraspPath) -> list[str]:
     """What every method reports about its input: rows dropped on reading, gaps with their times."""
     out = list(path.notes)
-    gaps = np.flatnonzero(gap_mask(path.t_s))
+    gaps = np.flatnonzero(path.gap_after)
     if gaps.size:
         listed = ", ".join(
             f"t = {path.t_s[i]:.2f} s ({path.t_s[i + 1] - path.t_s[i]:.2f} s)" for i in gaps[:5]
@@ -261,24 +276,19 @@ def path_warnings(path: GraspPath) -> list[str]:
 
 
 def reduce_path(path: GraspPath, max_samples: int = MAX_ESTIMATION_SAMPLES) -> GraspPath:
-    """The path the estimators work on: unchanged up to max_samples, else means of consecutive blocks.
+    """The path the estimators work on: unchanged up to max_samples, else decimated by arc length.
 
-    Blocks never straddle a gap (nothing is averaged across one), so time-awareness survives;
-    memory stays bounded and time linear however long the recording (a 10^7-row file becomes
-    about max_samples blocks).
+    Each point of a longer path is the mean of the samples along an equal length of path
+    (`decimate.arc_length_means`), so a robot at rest or moving slowly does not weight the fit by
+    the time it spent there. Bins never straddle a gap, and the result carries the gaps.
+    Memory stays bounded and time linear however long the recording.
     """
-    n = len(path)
-    if n <= max_samples:
+    if len(path) <= max_samples:
         return path
-    m = -(-n // max_samples)
-    starts = np.union1d(np.arange(0, n, m), np.flatnonzero(gap_mask(path.t_s)) + 1)
-    counts = np.diff(np.append(starts, n)).astype(float)
-
-    def mean(a: np.ndarray) -> np.ndarray:
-        return np.add.reduceat(a, starts) / counts
-
-    psi = np.unwrap(path.psi_rad)
-    return GraspPath(mean(path.t_s), mean(path.x_mm), mean(path.z_mm), mean(psi), notes=path.notes)
+    means, gaps, _ = arc_length_means(
+        path.t_s, path.x_mm, path.z_mm, path.psi_rad, path.gap_after, max_samples
+    )
+    return GraspPath(means[:, 0], means[:, 1], means[:, 2], means[:, 3], notes=path.notes, gaps=gaps)
 
 
 def write_csv(path: str | Path, grasp: GraspPath) -> None:

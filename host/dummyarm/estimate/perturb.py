@@ -100,3 +100,24 @@ def backlash(path: GraspPath, truth: Truth, play_rad: float) -> tuple[GraspPath,
         seen = min(max(seen, psi[i] - half), psi[i] + half)
         psi[i] = seen
     return GraspPath(path.t_s, path.x_mm, path.z_mm, psi), truth
+
+
+def record_slowly(
+    path: GraspPath, truth: Truth, rate_factor: int, rests: tuple[tuple[float, float], ...]
+) -> tuple[GraspPath, Truth]:
+    """The same motion logged rate_factor times as often, with rests: (at this fraction of it, rest_s).
+
+    Between samples the pose is interpolated linearly; during a rest the robot holds the pose it
+    had reached. What a long recording at a high rate looks like (noise is added separately).
+    """
+    n = len(path)
+    dt = float(np.median(np.diff(path.t_s))) / rate_factor
+    s = np.linspace(0.0, n - 1.0, (n - 1) * rate_factor + 1)  # positions in the original samples
+    for frac, rest_s in sorted(rests, reverse=True):
+        at = int(frac * (s.size - 1))
+        s = np.concatenate((s[:at], np.full(round(rest_s / dt), s[at]), s[at:]))
+    idx = np.arange(n)
+    t = path.t_s[0] + dt * np.arange(s.size)
+    cols = [np.interp(s, idx, c) for c in (path.x_mm, path.z_mm, path.psi_rad, truth.q1_rad, truth.q2_rad)]
+    p = GraspPath(t, *cols[:3])
+    return p, Truth(truth.l1_mm, truth.l2_mm, truth.shoulder_x_mm, truth.shoulder_z_mm, cols[3], cols[4])

@@ -19,6 +19,7 @@ from dummyarm.estimate.circle import (
     path_normals,
     thin_path,
 )
+from dummyarm.estimate.decimate import unwrap_chunked
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
 from dummyarm.estimate.path import GraspPath, check_units, path_warnings, reduce_path
 from dummyarm.estimate.pose import elbow_from_grasp, joint_angles
@@ -39,7 +40,7 @@ REST_MM = 3.0  # elbow points this close to the resting elbow (plus 3 sigma of i
 def check_grasp_arc(path: GraspPath) -> None:
     """Raise when the units are plainly wrong, or the path has no arc (a line, a point)."""
     check_units(path)
-    span = float(np.ptp(np.unwrap(path.psi_rad)))
+    span = float(np.ptp(unwrap_chunked(path.psi_rad)))
     if span < MIN_PSI_SPAN_RAD:
         raise DummyarmError(
             f"the path has no arc: the gripper angle psi spans only {np.rad2deg(span):.1f} deg "

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.decimate import arc_length_means
+from dummyarm.estimate.decimate import arc_length_means, unwrap_chunked
 
 CSV_COLUMNS = ("t", "x", "z", "psi")
 CSV3D_COLUMNS = ("t", "x", "y", "z", "ux", "uy", "uz")
@@ -237,7 +237,7 @@ def check_units(path: GraspPath) -> None:
             f"psi reaches {psi_max:.1f}, beyond +-2 pi rad: it looks like degrees; pass --psi-unit deg "
             "(or convert psi to radians)"
         )
-    span = float(np.ptp(np.unwrap(path.psi_rad)))
+    span = float(np.ptp(unwrap_chunked(path.psi_rad)))
     extent = max(float(np.ptp(path.x_mm)), float(np.ptp(path.z_mm)))
     if span < np.deg2rad(5.0):
         return  # no arc: the estimators say so

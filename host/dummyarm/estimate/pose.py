@@ -13,7 +13,10 @@ def wrap_rad(a: np.ndarray) -> np.ndarray:
 def elbow_from_grasp(xz_mm: np.ndarray, psi_rad: np.ndarray, l2_mm: float) -> np.ndarray:
     """The elbow behind each grasp sample, x_hE = x_hG - l_h2 (cos psi, sin psi) (eqs. 21, 30)."""
     psi = np.asarray(psi_rad, dtype=float)
-    return np.asarray(xz_mm, dtype=float) - l2_mm * np.column_stack((np.cos(psi), np.sin(psi)))
+    elbow = np.array(xz_mm, dtype=float)  # column by column: a long path's temporaries stay small
+    elbow[:, 0] -= l2_mm * np.cos(psi)
+    elbow[:, 1] -= l2_mm * np.sin(psi)
+    return elbow
 
 
 def joint_angles(
@@ -25,8 +28,8 @@ def joint_angles(
     and z up (eq. 30) that is atan2(z, x), which we use (full quadrant, no division by zero).
     """
     elbow = elbow_from_grasp(xz_mm, psi_rad, l2_mm)
-    d = elbow - np.asarray(shoulder_xz_mm, dtype=float)
-    q1 = np.arctan2(d[:, 1], d[:, 0])
+    sx, sz = np.asarray(shoulder_xz_mm, dtype=float)
+    q1 = np.arctan2(elbow[:, 1] - sz, elbow[:, 0] - sx)
     q2 = wrap_rad(np.asarray(psi_rad, dtype=float) - q1)
     return elbow, q1, q2
 

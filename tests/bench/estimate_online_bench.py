@@ -2,12 +2,15 @@
 
 Feeds a 300-sample path (the paper's length) and a twin path (about 1400 samples at 40 % speed)
 sample by sample into `OnlineEstimator.update` and times every call; the batch fit on the whole
-path, which a naive live view would re-run per sample, is timed in the same process.
+path, which a naive live view would re-run per sample, is timed in the same process, and
+batch/mean is how many updates cost as much as one batch fit. dl1: the final online l_h1 minus
+the batch fit's.
 Run: `python tests/bench/estimate_online_bench.py`.
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -33,8 +36,9 @@ def main() -> None:
         "synthetic, 300 samples": synthetic_path(PathSpec(lift_end_deg=35.0), seed=1),
         "twin 300/200, K 130": twin_path(TwinPathSpec(300.0, 200.0, 130.0)),
     }
-    head = ("path", "n", "mean ms", "median", "p99", "max", "batch ms", "dl1 mm")
-    print("{:24} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9} {:>7}".format(*head))
+    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores, shared)")
+    head = ("path", "n", "mean ms", "median", "p99", "max", "batch ms", "batch/mean", "dl1 mm")
+    print("{:24} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>7}".format(*head))
     for name, (path, _) in cases.items():
         ts, state = feed(path)
         t0 = time.perf_counter()
@@ -43,7 +47,7 @@ def main() -> None:
         print(
             f"{name:24} {len(path):>5} {ts.mean() * 1e3:>8.3f} {np.median(ts) * 1e3:>8.3f} "
             f"{np.percentile(ts, 99) * 1e3:>8.2f} {ts.max() * 1e3:>8.1f} {tb * 1e3:>9.1f} "
-            f"{state.l1_mm - batch.l1_mm:>7.2f}"
+            f"{tb / ts.mean():>10.0f} {state.l1_mm - batch.l1_mm:>7.2f}"
         )
 
 

@@ -12,20 +12,24 @@ identifiable and the state's values are NaN.
 
 How it stays cheap: a recursive Gauss-Newton update (recursive least squares on the joint
 model's residual, linearised at the current estimate: one 4x4 rank-one update per sample, a
-sample beyond 5 sigma skipped as an outlier) carries the estimate between batch re-solves, once
-the last solve determined every parameter to +-50 mm (before the lift it would diverge); the
-batch (`joint.fit_joint_model`) re-seeds it when the number of samples has doubled (by 25 %
-while l_h1 is loose), or, when 20 samples in a row do not fit the model (the lift began), once
-it has grown by 5 %: on a slow lift the humerus may show only in the last 10 % of the samples,
-and a re-solve paced by 25 % would come after the lift has ended. The re-solves' sample counts
-grow geometrically, so the total work over N samples is O(N): the median update takes tens of
-microseconds, the mean with the re-solves under a millisecond
+sample beyond 5 sigma skipped as an outlier) carries the estimate between re-solves, once the
+last solve determined every parameter to +-50 mm (before the lift it would diverge). A re-solve
+(`online_solve.solve`, this module's own Levenberg-Marquardt, not the batch fit's scipy) runs in
+slices of WORK_PER_UPDATE points evaluated per sample, so it spreads over 10-40 samples instead
+of costing one sample 50-400 ms; once done, the samples that came meanwhile are replayed onto
+it, so the estimate is what an instantaneous solve would have given, a few samples late. A
+re-solve starts when the number of samples has doubled (grown by 25 % while l_h1 is loose), or,
+when 20 samples in a row do not fit the model (the lift began), once it has grown by 5 %: on a
+slow lift the humerus may show only in the last 10 % of the samples. The re-solves' sample
+counts grow geometrically, so the total work over N samples is O(N): the median update takes
+about 0.1 ms, the mean 0.2-0.35 ms at 300 samples on a loaded machine, the slowest a few ms
 (`tests/bench/estimate_online_bench.py`). LS's forearm circle is kept as eq. 24's running sums
 (`grasp_radius_mm`), exact at every sample.
 """
 
 from __future__ import annotations
 
+from collections.abc import Generator
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,10 +43,10 @@ from dummyarm.estimate.joint import (
     MODEL_FLOOR_MM,
     correlation_time,
     estimate_fit,
-    fit_joint_model,
     jacobian,
     residuals,
 )
+from dummyarm.estimate.online_solve import STEP_WORK, Solution, solve
 from dummyarm.estimate.paper import L1_PLAUSIBLE_MM
 from dummyarm.estimate.path import GraspPath
 from dummyarm.estimate.result import EstimateResult
@@ -51,6 +55,10 @@ Z95 = 1.959964
 SEED_PSI_SPAN_RAD = np.deg2rad(10.0)  # the first batch solve waits for this much turn
 MIN_SEED_SAMPLES = 30
 SEED_SAMPLES = 1000  # a batch re-solve uses at most this many evenly spaced samples
+# A re-solve's work per sample, in points evaluated (online_solve.STEP_WORK counts a step's own
+# overhead as that many points): about 0.3-0.6 ms on this machine, so a re-solve spreads over
+# 10-40 samples and the mean update stays well under 1 ms.
+WORK_PER_UPDATE = 3000
 OUTLIER_SIGMAS = 5.0
 # Before the elbow has lifted, l_h1 and the shoulder are unknown and a linearisation about the
 # seed would diverge: updates start once every parameter's half-width is below this.
@@ -133,6 +141,9 @@ class OnlineEstimator:
         self._n_fit = 0
         self._tau = 1.0
         self._next_seed = MIN_SEED_SAMPLES
+        self._job: Generator[int, None, None] | None = None  # a re-solve in progress
+        self._job_n = 0  # the samples it started from
+        self._replaying = False  # the re-solve is replaying the samples that came during it
         self._psi_min = np.inf
         self._psi_max = -np.inf
         self._lo = np.array([1.0, 1.0, -np.inf, -np.inf])
@@ -159,45 +170,87 @@ class OnlineEstimator:
         self._n += 1
         self._grasp.add(x_mm, z_mm)
         self._psi_min, self._psi_max = min(self._psi_min, psi_rad), max(self._psi_max, psi_rad)
-        if self._n >= self._next_seed and self._psi_max - self._psi_min >= SEED_PSI_SPAN_RAD:
-            self._seed()
-        elif self._theta is not None:
+        if self._theta is not None and not self._replaying:  # a replay reaches this sample itself
             self._step(np.array([[x_mm, z_mm]]), np.array([[np.cos(psi_rad), np.sin(psi_rad)]]))
+        if (
+            self._job is None
+            and self._n >= self._next_seed
+            and self._psi_max - self._psi_min >= SEED_PSI_SPAN_RAD
+        ):
+            self._seed()
+        if self._job is not None:
+            self._advance()
         return self.state()
 
     def _seed(self) -> None:
-        """A batch solve on every sample so far; the next one when the count has doubled."""
-        b = self._buf[: self._n]
-        xz, nrm = b[:, 1:3], np.column_stack((np.cos(b[:, 3]), np.sin(b[:, 3])))
-        step = -(-self._n // SEED_SAMPLES)  # the solve needs the path's shape, not every sample
+        """Start a re-solve on the samples so far; `_advance` runs it a slice per sample."""
+        self._job = self._resolve(self._n, self._theta, self._linear)
+        self._job_n = self._n
+
+    def _resolve(self, n: int, warm: np.ndarray | None, warm_only: bool) -> Generator[int, None, None]:
+        """Solve on the first n samples (at most SEED_SAMPLES evenly spaced), adopt it, replay the rest.
+
+        Yields the work done (points evaluated). Until the solve is adopted the recursive update
+        goes on with the old model; then the samples that came meanwhile are replayed onto the
+        new one, as if the solve had taken no time, and the update of new samples waits for that.
+        """
+        b = self._buf[:n]
+        step = -(-n // SEED_SAMPLES)  # the solve needs the path's shape, not every sample
+        xz, nrm = b[::step, 1:3].copy(), np.column_stack((np.cos(b[::step, 3]), np.sin(b[::step, 3])))
         try:
-            model = fit_joint_model(xz[::step], nrm[::step], self._theta, warm_only=self._linear)
+            solution = yield from solve(xz, nrm, warm, warm_only)
         except DummyarmError:
-            self._next_seed = 2 * self._n
+            self._next_seed = 2 * n
             return
-        r = residuals(model.theta, xz, nrm)
+        self._adopt(solution)
+        yield n
+        self._replaying = True
+        i = n
+        while i < self._n:
+            row = self._buf[i]
+            self._step(row[None, 1:3], np.array([[np.cos(row[3]), np.sin(row[3])]]))
+            i += 1
+            yield STEP_WORK
+        self._replaying = False
+
+    def _advance(self) -> None:
+        """Spend this sample's share of the re-solve (WORK_PER_UPDATE points)."""
+        budget = WORK_PER_UPDATE
+        try:
+            while budget > 0:
+                budget -= next(self._job)
+        except StopIteration:
+            self._job = None
+
+    def _adopt(self, solution: Solution) -> None:
+        """Re-seed the recursive update from a finished solve of the first `_job_n` samples."""
+        b = self._buf[: self._job_n]
+        xz, nrm = b[:, 1:3], np.column_stack((np.cos(b[:, 3]), np.sin(b[:, 3])))
+        theta = solution.theta
+        r = residuals(theta, xz, nrm)
         inl = np.abs(r - np.median(r)) <= OUTLIER_SIGMAS * max(1.4826 * float(np.median(np.abs(r))), 1e-3)
-        jac = jacobian(model.theta, xz[inl], nrm[inl])
+        jac = jacobian(theta, xz[inl], nrm[inl])
         jtj = jac.T @ jac
         self._p = np.linalg.inv(jtj) if np.linalg.cond(jtj) < 1e12 else np.eye(4) * 1e12
-        self._theta = model.theta.copy()
+        self._theta = theta.copy()
         self._n_fit = int(inl.sum())
         self._sum_r2 = float(np.sum(r[inl] ** 2))
         self._tau = correlation_time(r[inl])[0]
-        self._next_seed = 2 * self._n
-        self._seeded_at = self._n
+        n = self._job_n  # the schedule counts from the samples the solve saw
+        self._next_seed = 2 * n
+        self._seeded_at = n
         hw = Z95 * np.sqrt(np.maximum(np.diag(self._p) * self._sum_r2 / self._n_fit * self._tau, 0.0))
-        plausible = L1_PLAUSIBLE_MM[0] <= model.theta[0] <= L1_PLAUSIBLE_MM[1]  # not a circle at rest
-        self._linear = bool(np.all(hw < LINEAR_HALFWIDTH_MM)) and not model.at_bound and plausible
-        self._at_bound = model.at_bound
+        plausible = L1_PLAUSIBLE_MM[0] <= theta[0] <= L1_PLAUSIBLE_MM[1]  # not a circle at rest
+        self._linear = bool(np.all(hw < LINEAR_HALFWIDTH_MM)) and not solution.at_bound and plausible
+        self._at_bound = solution.at_bound
         self._rejected = 0
         if not self._linear:  # l_h1 still loose: look again after 25 % more samples, not 100 %
-            self._next_seed = int(np.ceil(1.25 * self._n))
-        if model.at_bound and model.theta[0] < 2.0:
+            self._next_seed = int(np.ceil(1.25 * n))
+        if solution.at_bound and theta[0] < 2.0:
             # the elbow has not lifted (l_h1 -> 0 fits a resting elbow): re-solve once the lift begins
             self._next_seed = np.iinfo(np.int64).max
-        elif model.at_bound:  # an arc too short yet (l_h1 ran to its bound): re-solve soon
-            self._next_seed = int(np.ceil(1.25 * self._n))
+        elif solution.at_bound:  # an arc too short yet (l_h1 ran to its bound): re-solve soon
+            self._next_seed = int(np.ceil(1.25 * n))
 
     def _step(self, xz: np.ndarray, nrm: np.ndarray) -> None:
         """One recursive Gauss-Newton update with the new sample (skipped if it is an outlier)."""

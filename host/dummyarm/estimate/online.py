@@ -58,7 +58,7 @@ SEED_SAMPLES = 1000  # a batch re-solve uses at most this many evenly spaced sam
 # A re-solve's work per sample, in points evaluated (online_solve.STEP_WORK counts a step's own
 # overhead as that many points): about 0.3-0.6 ms on this machine, so a re-solve spreads over
 # 10-40 samples and the mean update stays well under 1 ms.
-WORK_PER_UPDATE = 3000
+WORK_PER_UPDATE = 5000
 OUTLIER_SIGMAS = 5.0
 # Before the elbow has lifted, l_h1 and the shoulder are unknown and a linearisation about the
 # seed would diverge: updates start once every parameter's half-width is below this.
@@ -244,8 +244,10 @@ class OnlineEstimator:
         self._linear = bool(np.all(hw < LINEAR_HALFWIDTH_MM)) and not solution.at_bound and plausible
         self._at_bound = solution.at_bound
         self._rejected = 0
-        if not self._linear:  # l_h1 still loose: look again after 25 % more samples, not 100 %
-            self._next_seed = int(np.ceil(1.25 * n))
+        if not self._linear:  # l_h1 still loose: look again after 25 % more samples, not 100 %,
+            # and after 5 % once a humerus shows (the lift is under way, perhaps in its last samples)
+            growth = REJECTED_RESEED_GROWTH if plausible and not solution.at_bound else 1.25
+            self._next_seed = int(np.ceil(growth * n))
         if solution.at_bound and theta[0] < 2.0:
             # the elbow has not lifted (l_h1 -> 0 fits a resting elbow): re-solve once the lift begins
             self._next_seed = np.iinfo(np.int64).max

@@ -9,14 +9,15 @@ solve spreads over a few samples. The count is deterministic (not a clock), so a
 reproducible. Being a separate implementation, it also lets the tests compare the online
 estimate with the batch fit as two independent solutions of one problem.
 
-Steps: starts from the profile over l_h2 (the algebraic circle, eq. 25, through the elbow path
-each l_h2 implies; the best median geometric residual wins), from the caller's last solution and,
-only when these found no humerus, from the task's geometry (the shoulder a few l_h1 behind the
-resting elbow); a least-squares pass from each, the best by its soft-L1 cost (which a few
-outliers cannot dominate); then the samples beyond 5 robust sigmas dropped and the model
-re-solved, twice at most. Unlike the batch fit there is no soft-L1 pass: on a short arc its
-reweighting crawls along the l_h1-shoulder valley for dozens of steps, where least squares
-from the same start trimmed of its outliers takes a few. Bounds as the batch fit's.
+Steps, with the batch fit's starts: the profile over l_h2 (the algebraic circle, eq. 25, through
+the elbow path each l_h2 implies; the best median geometric residual wins), the task's geometry
+(the shoulder a few l_h1 behind the resting elbow) and the caller's last solution. A few
+least-squares steps from each on a subset of the samples; the best by its soft-L1 cost (which
+a few outliers cannot dominate) is solved on; then, on all samples, those beyond 5 robust
+sigmas are dropped and the model re-solved, twice at most. Unlike the batch fit there is no
+soft-L1 pass: on a short arc its reweighting crawls along the l_h1-shoulder valley for dozens
+of steps, where least squares from the same start trimmed of its outliers takes a few. Bounds
+as the batch fit's.
 """
 
 from __future__ import annotations
@@ -28,13 +29,14 @@ import numpy as np
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.joint import L1_MAX_MM, L2_MAX_MM, jacobian, residuals
-from dummyarm.estimate.paper import L1_PLAUSIBLE_MM
 
 L2_COARSE_MM = np.arange(50.0, 501.0, 6.0)  # the profile's l_h2 values, then +-L2_REFINE_MM by 1 mm
 L2_REFINE_MM = 6.0
 OUTLIER_SIGMAS = 5.0
-MAX_TRIALS = 100  # LM steps tried in a final pass
-START_TRIALS = 30  # ... and from each start (a final pass finishes the best)
+MAX_TRIALS = 40  # LM steps tried in a final pass
+RACE_TRIALS = 5  # LM steps from each start before the best is chosen
+START_TRIALS = 30  # ... then from the best, on the START_SAMPLES subset
+START_SAMPLES = 300
 TRIM_PASSES = 2  # outliers dropped and the model re-solved, at most this often
 STEP_WORK = 400  # a step's fixed cost (numpy calls, Python) in points evaluated
 MAX_DAMPING = 1e8
@@ -145,30 +147,32 @@ def solve(
 ) -> Generator[int, None, Solution]:
     """The joint model on (N, 2) grasp points and their unit forearm axes, in slices (see the module)."""
     bounds = _bounds(xz)
+    # the starts need the path's shape, not every sample: a few hundred evenly spaced
+    sub = slice(None, None, -(-xz.shape[0] // START_SAMPLES))
+    xs, ns = xz[sub], nrm[sub]
     starts: list[np.ndarray] = [] if warm is None else [np.asarray(warm, dtype=float)]
-    x0 = None
     if not (warm_only and warm is not None):
-        x0 = yield from _profile(xz, nrm)
-        starts.insert(0, x0)
-    sigma0 = min(_robust_sigma(residuals(np.clip(x, *bounds), xz, nrm)) for x in starts)
+        x0 = yield from _profile(xs, ns)
+        # While the elbow rests, every l_h2 fits: its elbow path is a circle about the resting
+        # elbow, which the profile cannot tell apart. The task's geometry can: the arm starts
+        # extended along +x (Sec. III-A), so the shoulder is about l_h1 behind the resting elbow.
+        head = max(5, xs.shape[0] // 10)
+        rest = np.median(xs[:head] - x0[1] * ns[:head], axis=0)
+        starts = [x0, *starts] + [np.array([l1, x0[1], rest[0] - l1, rest[1]]) for l1 in REST_L1_MM]
+    sigma0 = min(_robust_sigma(residuals(np.clip(x, *bounds), xs, ns)) for x in starts)
 
     def robust_cost(theta: np.ndarray) -> float:  # soft-L1: what a few outliers cannot dominate
-        r = residuals(theta, xz, nrm) / sigma0
+        r = residuals(theta, xs, ns) / sigma0
         return float(np.sum(np.sqrt(1.0 + r * r) - 1.0))
 
+    # a race: a few steps from every start, then only the best goes on (most starts are far off)
     best = (np.inf, starts[0])
-    while starts:
-        theta, _ = yield from _lm(starts.pop(0), xz, nrm, bounds, START_TRIALS, 1e-6)
+    for x in starts:
+        theta, _ = yield from _lm(x, xs, ns, bounds, RACE_TRIALS, 1e-6)
         c = robust_cost(theta)
         if c < best[0]:
             best = (c, theta)
-        if not starts and x0 is not None and best[1][0] < L1_PLAUSIBLE_MM[0]:
-            # the profile's circle may have locked onto the resting elbow's cluster: the task's
-            # geometry (the arm starts extended along +x) puts the shoulder l_h1 behind it
-            head = max(5, xz.shape[0] // 10)
-            rest = np.median(xz[:head] - x0[1] * nrm[:head], axis=0)
-            starts = [np.array([l1, x0[1], rest[0] - l1, rest[1]]) for l1 in REST_L1_MM]
-            x0 = None
+    best = (best[0], (yield from _lm(best[1], xs, ns, bounds, START_TRIALS, 1e-6))[0])
     theta = best[1]
     for _ in range(TRIM_PASSES):
         r = residuals(theta, xz, nrm)

@@ -248,8 +248,9 @@ class OnlineEstimator:
             # and after 5 % once a humerus shows (the lift is under way, perhaps in its last samples)
             growth = REJECTED_RESEED_GROWTH if plausible and not solution.at_bound else 1.25
             self._next_seed = int(np.ceil(growth * n))
-        if solution.at_bound and theta[0] < 2.0:
-            # the elbow has not lifted (l_h1 -> 0 fits a resting elbow): re-solve once the lift begins
+        if theta[0] < L1_PLAUSIBLE_MM[0]:
+            # the elbow has not lifted (a small l_h1 fits a resting elbow, with any l_h2: its
+            # elbow path is a circle about the resting elbow): re-solve once the lift begins
             self._next_seed = np.iinfo(np.int64).max
         elif solution.at_bound:  # an arc too short yet (l_h1 ran to its bound): re-solve soon
             self._next_seed = int(np.ceil(1.25 * n))
@@ -290,6 +291,11 @@ class OnlineEstimator:
         tol = self.tolerance_mm
         l1, l2, sx, sz = (float(v) for v in self._theta)
         bound = ["the last batch solve ended on a bound of its search"] if self._at_bound else []
+        lifted = bound + (
+            [f"l_h1 = {l1:.0f} mm is no humerus: the elbow has not lifted yet"]
+            if l1 < L1_PLAUSIBLE_MM[0]
+            else []
+        )
         return OnlineState(
             self._n,
             l1,
@@ -299,9 +305,9 @@ class OnlineEstimator:
             hw1,
             hw2,
             sh,
-            decide("fit", "l_h1", hw1, tol, bound),
+            decide("fit", "l_h1", hw1, tol, lifted),
             decide("fit", "l_h2", hw2, tol, bound),
-            decide("fit", "shoulder", sh, tol, bound),
+            decide("fit", "shoulder", sh, tol, lifted),
         )
 
     def path(self) -> GraspPath:

@@ -53,7 +53,7 @@ def test_online_state_on_the_twin_ends_at_the_batch_fit_and_is_honest(twin):
     for row in zip(path.t_s, path.x_mm, path.z_mm, path.psi_rad, strict=True):
         state = online.update(*row)
     batch = estimate_fit(path)
-    # measured: within 0.015 mm of the batch fit and 1.1 mm of the truth on these two
+    # measured: within 0.05 mm of the batch fit and 1.1 mm of the truth on these two
     assert state.l1_mm == pytest.approx(batch.l1_mm, abs=0.1)
     assert state.l2_mm == pytest.approx(batch.l2_mm, abs=0.05)
     assert abs(state.l1_mm - truth.l1_mm) <= 3.0

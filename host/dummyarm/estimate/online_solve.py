@@ -33,9 +33,9 @@ from dummyarm.estimate.joint import L1_MAX_MM, L2_MAX_MM, jacobian, residuals
 L2_COARSE_MM = np.arange(50.0, 501.0, 6.0)  # the profile's l_h2 values, then +-L2_REFINE_MM by 1 mm
 L2_REFINE_MM = 6.0
 OUTLIER_SIGMAS = 5.0
-MAX_TRIALS = 40  # LM steps tried in a final pass
-RACE_TRIALS = 5  # LM steps from each start before the best is chosen
-START_TRIALS = 30  # ... then from the best, on the START_SAMPLES subset
+MAX_TRIALS = 20  # LM steps tried in a final pass
+RACE_TRIALS = 3  # LM steps from each start before the best is chosen
+START_TRIALS = 20  # ... then from the best, on the START_SAMPLES subset
 START_SAMPLES = 300
 TRIM_PASSES = 2  # outliers dropped and the model re-solved, at most this often
 STEP_WORK = 400  # a step's fixed cost (numpy calls, Python) in points evaluated

@@ -19,6 +19,7 @@ from dummyarm.estimate.circle import (
     path_normals,
     thin_path,
 )
+from dummyarm.estimate.decimate import unwrap_chunked
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
 from dummyarm.estimate.path import GraspPath, check_units, path_warnings, reduce_path
 from dummyarm.estimate.pose import elbow_from_grasp, joint_angles
@@ -39,7 +40,7 @@ REST_MM = 3.0  # elbow points this close to the resting elbow (plus 3 sigma of i
 def check_grasp_arc(path: GraspPath) -> None:
     """Raise when the units are plainly wrong, or the path has no arc (a line, a point)."""
     check_units(path)
-    span = float(np.ptp(np.unwrap(path.psi_rad)))
+    span = float(np.ptp(unwrap_chunked(path.psi_rad)))
     if span < MIN_PSI_SPAN_RAD:
         raise DummyarmError(
             f"the path has no arc: the gripper angle psi spans only {np.rad2deg(span):.1f} deg "
@@ -60,11 +61,11 @@ class ElbowArc:
     index: np.ndarray  # (M,) the original sample each point sits at (for the l_h2 sensitivity)
 
 
-def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray) -> ElbowArc:
+def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray, gap_after: np.ndarray | None = None) -> ElbowArc:
     """The elbow path (eq. 21) made time-aware for H: split at gaps, robustly smoothed, resampled by length.
 
-    1. Split at time gaps (`path.gaps`): nothing is interpolated across a gap; each piece is
-       treated alone and their points vote together.
+    1. Split at time gaps (`gap_after`, else found from t_s): nothing is interpolated across a
+       gap; each piece is treated alone and their points vote together.
     2. Per piece, a 5-sample running median (a lone outlier cannot move the path), then block
        means of k samples, k chosen so a block advances about ARC_STEP_MM (a slow lift at 100 Hz
        moves the elbow hundredths of a mm per sample).
@@ -76,7 +77,8 @@ def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray) -> ElbowArc:
     head = e[: max(5, e.shape[0] // 20)]
     rest = np.median(head, axis=0)
     scatter = 1.4826 * float(np.median(np.hypot(*(head - rest).T)))
-    pieces = np.split(np.arange(e.shape[0]), gap_starts(t_s))
+    cuts = gap_starts(t_s) if gap_after is None else np.flatnonzero(gap_after) + 1
+    pieces = np.split(np.arange(e.shape[0]), cuts)
     pts, idx, segs = [], [], 0
     for piece in pieces:
         if piece.size < 5:
@@ -143,7 +145,7 @@ def _identify(path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERA
     blockers: list[str] = []
     cis: list[tuple[float, float] | None] = [None, None, None]
     if method == "ht":
-        arc = elbow_arc(work.t_s, elbow)
+        arc = elbow_arc(work.t_s, elbow, work.gap_after)
         pts, normal_of = arc.points, work.normal[arc.index] if arc.index.size else np.zeros((0, 2))
     else:  # eq. 28: LS over every elbow sample, as the paper writes it
         pts, normal_of = elbow, work.normal

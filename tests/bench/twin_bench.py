@@ -1,11 +1,13 @@
 """Speed of the twin: physics + the 1 kHz impedance controller against real time, on one core.
 
 Rows, all timed in this process on the same scene (the dummy grasped, the identification line):
-- bare physics: mj_step of the scene with constant torques (the baseline the controller adds to);
-- physics of the same motion: mj_step replaying, on another twin, the torques a third twin's
-  controller gave in the same round, untimed (MuJoCo is deterministic: the trajectory of the
-  controller's row, state for state - the physics the controller drives);
-- physics + controller: the twin's step (eq. 12 from the robot's model every 1 ms);
+- bare physics: mj_step of the scene with constant torques, the controller's actuators taken out
+  of the model (the robot's torque motors only: the baseline the controller adds to);
+- physics of the same motion: mj_step of that motors-only scene replaying the joint torques a
+  third twin's controller gave in the same round, untimed (the controller's motion, up to the
+  implicit integration of its dampers, which the replay steps explicitly);
+- physics + controller: the twin's step (eq. 12: its feedback as the model's actuators every
+  1 ms, the model terms refreshed from Python at 100 Hz);
 - bench over the wire: the same plus the emulated dummy on a pty and FRI over UDP in lock-step,
   read by the host's own links (as `dummyarm twin run` does, without the capture's writer).
 The cases run in turns, ROUNDS times CHUNK_S of simulated time each, timed in this thread's CPU
@@ -25,6 +27,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 from dummyarm import params as hw
+from dummyarm.twin import lbr, mjcf
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
 from dummyarm.twin.sim import Twin
 
@@ -32,13 +35,27 @@ CHUNK_S = 1.0
 ROUNDS = 7
 
 
+def _motors_only(twin: Twin) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The twin's scene without the controller's actuators, in the twin's state now."""
+    spec = mujoco.MjSpec.from_string(mjcf.scene(twin.params))
+    for actuator in list(spec.actuators):
+        if not actuator.name.startswith("tau_"):
+            spec.delete(actuator)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:], data.eq_active[:] = twin.data.qpos, twin.data.qvel, twin.data.eq_active
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
 def _bare(twin: Twin) -> Callable[[], float]:
-    steps = round(CHUNK_S / twin.model.opt.timestep)
+    model, data = _motors_only(twin)
+    steps = round(CHUNK_S / model.opt.timestep)
 
     def run() -> float:
         t0 = time.thread_time()
         for _ in range(steps):
-            mujoco.mj_step(twin.model, twin.data)
+            mujoco.mj_step(model, data)
         return time.thread_time() - t0
 
     return run
@@ -56,16 +73,18 @@ def _twin(twin: Twin, each: Callable[[Twin], None] | None = None) -> Callable[[]
 
 
 def _replay(twin: Twin, recorder: Twin) -> Callable[[], float]:
-    twin.start_motion()
+    model, data = _motors_only(twin)
+    n = len(lbr.JOINTS)
     torques: list[np.ndarray] = []
-    record = _twin(recorder, lambda t: torques.append(t.data.ctrl.copy()))
+    # the joint torques less gravity, which the motors-only scene's gravcomp adds again
+    record = _twin(recorder, lambda t: torques.append(t.data.qfrc_actuator[:n] - t.data.qfrc_gravcomp[:n]))
 
     def run() -> float:
         record()  # untimed
         t0 = time.thread_time()
         for tau in torques:
-            twin.data.ctrl[:] = tau
-            mujoco.mj_step(twin.model, twin.data)
+            data.ctrl[:] = tau
+            mujoco.mj_step(model, data)
         elapsed = time.thread_time() - t0
         torques.clear()
         return elapsed
@@ -76,7 +95,6 @@ def _replay(twin: Twin, recorder: Twin) -> Callable[[], float]:
 def main() -> None:
     params = hw.load()
     bare = Twin(params, speed_fraction=0.4)
-    bare.data.ctrl[:] = 0.0
     twin = Twin(params, speed_fraction=0.4)
     replayed, recorder = Twin(params, speed_fraction=0.4), Twin(params, speed_fraction=0.4)
     wired = Twin(params, speed_fraction=0.4)

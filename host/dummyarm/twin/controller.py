@@ -83,25 +83,28 @@ class Setpoint:
 class CartesianImpedance:
     """Eq. 12 for the LBR iiwa 7 at its grasp frame, on the MjData it is bound to.
 
-    The robot's joints are the model's first N_JOINTS dofs. Call `torque(setpoint)` once per
-    cycle after `mj_step1` (or `mj_forward`) and write the result to the robot's motors.
+    The robot's joints are the model's first N_JOINTS dofs. Call `step(setpoint)` once per 1 ms
+    cycle instead of `mj_step`: it moves the set point and steps the physics.
 
-    Eq. 12 is affine in (q, qd) apart from the spring: with p = k_n (q_0 - q) - d_n qd the posture
-    torque, P^T = I - J^T Lambda J M^-1 the null-space projector and mu xd_d the Coriolis term of
-    eq. 8 (qd_d = J# xd_d, eq. 6),
+    The 1 kHz feedback is the model's own actuators (`lbr.actuators()`), computed by MuJoCo inside
+    its step, so the cycle is one mj_step and, when the set point moved, two small writes:
 
-        tau - g = P^T p + J^T (Lambda xdd_d + mu xd_d + D xd_d) - J^T D J qd - J^T sat(K x_e)
-                = b - A q - B qd - J^T sat(K x_e) + J^T D xd_d.
+    - the spring sat(K (x_d - x)): six actuators between the gripper's `grasp_error` site and the
+      world-aligned `setpoint` site at x_d, along the world axes, each with bias -k and force range
+      the per-axis limit (KUKA's setMaxControlForce). `grasp_error` is the grasp turned by
+      conj(R_d): its orientation R R_d^T measured against the world frame is the rotation error;
+      the moment arms are this step's J;
+    - the damper J^T D (xd_d - J qd): with D = Q S Q^T (the double diagonalisation, `damping`), six
+      actuators along Q's columns q_i with velocity bias -s_i and gain s_i on the control q_i.xd_d;
+    - the posture spring p = k_n (q_0 - q) - d_n qd: a position actuator per joint.
 
-    The model terms follow the pose, which moves slowly (2.5 % of the joints' speed): J, M^-1,
-    Lambda and so b, A, B are refreshed every MODEL_REFRESH_CYCLES (100 Hz), D and mu xd_d every
-    SLOW_REFRESH_CYCLES (20 Hz), each exactly at that state. The feedback - the pose error with
-    its saturated spring through this cycle's J, q, qd and the desired velocity - is new every
-    1 ms cycle. The cycle is nine calls into MuJoCo and numpy on preallocated arrays: the gains
-    are kept as one transposed matrix, tau = (q, qd, xd_d, -sat(K x_e), 1) [-A^T; -B^T; D J; J; b^T],
-    so that mj_jacSite writes this cycle's J straight into it and the torque is one product, written
-    into the motors' controls. With h = J#^T = Lambda J M^-1 and P = I - h^T J the first three
-    blocks are one product too: [k_n h^T; d_n h^T - J^T D; D] J - [k_n I; d_n I; 0].
+    The rest of eq. 12 follows the pose, which moves slowly (2.5 % of the joints' speed), and is the
+    motors' torque refreshed every MODEL_REFRESH_CYCLES (100 Hz) at that state, as are J, M^-1 and
+    Lambda: J^T (Lambda xdd_d + mu xd_d - h p) with h = J#^T = Lambda J M^-1, the null-space
+    projection P^T p = p - J^T h p of the posture spring. D, Q and mu xd_d follow every
+    SLOW_REFRESH_CYCLES (20 Hz). Each joint's total actuator torque with gravity is limited to its
+    rated torque by the joint's actuatorfrcrange. MuJoCo's implicitfast integrator takes the
+    dampers' velocity terms implicitly.
     """
 
     def __init__(
@@ -119,54 +122,68 @@ class CartesianImpedance:
         if not np.array_equal(model.site_quat[self.site], (1.0, 0.0, 0.0, 0.0)):
             raise ValueError("the grasp site must have its body's orientation")
         self.k_diag = np.asarray(cfg.stiffness, float)
-        self._spring_limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm, float)
-        self._neg_spring_limit = -self._spring_limit
         self._ws_min = tuple(float(v) for v in cfg.workspace_min_m)
         self._ws_max = tuple(float(v) for v in cfg.workspace_max_m)
-        self.posture_rad = np.zeros(N_JOINTS) if posture_rad is None else np.asarray(posture_rad, float)
-        nv, n = model.nv, N_JOINTS
-        # The gains, one row per entry of z = (q, qd, xd_d, -sat(K x_e), 1); the spring's rows are
-        # J itself (all nv columns, as mj_jacSite writes them; the dummy's are zero, as the robot is
-        # its own tree), and the product uses the robot's columns.
-        self._gain_t = np.zeros((2 * n + 13, nv))
-        self._gain_r = self._gain_t[:, :n]
-        self._gain_model = self._gain_t[: 2 * n + 6, :n]  # -A^T, -B^T, D J
-        self._gain_a = self._gain_t[:n, :n]
-        self._jac = self._gain_t[2 * n + 6 : 2 * n + 12]
+        n = N_JOINTS
+        posture, springs, dampers = (_actuator_ids(model, f"{kind}_{{}}", names) for kind, names in _FEEDBACK)
+        self._configure(posture, springs, dampers)
+        self._damper_gear = model.actuator_gear[dampers[0] : dampers[-1] + 1]
+        self._damper_gain = model.actuator_gainprm[dampers[0] : dampers[-1] + 1, 0]
+        self._damper_bias = model.actuator_biasprm[dampers[0] : dampers[-1] + 1, 2]
+        self._feed = data.ctrl[dampers[0] : dampers[-1] + 1]  # q_i . xd_d
+        self._posture_ctrl = data.ctrl[posture[0] : posture[-1] + 1]
+        self._motors = data.ctrl[:n]
+        ref, err = model.site("setpoint").id, model.site("grasp_error").id
+        # the compiler marks sites at their body's frame to skip their pose: these two move
+        model.site_sameframe[[ref, err]] = 0
+        self._ref_pos, self._err_quat = model.site_pos[ref], model.site_quat[err]
+        self._damping = np.zeros((6, 6))
+        self._q_t = np.zeros((6, 6))  # rows q_i, D = Q S Q^T
+        self._jac = np.zeros((6, model.nv))
         self._jacp, self._jacr = self._jac[:3], self._jac[3:]
         self._j = self._jac[:, :n]
-        self._bias = self._gain_t[2 * n + 12, :n]
-        self._gain_lhs = np.zeros((2 * n + 6, 6))  # [k_n h^T; d_n h^T - J^T D; D]
-        self._lhs_b = self._gain_lhs[n : 2 * n]
-        self._damping = self._gain_lhs[2 * n :]
-        self._gain_const = np.zeros((2 * n + 6, n))
-        self._gain_const[:n] = -cfg.null_stiffness_nm_rad * np.eye(n)
-        self._gain_const[n : 2 * n] = -cfg.null_damping_nms_rad * np.eye(n)
-        self._h_t_d = np.zeros((n, 6))
-        self._z = np.ones(2 * n + 13)
-        self._z_head = self._z[:-1]
-        self._tau = np.zeros(n)
-        self._ctrl = data.ctrl[:n]
-        self._jminv = np.zeros((6, nv))  # rows of J M^-1 (M is symmetric)
+        self._jminv = np.zeros((6, model.nv))  # rows of J M^-1 (M is symmetric)
         self._jminv_r = self._jminv[:, :n]
-        self._jacdot = np.zeros((6, nv))
+        self._jacdot = np.zeros((6, model.nv))
         self._lam_inv = np.zeros((6, 6))
-        self._lam_chol = np.zeros((6, 6))
-        self._rne_plus = np.zeros(nv)
-        self._rne_minus = np.zeros(nv)
+        self._rne_plus = np.zeros(model.nv)
+        self._rne_minus = np.zeros(model.nv)
         self._qvel = np.zeros(n)
         self._mu = np.zeros(6)
         self._h = np.zeros((6, n))
-        self._minus_x_e = np.zeros(6)
-        self._x_e_p, self._x_e_r = self._minus_x_e[:3], self._minus_x_e[3:]
-        self._kx = np.zeros(6)
-        self._quat = np.zeros(4)
-        self._site_pos = data.site_xpos[self.site]  # views into the MjData: always current
-        self._body_quat = data.xquat[self._body]
         self._q = data.qpos[:n]
         self._qd = data.qvel[:n]
+        self._setpoint: Setpoint | None = None
+        self._moving = False  # the set point's velocity is not zero
         self._cycle = 0
+        self.posture_rad = np.zeros(n) if posture_rad is None else posture_rad
         self._fk: tuple[mujoco.MjModel, mujoco.MjData] | None = None
+
+    def _configure(self, posture: list[int], springs: list[int], dampers: list[int]) -> None:
+        """The actuators' constant gains from the configuration; the dampers start at zero."""
+        m, cfg = self.model, self.config
+        k_n, d_n = cfg.null_stiffness_nm_rad, cfg.null_damping_nms_rad
+        m.actuator_gainprm[posture, 0] = k_n
+        m.actuator_biasprm[posture, :3] = (0.0, -k_n, -d_n)
+        limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm, float)
+        m.actuator_gainprm[springs, 0] = 0.0
+        m.actuator_biasprm[springs, :3] = 0.0
+        m.actuator_biasprm[springs, 1] = -self.k_diag
+        m.actuator_forcelimited[springs] = 1
+        m.actuator_forcerange[springs] = np.stack([-limit, limit], axis=1)
+        m.actuator_gainprm[dampers, 0] = 0.0
+        m.actuator_biasprm[dampers, :3] = 0.0
+
+    @property
+    def posture_rad(self) -> np.ndarray:
+        """The posture q_0 the null-space spring keeps; setting it refreshes the model terms next cycle."""
+        return self._posture
+
+    @posture_rad.setter
+    def posture_rad(self, q_rad: np.ndarray) -> None:
+        self._posture = np.array(q_rad, float)
+        self._posture_ctrl[:] = self._posture
+        self._cycle = 0
 
     def damping(self, lam_inv: np.ndarray) -> np.ndarray:
         """Pose-dependent damping by double diagonalisation (ref. [47]): D = Q 2 zeta sqrt(K0) Q^T.
@@ -178,45 +195,62 @@ class CartesianImpedance:
         chol, info = lapack.dpotrf(lam_inv, lower=1, clean=1)
         if info:
             raise ValueError("Lambda^-1 is not positive definite")
-        return self._damping_from(chol)
+        q, s = self._damping_from(chol)
+        return (q * s) @ q.T
 
-    def _damping_from(self, chol: np.ndarray) -> np.ndarray:
-        """`damping` from Lambda^-1's lower Cholesky factor L (upper triangle zero)."""
+    def _damping_from(self, chol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Q and S of `damping` from Lambda^-1's lower Cholesky factor L (upper triangle zero)."""
         w, psi, _ = lapack.dsyevd((chol.T * self.k_diag) @ chol)
         q, _ = lapack.dpotrs(chol, chol @ psi, lower=1)  # (L L^T)^-1 L Psi = L^-T Psi
-        return (q * (2.0 * self.config.damping_ratio * np.sqrt(np.maximum(w, 0.0)))) @ q.T
+        return q, 2.0 * self.config.damping_ratio * np.sqrt(np.maximum(w, 0.0))
+
+    def step(self, sp: Setpoint) -> None:
+        """One 1 ms cycle towards the set point `sp`: the physics step with the controller in it."""
+        m, d = self.model, self.data
+        if sp is not self._setpoint:
+            self._move_setpoint(sp)
+        if self._cycle % MODEL_REFRESH_CYCLES:
+            self._cycle += 1
+            mujoco.mj_step(m, d)
+            return
+        mujoco.mj_step1(m, d)
+        self._refresh_at_state(sp)
+        mujoco.mj_step2(m, d)
 
     def torque(self, sp: Setpoint) -> np.ndarray:
-        """The robot's motor torques of eq. 12 (Nm) for the data's current state, less g(q).
+        """The robot's actuator torques of eq. 12 (Nm) at the data's current state, less g(q).
 
-        Gravity is the motors' gravcomp (MuJoCo's own g(q), added to these torques by mj_step2).
-        The result is the controller's own buffer, overwritten by the next call.
+        For checks: it refreshes the model terms, as a refresh cycle does, without stepping
+        (call after `mj_step1` or `mj_forward`).
         """
-        return self._cycle_into(sp, self._tau)
+        m, d = self.model, self.data
+        self._move_setpoint(sp)
+        mujoco.mj_fwdPosition(m, d)
+        self._refresh_at_state(sp)
+        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_fwdActuation(m, d)
+        return d.qfrc_actuator[:N_JOINTS] - d.qfrc_gravcomp[:N_JOINTS]
 
-    def apply(self, sp: Setpoint) -> None:
-        """`torque(sp)` written straight into the robot's motors (the data's first N_JOINTS ctrl)."""
-        self._cycle_into(sp, self._ctrl)
-
-    def _cycle_into(self, sp: Setpoint, out: np.ndarray) -> np.ndarray:
-        if self._cycle % MODEL_REFRESH_CYCLES == 0:
-            self._refresh(sp, slow=self._cycle % SLOW_REFRESH_CYCLES == 0)
-        self._cycle += 1
+    def _move_setpoint(self, sp: Setpoint) -> None:
+        """The set point site to x_d, the grasp_error site to conj(R_d), the dampers' feed xd_d."""
+        self._setpoint = sp
         conj = sp.conj_quat
         if conj is None:
             conj = sp.conj_quat = _conj_quat(sp.rotation)
-        kx = self._kx
-        # -x_e: x_d - x, and the rotation vector of R Rd^T (world frame) over a time step of -1
-        np.subtract(sp.position_m, self._site_pos, out=self._x_e_p)
-        mujoco.mju_mulQuat(self._quat, self._body_quat, conj)
-        mujoco.mju_quat2Vel(self._x_e_r, self._quat, -1.0)
-        np.multiply(self.k_diag, self._minus_x_e, out=kx)
-        np.minimum(np.maximum(kx, self._neg_spring_limit, out=kx), self._spring_limit, out=kx)
-        # the stiff spring goes through this cycle's J (written into the gains); the rest through
-        # the refreshed gains
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
-        np.concatenate((self._q, self._qd, sp.velocity, kx), out=self._z_head)
-        return np.dot(self._z, self._gain_r, out=out)
+        self._ref_pos[:] = sp.position_m
+        self._err_quat[:] = conj
+        if self._moving or sp.velocity.any():
+            self._moving = bool(sp.velocity.any())
+            np.dot(self._q_t, sp.velocity, out=self._feed)
+
+    def _refresh_at_state(self, sp: Setpoint) -> None:
+        """The refresh cycle, after `mj_step1`: when the dampers turned, their transmission anew."""
+        self._cycle += 1
+        slow = (self._cycle - 1) % SLOW_REFRESH_CYCLES == 0
+        self._refresh(sp, slow)
+        if slow:
+            mujoco.mj_transmission(self.model, self.data)
+            mujoco.mj_fwdVelocity(self.model, self.data)
 
     def _refresh(self, sp: Setpoint, slow: bool) -> None:
         """The model terms of eq. 12 at the current state: J, M^-1, Lambda (eq. 7), D, mu (eq. 8)."""
@@ -228,28 +262,29 @@ class CartesianImpedance:
         j, jminv_r = self._j, self._jminv_r
         chol, _ = lapack.dpotrf(lam_inv, lower=1, clean=1)  # Lambda^-1 = L L^T
         if slow:
-            self._damping[:] = self._damping_from(chol)
+            q, s = self._damping_from(chol)
+            self._damping = (q * s) @ q.T
+            self._q_t = q.T.copy()
+            self._damper_gear[:] = self._q_t
+            self._damper_gain[:] = s
+            self._damper_bias[:] = -s
+            np.dot(self._q_t, sp.velocity, out=self._feed)
         h, _ = lapack.dpotrs(chol, jminv_r, lower=1)  # J#^T = Lambda J M^-1
         self._h = h
-        lhs = self._gain_lhs
-        np.multiply(h.T, cfg.null_stiffness_nm_rad, out=lhs[:N_JOINTS])
-        np.matmul(j.T, self._damping, out=self._lhs_b)
-        np.subtract(np.multiply(h.T, cfg.null_damping_nms_rad, out=self._h_t_d), self._lhs_b, out=self._lhs_b)
-        np.add(np.matmul(lhs, j, out=self._gain_model), self._gain_const, out=self._gain_model)
         if slow:
             self._mu = np.zeros(6)
             if np.count_nonzero(sp.velocity):  # mu xd_d of eq. 8
                 lam_v, _ = lapack.dpotrs(chol, sp.velocity, lower=1)
                 qd_d = lam_v @ jminv
-                mujoco.mj_jacDot(m, d, self._jacdot[:3], self._jacdot[3:], self._site_pos, self._body)
+                mujoco.mj_jacDot(m, d, self._jacdot[:3], self._jacdot[3:], d.site_xpos[self.site], self._body)
                 c_term = jminv_r @ self._coriolis_times(qd_d[:N_JOINTS]) - self._jacdot @ qd_d
                 self._mu, _ = lapack.dpotrs(chol, c_term, lower=1)
         wrench = self._mu
         if np.count_nonzero(sp.acceleration):
             lam_a, _ = lapack.dpotrs(chol, sp.acceleration, lower=1)
             wrench = lam_a + self._mu
-        # b = A q_0 + J^T (Lambda xdd_d + mu xd_d)
-        np.subtract(j.T @ wrench, self._gain_a.T @ self.posture_rad, out=self._bias)
+        posture = cfg.null_stiffness_nm_rad * (self._posture - self._q) - cfg.null_damping_nms_rad * self._qd
+        np.dot(j.T, wrench - h @ posture, out=self._motors)
 
     def _coriolis_times(self, v: np.ndarray) -> np.ndarray:
         """C(q, qd) v for the Christoffel-symbol C, by polarisation: (c(qd + v) - c(qd - v)) / 4.
@@ -308,6 +343,21 @@ class CartesianImpedance:
         if lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]:
             return position_m
         return np.clip(position_m, lo, hi)
+
+
+_FEEDBACK = (
+    ("posture", [j.name for j in lbr.JOINTS]),
+    ("spring", list(lbr.CARTESIAN_AXES)),
+    ("damper", [str(i) for i in range(6)]),
+)
+
+
+def _actuator_ids(model: mujoco.MjModel, pattern: str, names: list[str]) -> list[int]:
+    """The ids of the named feedback actuators, which `lbr.actuators()` lays out consecutively."""
+    ids = [model.actuator(pattern.format(name)).id for name in names]
+    if ids != list(range(ids[0], ids[0] + len(ids))):
+        raise ValueError(f"the actuators {pattern.format('*')} must be consecutive")
+    return ids
 
 
 def _check_robot_first(model: mujoco.MjModel) -> None:

@@ -4,6 +4,12 @@ All joints revolute; the zero configuration is the arm pointing straight up. Tor
 manufacturer's (176/176/110/110/110/40/40 Nm); speed limits feed the 2.5 % safety limit. Every
 moving body carries MuJoCo's gravcomp, routed through the motors (actuatorgravcomp): that is the
 controller's g(q) of eq. 12, computed by the physics and limited by the motors' torque range.
+
+Besides the torque motors the robot carries the 1 kHz feedback of its impedance controller as
+MuJoCo actuators (their gains are the controller's to set, `dummyarm.twin.controller`): a posture
+spring per joint, and six Cartesian springs and six dampers between the gripper's `grasp_error`
+site and the world's `setpoint` site, the set point x_d. Each joint's total actuator torque,
+gravity included, is limited to its rated torque (actuatorfrcrange).
 """
 
 from __future__ import annotations
@@ -81,7 +87,12 @@ def _inertial(link: LbrLink) -> str:
 
 def mjcf_body(base_pos_m: tuple[float, float, float]) -> str:
     """The robot's kinematic tree (link_0 .. link_7, gripper and grasp site) as an MJCF <body>."""
-    parts = [f'<body name="lbr_link_0" pos="{_fmt(base_pos_m)}">', _inertial(LINKS[0])]
+    parts = [
+        # the impedance set point x_d (a world-aligned frame; the controller moves it)
+        '<site name="setpoint" size="0.005" rgba="0 0.6 1 0.5"/>',
+        f'<body name="lbr_link_0" pos="{_fmt(base_pos_m)}">',
+        _inertial(LINKS[0]),
+    ]
     parts.append('<geom class="lbr" type="cylinder" size="0.07 0.075" pos="0 0 0.075"/>')
     for i, joint in enumerate(JOINTS, start=1):
         lo, hi = -joint.limit_deg, joint.limit_deg
@@ -105,13 +116,33 @@ def mjcf_body(base_pos_m: tuple[float, float, float]) -> str:
         f'<geom class="lbr" type="box" size="0.01 0.012 0.04" pos="0 -0.045 {TOOL_LENGTH_M - 0.03}"/>'
     )
     parts.append(f'<site name="grasp" pos="0 0 {TOOL_LENGTH_M}" size="0.01"/>')
+    # the grasp turned by conj(R_d): its world orientation is R R_d^T, whose rotation vector
+    # against the world-aligned set point site is the pose error's rotation of eq. 12
+    parts.append(f'<site name="grasp_error" pos="0 0 {TOOL_LENGTH_M}" size="0.005" group="5"/>')
     parts.append("</body>" * (len(JOINTS) + 2))
     return "\n".join(parts)
 
 
+CARTESIAN_AXES = ("x", "y", "z", "rx", "ry", "rz")
+
+
 def actuators() -> str:
-    """One torque motor per joint, limited to the joint's rated torque."""
-    return "\n".join(
+    """The robot's actuators, in this order: a torque motor per joint (limited to its rated torque),
+    a posture spring per joint, the Cartesian springs along the world axes, six Cartesian dampers.
+
+    The springs and dampers act between the gripper's `grasp_error` site and the `setpoint` site;
+    their gains, the dampers' directions and the posture are zero here and set by the controller.
+    """
+    motors = [
         f'<motor name="tau_{j.name}" joint="lbr_{j.name}" ctrlrange="{-j.max_torque_nm} {j.max_torque_nm}"/>'
         for j in JOINTS
-    )
+    ]
+    posture = [f'<general name="posture_{j.name}" joint="lbr_{j.name}" biastype="affine"/>' for j in JOINTS]
+    unit = [" ".join("1" if k == i else "0" for k in range(6)) for i in range(6)]
+    site = 'site="grasp_error" refsite="setpoint" biastype="affine"'
+    springs = [
+        f'<general name="spring_{a}" {site} gear="{g}" forcerange="-1 1"/>'
+        for a, g in zip(CARTESIAN_AXES, unit, strict=True)
+    ]
+    dampers = [f'<general name="damper_{i}" {site} gear="{g}"/>' for i, g in enumerate(unit)]
+    return "\n".join(motors + posture + springs + dampers)

@@ -202,13 +202,11 @@ class Twin:
         return sp
 
     def step(self) -> None:
-        """One 1 ms controller cycle and physics step.
+        """One 1 ms controller cycle and physics step: the set point moves, then the physics,
+        whose actuators hold the controller's feedback, steps (`CartesianImpedance.step`).
 
-        mj_step1 brings positions and velocities up to date (the controller's inputs), the
-        controller sets the motor torques, mj_step2 integrates: the same physics as mj_step.
+        The state is that after the previous step; the set point reads it only for the overlay.
         """
-        m, d = self.model, self.data
-        mujoco.mj_step1(m, d)
         sp = self.setpoint()
         if self.joint_overlay is not None:
             dq = self.joint_overlay(self.time_s)
@@ -222,9 +220,8 @@ class Twin:
                 mujoco.mju_quat2Mat(turn, quat)
                 position = self.controller.clamp_to_workspace(sp.position_m + dx[:3])
                 sp = Setpoint(position, turn.reshape(3, 3) @ sp.rotation, sp.velocity, sp.acceleration)
-        self.controller.apply(sp)
         self.last_setpoint = sp
-        mujoco.mj_step2(m, d)
+        self.controller.step(sp)
 
     def advance(self, duration_s: float, each_step: Callable[[Twin], None] | None = None) -> None:
         n = round(duration_s / self.model.opt.timestep)

@@ -1,21 +1,23 @@
 """The robot's Cartesian impedance controller of eqs. 4-12, at 1 kHz, from MuJoCo's own functions.
 
 The controller reads the robot's dynamics from the scene's MjData between `mj_step1` and
-`mj_step2`, as a controller reads its model at the start of a cycle: M's factor (mj_solveM), the
-grasp-frame J and J-dot (mj_jacSite, mj_jacDot), gravity (the robot's bodies carry MuJoCo's
-`gravcomp`, applied through the motors within their torque limits), and the Coriolis term from
-recursive Newton-Euler (mj_rne). The LBR is its own kinematic tree, so these robot rows equal
-those of a robot-only model: the controller knows the robot and its gripper, never the dummy
-(`tests/twin/test_physics.py` checks M, J and g against `robot_only_mjcf()`). Per cycle: the
-operational-space inertia of eq. 7, the Cartesian Coriolis term of eq. 8 applied to the desired
-velocity, the pose-dependent damping of the double-diagonalisation design (Albu-Schaeffer et al.
-2003, ref. [47]), and the torque of eq. 12:
+`mj_step2` of its refresh cycles, as a controller reads its model at the start of a cycle: M's
+factor (mj_solveM), the grasp-frame J and J-dot (mj_jacSite, mj_jacDot), gravity (the robot's
+bodies carry MuJoCo's `gravcomp`, applied through the motors within their torque limits), and
+the Coriolis term from recursive Newton-Euler (mj_rne). The LBR is its own kinematic tree, so
+these robot rows equal those of a robot-only model: the controller knows the robot and its
+gripper, never the dummy (`tests/twin/test_physics.py` checks M, J and g against
+`robot_only_mjcf()`). From them: the operational-space inertia of eq. 7, the Cartesian Coriolis
+term of eq. 8 applied to the desired velocity, the pose-dependent damping of the
+double-diagonalisation design (Albu-Schaeffer et al. 2003, ref. [47]), and the torque of eq. 12:
 
     tau = g + J^T (Lambda xdd_d + mu xd_d - D xd_e - sat(K x_e)) + tau_null
 
 sat() is the controller's force/torque limit per axis (KUKA's setMaxControlForce), tau_null a
 posture spring projected into the dynamically consistent null space so the redundant 7th DoF stays
-put. The wrench is expressed in the world frame, whose XZ plane is the sagittal plane S.
+put. The wrench is expressed in the world frame, whose XZ plane is the sagittal plane S. The
+feedback terms - the spring, the damper and the posture spring - are the robot's MuJoCo
+actuators, evaluated by the physics every 1 ms step (`CartesianImpedance`).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from dummyarm.twin import lbr
 
 N_JOINTS = len(lbr.JOINTS)
 MODEL_REFRESH_CYCLES = 10  # J, M^-1, Lambda and the gains at 100 Hz; the feedback at 1 kHz
+SEGMENT_CYCLES = 50  # a known motion's set point is given every 50 cycles; MuJoCo interpolates
 SLOW_REFRESH_CYCLES = 50  # D and the small Coriolis feed-forward mu xd_d at 20 Hz
 
 
@@ -87,15 +90,20 @@ class CartesianImpedance:
     cycle instead of `mj_step`: it moves the set point and steps the physics.
 
     The 1 kHz feedback is the model's own actuators (`lbr.actuators()`), computed by MuJoCo inside
-    its step, so the cycle is one mj_step and, when the set point moved, two small writes:
+    its step, so a cycle is one mj_step. A set point is written into the model when it changes; a
+    known motion gives the set point SEGMENT_CYCLES on as well (`step(sp, ahead)`, then
+    `step(None)` for the cycles between), and the springs' and dampers' activations, integrators
+    of their controls, carry x_d and xd_d along the chord between the two, so that the physics
+    steps without Python in between:
 
     - the spring sat(K (x_d - x)): six actuators between the gripper's `grasp_error` site and the
-      world-aligned `setpoint` site at x_d, along the world axes, each with bias -k and force range
-      the per-axis limit (KUKA's setMaxControlForce). `grasp_error` is the grasp turned by
+      world-aligned `setpoint` site at x_d, along the world axes, each k (a - length) within the
+      per-axis limit (KUKA's setMaxControlForce), a the set point's own advance since it was
+      written. `grasp_error` is the grasp turned by
       conj(R_d): its orientation R R_d^T measured against the world frame is the rotation error;
       the moment arms are this step's J;
     - the damper J^T D (xd_d - J qd): with D = Q S Q^T (the double diagonalisation, `damping`), six
-      actuators along Q's columns q_i with velocity bias -s_i and gain s_i on the control q_i.xd_d;
+      actuators along Q's columns q_i, each s_i (a - velocity) with the activation a = q_i.xd_d;
     - the posture spring p = k_n (q_0 - q) - d_n qd: a position actuator per joint.
 
     The rest of eq. 12 follows the pose, which moves slowly (2.5 % of the joints' speed), and is the
@@ -130,7 +138,13 @@ class CartesianImpedance:
         self._damper_gear = model.actuator_gear[dampers[0] : dampers[-1] + 1]
         self._damper_gain = model.actuator_gainprm[dampers[0] : dampers[-1] + 1, 0]
         self._damper_bias = model.actuator_biasprm[dampers[0] : dampers[-1] + 1, 2]
-        self._feed = data.ctrl[dampers[0] : dampers[-1] + 1]  # q_i . xd_d
+        act = model.actuator_actadr[springs[0]]
+        if list(model.actuator_actadr[springs + dampers]) != list(range(act, act + 12)):
+            raise ValueError("the springs' and dampers' activations must be consecutive")
+        self._advance = data.act[act : act + 6]  # the set point's advance since it was written
+        self._feed = data.act[act + 6 : act + 12]  # q_i . xd_d
+        self._advance_rate = data.ctrl[springs[0] : springs[-1] + 1]
+        self._feed_rate = data.ctrl[dampers[0] : dampers[-1] + 1]
         self._posture_ctrl = data.ctrl[posture[0] : posture[-1] + 1]
         self._motors = data.ctrl[:n]
         ref, err = model.site("setpoint").id, model.site("grasp_error").id
@@ -150,11 +164,22 @@ class CartesianImpedance:
         self._rne_minus = np.zeros(model.nv)
         self._qvel = np.zeros(n)
         self._mu = np.zeros(6)
-        self._h = np.zeros((6, n))
+        self._h: np.ndarray | None = np.zeros((6, n))  # J#^T, on demand
+        self._chol = np.eye(6)
+        self._z = np.ones(2 * n + 1)
+        self._z_head = self._z[:-1]
+        self._posture_gain = np.zeros((2 * n + 1, n))  # -p = (q, qd, 1) G
+        self._posture_gain[:n] = cfg.null_stiffness_nm_rad * np.eye(n)
+        self._posture_gain[n : 2 * n] = cfg.null_damping_nms_rad * np.eye(n)
+        self._minus_p = np.zeros(n)
+        self._w = np.zeros(6)
         self._q = data.qpos[:n]
         self._qd = data.qvel[:n]
         self._setpoint: Setpoint | None = None
-        self._moving = False  # the set point's velocity is not zero
+        self._segment_t0_s = 0.0  # when the set point was written
+        self._velocity = np.zeros(6)  # xd_d then, and its rate along the segment
+        self._accel = np.zeros(6)
+        self._rates = False  # the activations' controls are not zero
         self._cycle = 0
         self.posture_rad = np.zeros(n) if posture_rad is None else posture_rad
         self._fk: tuple[mujoco.MjModel, mujoco.MjData] | None = None
@@ -166,7 +191,7 @@ class CartesianImpedance:
         m.actuator_gainprm[posture, 0] = k_n
         m.actuator_biasprm[posture, :3] = (0.0, -k_n, -d_n)
         limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm, float)
-        m.actuator_gainprm[springs, 0] = 0.0
+        m.actuator_gainprm[springs, 0] = self.k_diag
         m.actuator_biasprm[springs, :3] = 0.0
         m.actuator_biasprm[springs, 1] = -self.k_diag
         m.actuator_forcelimited[springs] = 1
@@ -183,7 +208,9 @@ class CartesianImpedance:
     def posture_rad(self, q_rad: np.ndarray) -> None:
         self._posture = np.array(q_rad, float)
         self._posture_ctrl[:] = self._posture
+        self._posture_gain[-1] = -self.config.null_stiffness_nm_rad * self._posture
         self._cycle = 0
+        self._setpoint = None  # after a reset of the data: written anew
 
     def damping(self, lam_inv: np.ndarray) -> np.ndarray:
         """Pose-dependent damping by double diagonalisation (ref. [47]): D = Q 2 zeta sqrt(K0) Q^T.
@@ -204,17 +231,21 @@ class CartesianImpedance:
         q, _ = lapack.dpotrs(chol, chol @ psi, lower=1)  # (L L^T)^-1 L Psi = L^-T Psi
         return q, 2.0 * self.config.damping_ratio * np.sqrt(np.maximum(w, 0.0))
 
-    def step(self, sp: Setpoint) -> None:
-        """One 1 ms cycle towards the set point `sp`: the physics step with the controller in it."""
+    def step(self, sp: Setpoint | None, ahead: Setpoint | None = None) -> None:
+        """One 1 ms cycle towards the set point `sp`: the physics step with the controller in it.
+
+        `ahead`, if given, is the set point SEGMENT_CYCLES cycles on; the next SEGMENT_CYCLES - 1
+        cycles may then pass `sp=None`: the set point moves along the chord.
+        """
         m, d = self.model, self.data
-        if sp is not self._setpoint:
-            self._move_setpoint(sp)
+        if sp is not None and sp is not self._setpoint:
+            self._move_setpoint(sp, ahead)
         if self._cycle % MODEL_REFRESH_CYCLES:
             self._cycle += 1
             mujoco.mj_step(m, d)
             return
         mujoco.mj_step1(m, d)
-        self._refresh_at_state(sp)
+        self._refresh_at_state()
         mujoco.mj_step2(m, d)
 
     def torque(self, sp: Setpoint) -> np.ndarray:
@@ -224,37 +255,86 @@ class CartesianImpedance:
         (call after `mj_step1` or `mj_forward`).
         """
         m, d = self.model, self.data
-        self._move_setpoint(sp)
+        self._move_setpoint(sp, None)
         mujoco.mj_fwdPosition(m, d)
-        self._refresh_at_state(sp)
+        self._refresh_at_state()
         mujoco.mj_fwdVelocity(m, d)
         mujoco.mj_fwdActuation(m, d)
         return d.qfrc_actuator[:N_JOINTS] - d.qfrc_gravcomp[:N_JOINTS]
 
-    def _move_setpoint(self, sp: Setpoint) -> None:
-        """The set point site to x_d, the grasp_error site to conj(R_d), the dampers' feed xd_d."""
+    def _move_setpoint(self, sp: Setpoint, ahead: Setpoint | None) -> None:
+        """The set point site to x_d, the grasp_error site to conj(R_d), the activations to the
+        set point's advance (0) and q_i.xd_d, their controls to the chord's rates towards `ahead`."""
         self._setpoint = sp
         conj = sp.conj_quat
         if conj is None:
             conj = sp.conj_quat = _conj_quat(sp.rotation)
         self._ref_pos[:] = sp.position_m
         self._err_quat[:] = conj
-        if self._moving or sp.velocity.any():
-            self._moving = bool(sp.velocity.any())
-            np.dot(self._q_t, sp.velocity, out=self._feed)
+        self._advance[:] = 0.0
+        self._segment_t0_s = self.data.time
+        self._velocity = sp.velocity
+        if ahead is not None:
+            rate = self._advance_rate
+            span_s = SEGMENT_CYCLES * self.model.opt.timestep
+            np.subtract(ahead.position_m, sp.position_m, out=rate[:3])
+            rate[:3] /= span_s
+            turn = np.empty(4)  # R_ahead R_d^T
+            ahead_conj = ahead.conj_quat if ahead.conj_quat is not None else _conj_quat(ahead.rotation)
+            mujoco.mju_mulQuat(turn, ahead_conj * _CONJ, conj)
+            mujoco.mju_quat2Vel(rate[3:], turn, span_s)
+            self._accel = (ahead.velocity - sp.velocity) / span_s
+            self._rates = True
+        else:
+            self._accel = sp.acceleration
+            if self._rates:
+                self._advance_rate[:] = 0.0
+                self._rates = False
+        self._feed_now()
 
-    def _refresh_at_state(self, sp: Setpoint) -> None:
+    def applied_setpoint(self) -> Setpoint | None:
+        """The set point of the last step: the one given, or along its chord towards `ahead`."""
+        sp = self._setpoint
+        if sp is None or not self._rates:
+            return sp
+        span_s = self.data.time - self.model.opt.timestep - self._segment_t0_s
+        rate = self._advance_rate
+        turn_quat, turn = np.array([1.0, 0.0, 0.0, 0.0]), np.empty(9)
+        mujoco.mju_quatIntegrate(turn_quat, rate[3:], span_s)
+        mujoco.mju_quat2Mat(turn, turn_quat)
+        return Setpoint(
+            sp.position_m + rate[:3] * span_s,
+            turn.reshape(3, 3) @ sp.rotation,
+            sp.velocity + self._accel * span_s,
+            self._accel,
+        )
+
+    def _velocity_now(self) -> np.ndarray:
+        """xd_d now: the set point's, or along the chord's constant acceleration."""
+        if not self._rates:
+            return self._velocity
+        return self._velocity + self._accel * (self.data.time - self._segment_t0_s)
+
+    def _feed_now(self) -> None:
+        """The dampers' activations and controls: q_i.xd_d now and its rate along the segment."""
+        np.dot(self._q_t, self._velocity_now(), out=self._feed)
+        if self._rates:
+            np.dot(self._q_t, self._accel, out=self._feed_rate)
+        else:
+            self._feed_rate[:] = 0.0
+
+    def _refresh_at_state(self) -> None:
         """The refresh cycle, after `mj_step1`: when the dampers turned, their transmission anew."""
         self._cycle += 1
         slow = (self._cycle - 1) % SLOW_REFRESH_CYCLES == 0
-        self._refresh(sp, slow)
+        self._refresh(slow)
         if slow:
             mujoco.mj_transmission(self.model, self.data)
             mujoco.mj_fwdVelocity(self.model, self.data)
 
-    def _refresh(self, sp: Setpoint, slow: bool) -> None:
+    def _refresh(self, slow: bool) -> None:
         """The model terms of eq. 12 at the current state: J, M^-1, Lambda (eq. 7), D, mu (eq. 8)."""
-        m, d, cfg = self.model, self.data, self.config
+        m, d = self.model, self.data
         jac, jminv, lam_inv = self._jac, self._jminv, self._lam_inv
         mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site)
         mujoco.mj_solveM(m, d, jminv, jac)
@@ -268,23 +348,26 @@ class CartesianImpedance:
             self._damper_gear[:] = self._q_t
             self._damper_gain[:] = s
             self._damper_bias[:] = -s
-            np.dot(self._q_t, sp.velocity, out=self._feed)
-        h, _ = lapack.dpotrs(chol, jminv_r, lower=1)  # J#^T = Lambda J M^-1
-        self._h = h
+            self._feed_now()
+        self._chol, self._h = chol, None
+        accel = self._accel
         if slow:
             self._mu = np.zeros(6)
-            if np.count_nonzero(sp.velocity):  # mu xd_d of eq. 8
-                lam_v, _ = lapack.dpotrs(chol, sp.velocity, lower=1)
+            velocity = self._velocity_now()
+            if np.count_nonzero(velocity):  # mu xd_d of eq. 8
+                lam_v, _ = lapack.dpotrs(chol, velocity, lower=1)
                 qd_d = lam_v @ jminv
                 mujoco.mj_jacDot(m, d, self._jacdot[:3], self._jacdot[3:], d.site_xpos[self.site], self._body)
                 c_term = jminv_r @ self._coriolis_times(qd_d[:N_JOINTS]) - self._jacdot @ qd_d
                 self._mu, _ = lapack.dpotrs(chol, c_term, lower=1)
-        wrench = self._mu
-        if np.count_nonzero(sp.acceleration):
-            lam_a, _ = lapack.dpotrs(chol, sp.acceleration, lower=1)
-            wrench = lam_a + self._mu
-        posture = cfg.null_stiffness_nm_rad * (self._posture - self._q) - cfg.null_damping_nms_rad * self._qd
-        np.dot(j.T, wrench - h @ posture, out=self._motors)
+        # J^T (Lambda xdd_d + mu - h p) = J^T (Lambda (xdd_d - J M^-1 p) + mu), and -p = z G with
+        # z = (q, qd, 1)
+        np.concatenate((self._q, self._qd), out=self._z_head)
+        np.dot(jminv_r, np.dot(self._z, self._posture_gain, out=self._minus_p), out=self._w)
+        self._w += accel
+        y, _ = lapack.dpotrs(chol, self._w, lower=1)
+        y += self._mu
+        np.dot(j.T, y, out=self._motors)
 
     def _coriolis_times(self, v: np.ndarray) -> np.ndarray:
         """C(q, qd) v for the Christoffel-symbol C, by polarisation: (c(qd + v) - c(qd - v)) / 4.
@@ -331,6 +414,8 @@ class CartesianImpedance:
         As a KUKA controller estimates the force at its TCP from its joint torque sensors; the
         dynamically consistent inverse of the last model refresh. Returns (fx, fy, fz, tx, ty, tz).
         """
+        if self._h is None:
+            self._h, _ = lapack.dpotrs(self._chol, self._jminv_r, lower=1)
         return self._h @ tau_ext_nm
 
     def clamp_to_workspace(self, position_m: np.ndarray) -> np.ndarray:
@@ -369,6 +454,9 @@ def _check_robot_first(model: mujoco.MjModel) -> None:
     robot_root = model.body_rootid[model.dof_bodyid[0]]
     if np.any(model.body_rootid[model.dof_bodyid[N_JOINTS:]] == robot_root):
         raise ValueError("the LBR must be a kinematic tree of its own, separate from the dummy")
+
+
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def _conj_quat(rotation: np.ndarray) -> np.ndarray:

@@ -131,7 +131,9 @@ def actuators() -> str:
     a posture spring per joint, the Cartesian springs along the world axes, six Cartesian dampers.
 
     The springs and dampers act between the gripper's `grasp_error` site and the `setpoint` site;
-    their gains, the dampers' directions and the posture are zero here and set by the controller.
+    their activations integrate their controls (the set point's advance along a chord, and the
+    damped velocity), so that the set point moves inside the physics step. Gains, the dampers'
+    directions and the posture are set by the controller.
     """
     motors = [
         f'<motor name="tau_{j.name}" joint="lbr_{j.name}" ctrlrange="{-j.max_torque_nm} {j.max_torque_nm}"/>'
@@ -139,7 +141,7 @@ def actuators() -> str:
     ]
     posture = [f'<general name="posture_{j.name}" joint="lbr_{j.name}" biastype="affine"/>' for j in JOINTS]
     unit = [" ".join("1" if k == i else "0" for k in range(6)) for i in range(6)]
-    site = 'site="grasp_error" refsite="setpoint" biastype="affine"'
+    site = 'site="grasp_error" refsite="setpoint" dyntype="integrator" biastype="affine"'
     springs = [
         f'<general name="spring_{a}" {site} gear="{g}" forcerange="-1 1"/>'
         for a, g in zip(CARTESIAN_AXES, unit, strict=True)

@@ -17,7 +17,7 @@ import numpy as np
 from dummyarm.errors import DummyarmError
 from dummyarm.params import HardwareParams
 from dummyarm.twin import lbr, mjcf
-from dummyarm.twin.controller import CartesianImpedance, ImpedanceConfig, Setpoint
+from dummyarm.twin.controller import SEGMENT_CYCLES, CartesianImpedance, ImpedanceConfig, Setpoint
 from dummyarm.twin.motion import SPEED_FRACTION, IdentificationPath, check_speed_fraction, plan
 
 N_ROBOT = len(lbr.JOINTS)
@@ -83,6 +83,8 @@ class Twin:
         self._chunk_start = 0
         self._dt = self.model.opt.timestep
         self._held: tuple[Setpoint | None, Setpoint | None] = (None, None)  # hold, and in the workspace
+        self._chunk_stride = 1
+        self._segment_left = 0  # cycles the controller moves the path's set point on its own
         # FRI joint overlay: joint offsets (rad) a commanding client adds to the motion, or None
         self.joint_overlay: Callable[[float], np.ndarray | None] | None = None
         self.reset()
@@ -138,6 +140,7 @@ class Twin:
         pos, rot = self.site_pose(self.grasp_site)
         self.hold = Setpoint(pos, rot)
         self.path = None
+        self._segment_left = 0
         self.set_grasp(grasp)
 
     def _grasp_ik(self) -> np.ndarray:
@@ -177,6 +180,7 @@ class Twin:
         self.path = plan(pos, rot, np.vstack([jp, jr])[:, :N_ROBOT], speed_fraction=self.speed_fraction)
         self.motion_start_s = self.time_s
         self._chunk = []
+        self._segment_left = 0
         return self.path
 
     def setpoint(self) -> Setpoint:
@@ -186,14 +190,33 @@ class Twin:
             if hold is not self.hold:
                 self._held = hold, held = self.hold, self._in_workspace(self.hold)
             return held
-        dt = self._dt
-        i = round((self.data.time - self.motion_start_s) / dt) - self._chunk_start
-        if not 0 <= i < len(self._chunk):
-            self._chunk_start += i
-            times = (self._chunk_start + np.arange(PATH_CHUNK_CYCLES)) * dt
+        cycle = self._path_cycle()
+        if self.joint_overlay is not None:  # the overlay moves the set point every cycle
+            return self._path_setpoint(cycle, 1)
+        i, off = divmod(cycle - self._chunk_start, self._chunk_stride)
+        if not off and 0 <= i < len(self._chunk):
+            return self._chunk[i]
+        return self._in_workspace(self.path.setpoint(cycle * self._dt))
+
+    def _path_cycle(self) -> int:
+        return round((self.data.time - self.motion_start_s) / self._dt)
+
+    def _path_setpoint(self, cycle: int, stride: int) -> Setpoint:
+        """The path's set point `cycle` cycles after its start, from a chunk of them every `stride`
+        cycles (PATH_CHUNK_CYCLES' worth), evaluated at once."""
+        i, off = divmod(cycle - self._chunk_start, stride)
+        if off or stride != self._chunk_stride or not 0 <= i < len(self._chunk):
+            self._chunk_start, self._chunk_stride = cycle, stride
+            times = (cycle + np.arange(0, PATH_CHUNK_CYCLES, stride)) * self._dt
             self._chunk = [self._in_workspace(sp) for sp in self.path.setpoints(times)]
             i = 0
         return self._chunk[i]
+
+    @property
+    def last_setpoint(self) -> Setpoint:
+        """The set point of the last step (on the path: along the chord the controller follows)."""
+        sp = self.controller.applied_setpoint()
+        return self.hold if sp is None else sp
 
     def _in_workspace(self, sp: Setpoint) -> Setpoint:
         clamped = self.controller.clamp_to_workspace(sp.position_m)
@@ -205,9 +228,17 @@ class Twin:
         """One 1 ms controller cycle and physics step: the set point moves, then the physics,
         whose actuators hold the controller's feedback, steps (`CartesianImpedance.step`).
 
-        The state is that after the previous step; the set point reads it only for the overlay.
+        Along the path (no overlay) the controller is given the set point every SEGMENT_CYCLES
+        cycles with the one SEGMENT_CYCLES on, and moves it along the chord in between.
         """
-        sp = self.setpoint()
+        if self._segment_left:
+            self._segment_left -= 1
+            self.controller.step(None)
+            return
+        if self.path is not None and self.joint_overlay is None:
+            sp = self._path_setpoint(self._path_cycle(), SEGMENT_CYCLES)
+        else:
+            sp = self.setpoint()
         if self.joint_overlay is not None:
             dq = self.joint_overlay(self.time_s)
             if dq is not None:  # an FRI joint overlay shifts the set point by J dq (first order)
@@ -220,7 +251,10 @@ class Twin:
                 mujoco.mju_quat2Mat(turn, quat)
                 position = self.controller.clamp_to_workspace(sp.position_m + dx[:3])
                 sp = Setpoint(position, turn.reshape(3, 3) @ sp.rotation, sp.velocity, sp.acceleration)
-        self.last_setpoint = sp
+        elif self.path is not None:
+            self._segment_left = SEGMENT_CYCLES - 1
+            self.controller.step(sp, self._path_setpoint(self._path_cycle() + SEGMENT_CYCLES, SEGMENT_CYCLES))
+            return
         self.controller.step(sp)
 
     def advance(self, duration_s: float, each_step: Callable[[Twin], None] | None = None) -> None:

@@ -1,21 +1,23 @@
 """The robot's Cartesian impedance controller of eqs. 4-12, at 1 kHz, from MuJoCo's own functions.
 
 The controller reads the robot's dynamics from the scene's MjData between `mj_step1` and
-`mj_step2`, as a controller reads its model at the start of a cycle: M's factor (mj_solveM), the
-grasp-frame J and J-dot (mj_jacSite, mj_jacDot), gravity (the robot's bodies carry MuJoCo's
-`gravcomp`, applied through the motors within their torque limits), and the Coriolis term from
-recursive Newton-Euler (mj_rne). The LBR is its own kinematic tree, so these robot rows equal
-those of a robot-only model: the controller knows the robot and its gripper, never the dummy
-(`tests/twin/test_physics.py` checks M, J and g against `robot_only_mjcf()`). Per cycle: the
-operational-space inertia of eq. 7, the Cartesian Coriolis term of eq. 8 applied to the desired
-velocity, the pose-dependent damping of the double-diagonalisation design (Albu-Schaeffer et al.
-2003, ref. [47]), and the torque of eq. 12:
+`mj_step2` of its refresh cycles, as a controller reads its model at the start of a cycle: M's
+factor (mj_solveM), the grasp-frame J and J-dot (mj_jacSite, mj_jacDot), gravity (the robot's
+bodies carry MuJoCo's `gravcomp`, applied through the motors within their torque limits), and
+the Coriolis term from recursive Newton-Euler (mj_rne). The LBR is its own kinematic tree, so
+these robot rows equal those of a robot-only model: the controller knows the robot and its
+gripper, never the dummy (`tests/twin/test_physics.py` checks M, J and g against
+`robot_only_mjcf()`). From them: the operational-space inertia of eq. 7, the Cartesian Coriolis
+term of eq. 8 applied to the desired velocity, the pose-dependent damping of the
+double-diagonalisation design (Albu-Schaeffer et al. 2003, ref. [47]), and the torque of eq. 12:
 
     tau = g + J^T (Lambda xdd_d + mu xd_d - D xd_e - sat(K x_e)) + tau_null
 
 sat() is the controller's force/torque limit per axis (KUKA's setMaxControlForce), tau_null a
 posture spring projected into the dynamically consistent null space so the redundant 7th DoF stays
-put. The wrench is expressed in the world frame, whose XZ plane is the sagittal plane S.
+put. The wrench is expressed in the world frame, whose XZ plane is the sagittal plane S. The
+feedback terms - the spring, the damper and the posture spring - are the robot's MuJoCo
+actuators, evaluated by the physics every 1 ms step (`CartesianImpedance`).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from dummyarm.twin import lbr
 
 N_JOINTS = len(lbr.JOINTS)
 MODEL_REFRESH_CYCLES = 10  # J, M^-1, Lambda and the gains at 100 Hz; the feedback at 1 kHz
+SEGMENT_CYCLES = 50  # a known motion's set point is given every 50 cycles; MuJoCo interpolates
 SLOW_REFRESH_CYCLES = 50  # D and the small Coriolis feed-forward mu xd_d at 20 Hz
 
 
@@ -83,25 +86,33 @@ class Setpoint:
 class CartesianImpedance:
     """Eq. 12 for the LBR iiwa 7 at its grasp frame, on the MjData it is bound to.
 
-    The robot's joints are the model's first N_JOINTS dofs. Call `torque(setpoint)` once per
-    cycle after `mj_step1` (or `mj_forward`) and write the result to the robot's motors.
+    The robot's joints are the model's first N_JOINTS dofs. Call `step(setpoint)` once per 1 ms
+    cycle instead of `mj_step`: it moves the set point and steps the physics.
 
-    Eq. 12 is affine in (q, qd) apart from the spring: with p = k_n (q_0 - q) - d_n qd the posture
-    torque, P^T = I - J^T Lambda J M^-1 the null-space projector and mu xd_d the Coriolis term of
-    eq. 8 (qd_d = J# xd_d, eq. 6),
+    The 1 kHz feedback is the model's own actuators (`lbr.actuators()`), computed by MuJoCo inside
+    its step, so a cycle is one mj_step. A set point is written into the model when it changes; a
+    known motion gives the set point SEGMENT_CYCLES on as well (`step(sp, ahead)`, then
+    `step(None)` for the cycles between), and the springs' and dampers' activations, integrators
+    of their controls, carry x_d and xd_d along the chord between the two, so that the physics
+    steps without Python in between:
 
-        tau - g = P^T p + J^T (Lambda xdd_d + mu xd_d + D xd_d) - J^T D J qd - J^T sat(K x_e)
-                = b - A q - B qd - J^T sat(K x_e) + J^T D xd_d.
+    - the spring sat(K (x_d - x)): six actuators between the gripper's `grasp_error` site and the
+      world-aligned `setpoint` site at x_d, along the world axes, each k (a - length) within the
+      per-axis limit (KUKA's setMaxControlForce), a the set point's own advance since it was
+      written. `grasp_error` is the grasp turned by
+      conj(R_d): its orientation R R_d^T measured against the world frame is the rotation error;
+      the moment arms are this step's J;
+    - the damper J^T D (xd_d - J qd): with D = Q S Q^T (the double diagonalisation, `damping`), six
+      actuators along Q's columns q_i, each s_i (a - velocity) with the activation a = q_i.xd_d;
+    - the posture spring p = k_n (q_0 - q) - d_n qd: a position actuator per joint.
 
-    The model terms follow the pose, which moves slowly (2.5 % of the joints' speed): J, M^-1,
-    Lambda and so b, A, B are refreshed every MODEL_REFRESH_CYCLES (100 Hz), D and mu xd_d every
-    SLOW_REFRESH_CYCLES (20 Hz), each exactly at that state. The feedback - the pose error with
-    its saturated spring through this cycle's J, q, qd and the desired velocity - is new every
-    1 ms cycle. The cycle is nine calls into MuJoCo and numpy on preallocated arrays: the gains
-    are kept as one transposed matrix, tau = (q, qd, xd_d, -sat(K x_e), 1) [-A^T; -B^T; D J; J; b^T],
-    so that mj_jacSite writes this cycle's J straight into it and the torque is one product, written
-    into the motors' controls. With h = J#^T = Lambda J M^-1 and P = I - h^T J the first three
-    blocks are one product too: [k_n h^T; d_n h^T - J^T D; D] J - [k_n I; d_n I; 0].
+    The rest of eq. 12 follows the pose, which moves slowly (2.5 % of the joints' speed), and is the
+    motors' torque refreshed every MODEL_REFRESH_CYCLES (100 Hz) at that state, as are J, M^-1 and
+    Lambda: J^T (Lambda xdd_d + mu xd_d - h p) with h = J#^T = Lambda J M^-1, the null-space
+    projection P^T p = p - J^T h p of the posture spring. D, Q and mu xd_d follow every
+    SLOW_REFRESH_CYCLES (20 Hz). Each joint's total actuator torque with gravity is limited to its
+    rated torque by the joint's actuatorfrcrange. MuJoCo's implicitfast integrator takes the
+    dampers' velocity terms implicitly.
     """
 
     def __init__(
@@ -119,54 +130,87 @@ class CartesianImpedance:
         if not np.array_equal(model.site_quat[self.site], (1.0, 0.0, 0.0, 0.0)):
             raise ValueError("the grasp site must have its body's orientation")
         self.k_diag = np.asarray(cfg.stiffness, float)
-        self._spring_limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm, float)
-        self._neg_spring_limit = -self._spring_limit
         self._ws_min = tuple(float(v) for v in cfg.workspace_min_m)
         self._ws_max = tuple(float(v) for v in cfg.workspace_max_m)
-        self.posture_rad = np.zeros(N_JOINTS) if posture_rad is None else np.asarray(posture_rad, float)
-        nv, n = model.nv, N_JOINTS
-        # The gains, one row per entry of z = (q, qd, xd_d, -sat(K x_e), 1); the spring's rows are
-        # J itself (all nv columns, as mj_jacSite writes them; the dummy's are zero, as the robot is
-        # its own tree), and the product uses the robot's columns.
-        self._gain_t = np.zeros((2 * n + 13, nv))
-        self._gain_r = self._gain_t[:, :n]
-        self._gain_model = self._gain_t[: 2 * n + 6, :n]  # -A^T, -B^T, D J
-        self._gain_a = self._gain_t[:n, :n]
-        self._jac = self._gain_t[2 * n + 6 : 2 * n + 12]
+        n = N_JOINTS
+        posture, springs, dampers = (_actuator_ids(model, f"{kind}_{{}}", names) for kind, names in _FEEDBACK)
+        self._configure(posture, springs, dampers)
+        self._damper_gear = model.actuator_gear[dampers[0] : dampers[-1] + 1]
+        self._damper_gain = model.actuator_gainprm[dampers[0] : dampers[-1] + 1, 0]
+        self._damper_bias = model.actuator_biasprm[dampers[0] : dampers[-1] + 1, 2]
+        act = model.actuator_actadr[springs[0]]
+        if list(model.actuator_actadr[springs + dampers]) != list(range(act, act + 12)):
+            raise ValueError("the springs' and dampers' activations must be consecutive")
+        self._advance = data.act[act : act + 6]  # the set point's advance since it was written
+        self._feed = data.act[act + 6 : act + 12]  # q_i . xd_d
+        self._advance_rate = data.ctrl[springs[0] : springs[-1] + 1]
+        self._feed_rate = data.ctrl[dampers[0] : dampers[-1] + 1]
+        self._posture_ctrl = data.ctrl[posture[0] : posture[-1] + 1]
+        self._motors = data.ctrl[:n]
+        ref, err = model.site("setpoint").id, model.site("grasp_error").id
+        # the compiler marks sites at their body's frame to skip their pose: these two move
+        model.site_sameframe[[ref, err]] = 0
+        self._ref_pos, self._err_quat = model.site_pos[ref], model.site_quat[err]
+        self._damping = np.zeros((6, 6))
+        self._q_t = np.zeros((6, 6))  # rows q_i, D = Q S Q^T
+        self._jac = np.zeros((6, model.nv))
         self._jacp, self._jacr = self._jac[:3], self._jac[3:]
         self._j = self._jac[:, :n]
-        self._bias = self._gain_t[2 * n + 12, :n]
-        self._gain_lhs = np.zeros((2 * n + 6, 6))  # [k_n h^T; d_n h^T - J^T D; D]
-        self._lhs_b = self._gain_lhs[n : 2 * n]
-        self._damping = self._gain_lhs[2 * n :]
-        self._gain_const = np.zeros((2 * n + 6, n))
-        self._gain_const[:n] = -cfg.null_stiffness_nm_rad * np.eye(n)
-        self._gain_const[n : 2 * n] = -cfg.null_damping_nms_rad * np.eye(n)
-        self._h_t_d = np.zeros((n, 6))
-        self._z = np.ones(2 * n + 13)
-        self._z_head = self._z[:-1]
-        self._tau = np.zeros(n)
-        self._ctrl = data.ctrl[:n]
-        self._jminv = np.zeros((6, nv))  # rows of J M^-1 (M is symmetric)
+        self._jminv = np.zeros((6, model.nv))  # rows of J M^-1 (M is symmetric)
         self._jminv_r = self._jminv[:, :n]
-        self._jacdot = np.zeros((6, nv))
+        self._jacdot = np.zeros((6, model.nv))
         self._lam_inv = np.zeros((6, 6))
-        self._lam_chol = np.zeros((6, 6))
-        self._rne_plus = np.zeros(nv)
-        self._rne_minus = np.zeros(nv)
+        self._rne_plus = np.zeros(model.nv)
+        self._rne_minus = np.zeros(model.nv)
         self._qvel = np.zeros(n)
         self._mu = np.zeros(6)
-        self._h = np.zeros((6, n))
-        self._minus_x_e = np.zeros(6)
-        self._x_e_p, self._x_e_r = self._minus_x_e[:3], self._minus_x_e[3:]
-        self._kx = np.zeros(6)
-        self._quat = np.zeros(4)
-        self._site_pos = data.site_xpos[self.site]  # views into the MjData: always current
-        self._body_quat = data.xquat[self._body]
+        self._h: np.ndarray | None = np.zeros((6, n))  # J#^T, on demand
+        self._chol = np.eye(6)
+        self._z = np.ones(2 * n + 1)
+        self._z_head = self._z[:-1]
+        self._posture_gain = np.zeros((2 * n + 1, n))  # -p = (q, qd, 1) G
+        self._posture_gain[:n] = cfg.null_stiffness_nm_rad * np.eye(n)
+        self._posture_gain[n : 2 * n] = cfg.null_damping_nms_rad * np.eye(n)
+        self._minus_p = np.zeros(n)
+        self._w = np.zeros(6)
         self._q = data.qpos[:n]
         self._qd = data.qvel[:n]
+        self._setpoint: Setpoint | None = None
+        self._segment_t0_s = 0.0  # when the set point was written
+        self._velocity = np.zeros(6)  # xd_d then, and its rate along the segment
+        self._accel = np.zeros(6)
+        self._rates = False  # the activations' controls are not zero
         self._cycle = 0
+        self.posture_rad = np.zeros(n) if posture_rad is None else posture_rad
         self._fk: tuple[mujoco.MjModel, mujoco.MjData] | None = None
+
+    def _configure(self, posture: list[int], springs: list[int], dampers: list[int]) -> None:
+        """The actuators' constant gains from the configuration; the dampers start at zero."""
+        m, cfg = self.model, self.config
+        k_n, d_n = cfg.null_stiffness_nm_rad, cfg.null_damping_nms_rad
+        m.actuator_gainprm[posture, 0] = k_n
+        m.actuator_biasprm[posture, :3] = (0.0, -k_n, -d_n)
+        limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm, float)
+        m.actuator_gainprm[springs, 0] = self.k_diag
+        m.actuator_biasprm[springs, :3] = 0.0
+        m.actuator_biasprm[springs, 1] = -self.k_diag
+        m.actuator_forcelimited[springs] = 1
+        m.actuator_forcerange[springs] = np.stack([-limit, limit], axis=1)
+        m.actuator_gainprm[dampers, 0] = 0.0
+        m.actuator_biasprm[dampers, :3] = 0.0
+
+    @property
+    def posture_rad(self) -> np.ndarray:
+        """The posture q_0 the null-space spring keeps; setting it refreshes the model terms next cycle."""
+        return self._posture
+
+    @posture_rad.setter
+    def posture_rad(self, q_rad: np.ndarray) -> None:
+        self._posture = np.array(q_rad, float)
+        self._posture_ctrl[:] = self._posture
+        self._posture_gain[-1] = -self.config.null_stiffness_nm_rad * self._posture
+        self._cycle = 0
+        self._setpoint = None  # after a reset of the data: written anew
 
     def damping(self, lam_inv: np.ndarray) -> np.ndarray:
         """Pose-dependent damping by double diagonalisation (ref. [47]): D = Q 2 zeta sqrt(K0) Q^T.
@@ -178,49 +222,119 @@ class CartesianImpedance:
         chol, info = lapack.dpotrf(lam_inv, lower=1, clean=1)
         if info:
             raise ValueError("Lambda^-1 is not positive definite")
-        return self._damping_from(chol)
+        q, s = self._damping_from(chol)
+        return (q * s) @ q.T
 
-    def _damping_from(self, chol: np.ndarray) -> np.ndarray:
-        """`damping` from Lambda^-1's lower Cholesky factor L (upper triangle zero)."""
+    def _damping_from(self, chol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Q and S of `damping` from Lambda^-1's lower Cholesky factor L (upper triangle zero)."""
         w, psi, _ = lapack.dsyevd((chol.T * self.k_diag) @ chol)
         q, _ = lapack.dpotrs(chol, chol @ psi, lower=1)  # (L L^T)^-1 L Psi = L^-T Psi
-        return (q * (2.0 * self.config.damping_ratio * np.sqrt(np.maximum(w, 0.0)))) @ q.T
+        return q, 2.0 * self.config.damping_ratio * np.sqrt(np.maximum(w, 0.0))
+
+    def step(self, sp: Setpoint | None, ahead: Setpoint | None = None) -> None:
+        """One 1 ms cycle towards the set point `sp`: the physics step with the controller in it.
+
+        `ahead`, if given, is the set point SEGMENT_CYCLES cycles on; the next SEGMENT_CYCLES - 1
+        cycles may then pass `sp=None`: the set point moves along the chord.
+        """
+        m, d = self.model, self.data
+        if sp is not None and sp is not self._setpoint:
+            self._move_setpoint(sp, ahead)
+        if self._cycle % MODEL_REFRESH_CYCLES:
+            self._cycle += 1
+            mujoco.mj_step(m, d)
+            return
+        mujoco.mj_step1(m, d)
+        self._refresh_at_state()
+        mujoco.mj_step2(m, d)
 
     def torque(self, sp: Setpoint) -> np.ndarray:
-        """The robot's motor torques of eq. 12 (Nm) for the data's current state, less g(q).
+        """The robot's actuator torques of eq. 12 (Nm) at the data's current state, less g(q).
 
-        Gravity is the motors' gravcomp (MuJoCo's own g(q), added to these torques by mj_step2).
-        The result is the controller's own buffer, overwritten by the next call.
+        For checks: it refreshes the model terms, as a refresh cycle does, without stepping
+        (call after `mj_step1` or `mj_forward`).
         """
-        return self._cycle_into(sp, self._tau)
+        m, d = self.model, self.data
+        self._move_setpoint(sp, None)
+        mujoco.mj_fwdPosition(m, d)
+        self._refresh_at_state()
+        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_fwdActuation(m, d)
+        return d.qfrc_actuator[:N_JOINTS] - d.qfrc_gravcomp[:N_JOINTS]
 
-    def apply(self, sp: Setpoint) -> None:
-        """`torque(sp)` written straight into the robot's motors (the data's first N_JOINTS ctrl)."""
-        self._cycle_into(sp, self._ctrl)
-
-    def _cycle_into(self, sp: Setpoint, out: np.ndarray) -> np.ndarray:
-        if self._cycle % MODEL_REFRESH_CYCLES == 0:
-            self._refresh(sp, slow=self._cycle % SLOW_REFRESH_CYCLES == 0)
-        self._cycle += 1
+    def _move_setpoint(self, sp: Setpoint, ahead: Setpoint | None) -> None:
+        """The set point site to x_d, the grasp_error site to conj(R_d), the activations to the
+        set point's advance (0) and q_i.xd_d, their controls to the chord's rates towards `ahead`."""
+        self._setpoint = sp
         conj = sp.conj_quat
         if conj is None:
             conj = sp.conj_quat = _conj_quat(sp.rotation)
-        kx = self._kx
-        # -x_e: x_d - x, and the rotation vector of R Rd^T (world frame) over a time step of -1
-        np.subtract(sp.position_m, self._site_pos, out=self._x_e_p)
-        mujoco.mju_mulQuat(self._quat, self._body_quat, conj)
-        mujoco.mju_quat2Vel(self._x_e_r, self._quat, -1.0)
-        np.multiply(self.k_diag, self._minus_x_e, out=kx)
-        np.minimum(np.maximum(kx, self._neg_spring_limit, out=kx), self._spring_limit, out=kx)
-        # the stiff spring goes through this cycle's J (written into the gains); the rest through
-        # the refreshed gains
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
-        np.concatenate((self._q, self._qd, sp.velocity, kx), out=self._z_head)
-        return np.dot(self._z, self._gain_r, out=out)
+        self._ref_pos[:] = sp.position_m
+        self._err_quat[:] = conj
+        self._advance[:] = 0.0
+        self._segment_t0_s = self.data.time
+        self._velocity = sp.velocity
+        if ahead is not None:
+            rate = self._advance_rate
+            span_s = SEGMENT_CYCLES * self.model.opt.timestep
+            np.subtract(ahead.position_m, sp.position_m, out=rate[:3])
+            rate[:3] /= span_s
+            turn = np.empty(4)  # R_ahead R_d^T
+            ahead_conj = ahead.conj_quat if ahead.conj_quat is not None else _conj_quat(ahead.rotation)
+            mujoco.mju_mulQuat(turn, ahead_conj * _CONJ, conj)
+            mujoco.mju_quat2Vel(rate[3:], turn, span_s)
+            self._accel = (ahead.velocity - sp.velocity) / span_s
+            self._rates = True
+        else:
+            self._accel = sp.acceleration
+            if self._rates:
+                self._advance_rate[:] = 0.0
+                self._rates = False
+        self._feed_now()
 
-    def _refresh(self, sp: Setpoint, slow: bool) -> None:
+    def applied_setpoint(self) -> Setpoint | None:
+        """The set point of the last step: the one given, or along its chord towards `ahead`."""
+        sp = self._setpoint
+        if sp is None or not self._rates:
+            return sp
+        span_s = self.data.time - self.model.opt.timestep - self._segment_t0_s
+        rate = self._advance_rate
+        turn_quat, turn = np.array([1.0, 0.0, 0.0, 0.0]), np.empty(9)
+        mujoco.mju_quatIntegrate(turn_quat, rate[3:], span_s)
+        mujoco.mju_quat2Mat(turn, turn_quat)
+        return Setpoint(
+            sp.position_m + rate[:3] * span_s,
+            turn.reshape(3, 3) @ sp.rotation,
+            sp.velocity + self._accel * span_s,
+            self._accel,
+        )
+
+    def _velocity_now(self) -> np.ndarray:
+        """xd_d now: the set point's, or along the chord's constant acceleration."""
+        if not self._rates:
+            return self._velocity
+        return self._velocity + self._accel * (self.data.time - self._segment_t0_s)
+
+    def _feed_now(self) -> None:
+        """The dampers' activations and controls: q_i.xd_d now and its rate along the segment."""
+        np.dot(self._q_t, self._velocity_now(), out=self._feed)
+        if self._rates:
+            np.dot(self._q_t, self._accel, out=self._feed_rate)
+        else:
+            self._feed_rate[:] = 0.0
+
+    def _refresh_at_state(self) -> None:
+        """The refresh cycle, after `mj_step1`: when the dampers turned, their transmission anew."""
+        self._cycle += 1
+        slow = (self._cycle - 1) % SLOW_REFRESH_CYCLES == 0
+        self._refresh(slow)
+        if slow:
+            mujoco.mj_transmission(self.model, self.data)
+            mujoco.mj_fwdVelocity(self.model, self.data)
+
+    def _refresh(self, slow: bool) -> None:
         """The model terms of eq. 12 at the current state: J, M^-1, Lambda (eq. 7), D, mu (eq. 8)."""
-        m, d, cfg = self.model, self.data, self.config
+        m, d = self.model, self.data
         jac, jminv, lam_inv = self._jac, self._jminv, self._lam_inv
         mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self.site)
         mujoco.mj_solveM(m, d, jminv, jac)
@@ -228,28 +342,32 @@ class CartesianImpedance:
         j, jminv_r = self._j, self._jminv_r
         chol, _ = lapack.dpotrf(lam_inv, lower=1, clean=1)  # Lambda^-1 = L L^T
         if slow:
-            self._damping[:] = self._damping_from(chol)
-        h, _ = lapack.dpotrs(chol, jminv_r, lower=1)  # J#^T = Lambda J M^-1
-        self._h = h
-        lhs = self._gain_lhs
-        np.multiply(h.T, cfg.null_stiffness_nm_rad, out=lhs[:N_JOINTS])
-        np.matmul(j.T, self._damping, out=self._lhs_b)
-        np.subtract(np.multiply(h.T, cfg.null_damping_nms_rad, out=self._h_t_d), self._lhs_b, out=self._lhs_b)
-        np.add(np.matmul(lhs, j, out=self._gain_model), self._gain_const, out=self._gain_model)
+            q, s = self._damping_from(chol)
+            self._damping = (q * s) @ q.T
+            self._q_t = q.T.copy()
+            self._damper_gear[:] = self._q_t
+            self._damper_gain[:] = s
+            self._damper_bias[:] = -s
+            self._feed_now()
+        self._chol, self._h = chol, None
+        accel = self._accel
         if slow:
             self._mu = np.zeros(6)
-            if np.count_nonzero(sp.velocity):  # mu xd_d of eq. 8
-                lam_v, _ = lapack.dpotrs(chol, sp.velocity, lower=1)
+            velocity = self._velocity_now()
+            if np.count_nonzero(velocity):  # mu xd_d of eq. 8
+                lam_v, _ = lapack.dpotrs(chol, velocity, lower=1)
                 qd_d = lam_v @ jminv
-                mujoco.mj_jacDot(m, d, self._jacdot[:3], self._jacdot[3:], self._site_pos, self._body)
+                mujoco.mj_jacDot(m, d, self._jacdot[:3], self._jacdot[3:], d.site_xpos[self.site], self._body)
                 c_term = jminv_r @ self._coriolis_times(qd_d[:N_JOINTS]) - self._jacdot @ qd_d
                 self._mu, _ = lapack.dpotrs(chol, c_term, lower=1)
-        wrench = self._mu
-        if np.count_nonzero(sp.acceleration):
-            lam_a, _ = lapack.dpotrs(chol, sp.acceleration, lower=1)
-            wrench = lam_a + self._mu
-        # b = A q_0 + J^T (Lambda xdd_d + mu xd_d)
-        np.subtract(j.T @ wrench, self._gain_a.T @ self.posture_rad, out=self._bias)
+        # J^T (Lambda xdd_d + mu - h p) = J^T (Lambda (xdd_d - J M^-1 p) + mu), and -p = z G with
+        # z = (q, qd, 1)
+        np.concatenate((self._q, self._qd), out=self._z_head)
+        np.dot(jminv_r, np.dot(self._z, self._posture_gain, out=self._minus_p), out=self._w)
+        self._w += accel
+        y, _ = lapack.dpotrs(chol, self._w, lower=1)
+        y += self._mu
+        np.dot(j.T, y, out=self._motors)
 
     def _coriolis_times(self, v: np.ndarray) -> np.ndarray:
         """C(q, qd) v for the Christoffel-symbol C, by polarisation: (c(qd + v) - c(qd - v)) / 4.
@@ -296,6 +414,8 @@ class CartesianImpedance:
         As a KUKA controller estimates the force at its TCP from its joint torque sensors; the
         dynamically consistent inverse of the last model refresh. Returns (fx, fy, fz, tx, ty, tz).
         """
+        if self._h is None:
+            self._h, _ = lapack.dpotrs(self._chol, self._jminv_r, lower=1)
         return self._h @ tau_ext_nm
 
     def clamp_to_workspace(self, position_m: np.ndarray) -> np.ndarray:
@@ -310,6 +430,21 @@ class CartesianImpedance:
         return np.clip(position_m, lo, hi)
 
 
+_FEEDBACK = (
+    ("posture", [j.name for j in lbr.JOINTS]),
+    ("spring", list(lbr.CARTESIAN_AXES)),
+    ("damper", [str(i) for i in range(6)]),
+)
+
+
+def _actuator_ids(model: mujoco.MjModel, pattern: str, names: list[str]) -> list[int]:
+    """The ids of the named feedback actuators, which `lbr.actuators()` lays out consecutively."""
+    ids = [model.actuator(pattern.format(name)).id for name in names]
+    if ids != list(range(ids[0], ids[0] + len(ids))):
+        raise ValueError(f"the actuators {pattern.format('*')} must be consecutive")
+    return ids
+
+
 def _check_robot_first(model: mujoco.MjModel) -> None:
     """The controller's views assume the LBR's joints are dofs 0..6 of their own kinematic tree."""
     for i, joint in enumerate(lbr.JOINTS):
@@ -319,6 +454,9 @@ def _check_robot_first(model: mujoco.MjModel) -> None:
     robot_root = model.body_rootid[model.dof_bodyid[0]]
     if np.any(model.body_rootid[model.dof_bodyid[N_JOINTS:]] == robot_root):
         raise ValueError("the LBR must be a kinematic tree of its own, separate from the dummy")
+
+
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def _conj_quat(rotation: np.ndarray) -> np.ndarray:

@@ -57,6 +57,7 @@ typedef struct options {
     const char *pty_file;
     const char *schedule;
     int schedule_fd;
+    int ack_fd;
     int mv[N_JOINTS];
     int realtime;
     double duration_s;
@@ -84,7 +85,7 @@ static struct {
     int xoff;
     uint8_t tx[8192];
     size_t tx_len;
-    unsigned long long tx_bytes, rx_bytes, tx_lost;
+    unsigned long long tx_bytes, rx_bytes, tx_lost, tx_written;
     FILE *tx_times;
     /* interrupts */
     struct {
@@ -118,6 +119,9 @@ static void usage(FILE *f) {
         "                         from t_s on; a FIFO is read in lock-step like --schedule-fd\n"
         "  --schedule-fd N        read the schedule from open descriptor N (a pipe): as fast\n"
         "                         as possible never runs past the last time received\n"
+        "  --ack-fd N             lock-step: hold UART bytes until the next schedule line\n"
+        "                         comes, then write them and a line 't_us bytes' to N: the\n"
+        "                         time reached before that line, the bytes on the pty in all\n"
         "  --realtime             pace simulated time to the wall clock\n"
         "  --duration S           stop after S simulated seconds (default: run until a signal)\n"
         "  --tx-times FILE        simulated time (us) at which each message ends on the line\n"
@@ -152,6 +156,7 @@ static void parse_args(int argc, char **argv, options_t *o) {
     o->firmware = "build/firmware/dummyarm.elf";
     o->uart = "stdio";
     o->schedule_fd = -1;
+    o->ack_fd = -1;
     for (int j = 0; j < N_JOINTS; j++) {
         o->mv[j] = 2500;
     }
@@ -189,6 +194,8 @@ static void parse_args(int argc, char **argv, options_t *o) {
             o->schedule = v;
         } else if (!strcmp(a, "--schedule-fd")) {
             o->schedule_fd = atoi(v);
+        } else if (!strcmp(a, "--ack-fd")) {
+            o->ack_fd = atoi(v);
         } else if (!strcmp(a, "--duration")) {
             o->duration_s = atof(v);
             if (o->duration_s <= 0) {
@@ -317,9 +324,6 @@ static void open_schedule(void) {
     }
 }
 
-/* Lock-step: before simulating up to `until`, know the schedule at least that far. */
-static void schedule_cover(avr_cycle_count_t until);
-
 static const int *voltages_now(void) {
     avr_cycle_count_t now = sim.avr->cycle;
     while (sim.cursor + 1 < sim.n_steps && sim.steps[sim.cursor + 1].at <= now) {
@@ -351,6 +355,7 @@ static void flush_tx(void) {
         ssize_t n = write(sim.out_fd, sim.tx + off, sim.tx_len - off);
         if (n > 0) {
             off += (size_t)n;
+            sim.tx_written += (unsigned long long)n;
         } else if (n < 0 && errno == EINTR) {
             continue;
         } else if (n < 0 && errno == EAGAIN && sim.opt.pty_wait && !sim.stop) {
@@ -560,12 +565,37 @@ static double wall_now(void) {
     return (double)ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
-static void schedule_cover(avr_cycle_count_t until) {
-    while (sim.sched_fd >= 0 && sim.steps[sim.n_steps - 1].at < until) {
+/* --ack-fd: UART bytes are held back and written out only when the next schedule line comes,
+ * with a line 't_us bytes' saying the simulation had reached t_us and put `bytes` on the pty in
+ * all. A host reading them before it moves its own clock on receives what was sent up to one
+ * schedule time at exactly the next one, while the simulation of the next step already runs. */
+static int holding_tx(void) {
+    return sim.opt.ack_fd >= 0 && sim.sched_fd >= 0;
+}
+
+static void ack_reached(avr_cycle_count_t reached) {
+    flush_tx();
+    if (sim.opt.ack_fd < 0) {
+        return;
+    }
+    char msg[64];
+    int len = snprintf(msg, sizeof msg, "%llu %llu\n",
+                       (unsigned long long)(reached / CYCLES_PER_US), sim.tx_written);
+    if (write(sim.opt.ack_fd, msg, (size_t)len) != len) {
+        sim.opt.ack_fd = -1; /* the host stopped listening: it is closing the run */
+    }
+}
+
+/* Where the next chunk may end: `want`, or in lock-step the schedule's last time if that comes
+ * first. Ending chunks exactly there (not at the last 100 us boundary before it) keeps every
+ * sampling instant on the same side of each schedule time however the chunks fall. */
+static avr_cycle_count_t schedule_cover(avr_cycle_count_t want) {
+    while (sim.sched_fd >= 0 && sim.steps[sim.n_steps - 1].at <= sim.avr->cycle) {
         if (sim.opt.realtime) {
             read_schedule(0); /* paced to the clock: hold the last voltages, never wait */
-            return;
+            return want;
         }
+        avr_cycle_count_t reached = sim.steps[sim.n_steps - 1].at;
         /* Wait for the writer, but keep taking host bytes meanwhile. */
         struct pollfd p[2] = {{sim.sched_fd, POLLIN, 0}, {sim.in_fd, POLLIN, 0}};
         int np = sim.in_fd >= 0 ? 2 : 1;
@@ -573,15 +603,22 @@ static void schedule_cover(avr_cycle_count_t until) {
             die("poll failed");
         }
         if (sim.stop) {
-            return;
+            return sim.avr->cycle;
         }
         if (np == 2 && p[1].revents) {
             read_input();
         }
         if (p[0].revents) {
             read_schedule(1);
+            if (sim.sched_fd < 0 || sim.steps[sim.n_steps - 1].at > reached) {
+                ack_reached(reached);
+            }
         }
     }
+    if (sim.sched_fd >= 0 && !sim.opt.realtime && sim.steps[sim.n_steps - 1].at < want) {
+        return sim.steps[sim.n_steps - 1].at;
+    }
+    return want;
 }
 
 /* One-shot fault: the sampling timer's interrupt is disabled behind the firmware's back. */
@@ -666,8 +703,7 @@ int main(int argc, char **argv) {
     double wall_start = wall_now();
     int status = 0;
     while (!sim.stop && (end == 0 || avr->cycle < end)) {
-        avr_cycle_count_t chunk_end = avr->cycle + CHUNK_CYCLES;
-        schedule_cover(chunk_end);
+        avr_cycle_count_t chunk_end = schedule_cover(avr->cycle + CHUNK_CYCLES);
         while (avr->cycle < chunk_end) {
             int state = avr_run(avr);
             if (state == cpu_Done || state == cpu_Crashed) {
@@ -682,7 +718,9 @@ int main(int argc, char **argv) {
                 track_isr();
             }
         }
-        flush_tx();
+        if (!holding_tx()) {
+            flush_tx();
+        }
         read_input();
         /* A watchdog (or any) reset clears simavr's cycle timers: restart the receive line. */
         if (avr_cycle_timer_status(avr, feed_rx, NULL) == 0) {

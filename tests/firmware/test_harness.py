@@ -4,6 +4,7 @@ keeps simulated time from running ahead of the wall clock."""
 from __future__ import annotations
 
 import os
+import select
 import subprocess
 import threading
 import time
@@ -74,3 +75,42 @@ def test_realtime_is_paced_to_the_wall_clock() -> None:
     start = time.monotonic()
     _, err = run_sim("--realtime", "--duration", "1", "--uart", "none")
     assert time.monotonic() - start >= 0.95, err
+
+
+def test_ack_fd_releases_each_steps_bytes_with_the_next_line() -> None:
+    """--ack-fd: what the firmware sent up to one schedule time comes out only when the next line
+    arrives, and the acknowledgement counts it, so a host that waits for those bytes receives
+    every frame exactly one step after the step it was sent in, however loaded the machine."""
+    require_binaries()
+    sched_read, sched_write = os.pipe()
+    ack_read, ack_write = os.pipe()
+    proc = launch_harness(
+        "--schedule-fd", str(sched_read), "--ack-fd", str(ack_write),
+        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        pass_fds=(sched_read, ack_write),
+    )  # fmt: skip
+    os.close(sched_read)
+    os.close(ack_write)
+    acks = os.fdopen(ack_read, "rb")
+    uart = proc.stdout.fileno()
+    out = bytearray()
+    step_us = 50_000
+    try:
+        os.write(sched_write, line(0, MV_A))
+        for k in range(1, 21):
+            os.write(sched_write, line(k * step_us / 1e6, MV_A))
+            reached_us, sent = map(int, acks.readline().split())
+            assert reached_us == (k - 1) * step_us
+            while len(out) < sent:
+                out += os.read(uart, sent - len(out))
+            # the next step runs now, its bytes held back: nothing more to read
+            assert not select.select([uart], [], [], 0.05 if k % 5 else 0.3)[0]
+            samples = decode(bytes(out)).samples
+            assert all(s.frame.t_us <= reached_us for s in samples)
+            if reached_us >= 200_000:  # sampling runs: the sample of the last 10 ms period is out
+                assert samples[-1].frame.t_us > reached_us - 11_000
+    finally:
+        os.close(sched_write)
+        acks.close()
+        proc.terminate()
+        proc.communicate(timeout=60)

@@ -44,20 +44,10 @@ def session(request, tmp_path_factory):
 def test_a_complete_session_with_nothing_lost(session):
     _, options, result = session
     meta = json.loads((result.out_dir / "meta.json").read_text())
-    quarantined = 0
-    if options.dummy_link == "firmware":
-        # Known defect of the lock-step bench, not of the link: it lets the simavr harness lag the
-        # simulation by up to two samples, so the dummy's receive delay floor can shift by a
-        # sample period mid-run, which the timeline rightly reports (quarantines, a segment).
-        # Everything else must be clean, and a quarantined sample is still recorded raw.
-        assert all(p.startswith("dummy: ") for p in meta["problems"]), meta["problems"]
-        quarantined = meta["dummy"]["timeline"]["quarantined"]
-    else:
-        assert meta["ended_cleanly"] and not meta["problems"]
+    assert meta["ended_cleanly"] and not meta["problems"]
     sim_s = result.trajectories.t_s[-1]
     counts = meta["counts"]
-    # every 100 Hz sample
-    assert counts["dummy_samples"] + quarantined == pytest.approx(sim_s * 100, abs=3)
+    assert counts["dummy_samples"] == pytest.approx(sim_s * 100, abs=3)  # every 100 Hz sample
     robot_hz = 1000 / options.fri_send_period_ms if options.robot_link == "fri" else options.can_rate_hz
     # one per send period, give or take the messages around the start and the end of the run
     assert counts["robot_samples"] == pytest.approx(sim_s * robot_hz, abs=5)

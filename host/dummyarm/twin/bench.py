@@ -121,7 +121,9 @@ class EmulatedBench:
                 lambda t: self.pots.counts(self.twin.dummy_q), self._sim_s, opt.adc_noise_counts, opt.seed
             )
         else:
-            dev = wiring.FirmwareDummyDevice(lambda t: self.pots.millivolts(self.twin.dummy_q))
+            dev = wiring.FirmwareDummyDevice(
+                lambda t: self.pots.millivolts(self.twin.dummy_q), lockstep=self.lockstep and open_host_links
+            )
         self.dummy_device = self._stack.enter_context(contextlib.closing(dev))
         if open_host_links:
             from dummyarm.dummy.links.serial import SerialDummyLink
@@ -263,9 +265,13 @@ class EmulatedBench:
         if self.dummy is None:
             return
         sent = self.dummy_device.sent()
-        if sent is None:  # the firmware: one sample per 10 ms of its time, after its boot
-            expected = int(t_s / 0.01) - 2
-            _wait_until(lambda: self.dummy.stats["samples"] >= expected)
+        if sent is None:
+            # The firmware runs on its own clock: wait until the host has read every byte it put
+            # on the line up to the schedule time before t_s (the harness holds them until now),
+            # so every frame is received one schedule period after the one it was sent in.
+            device = self.dummy_device
+            if device.wait_reached(LOCKSTEP_TIMEOUT_S):
+                _wait_until(lambda: self.dummy.stats["rx_bytes"] >= device.bytes_sent)
         else:
             _wait_until(lambda: self.dummy.stats["samples"] >= sent)
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import select
 import subprocess
 import tempfile
 import time
@@ -31,6 +32,7 @@ from dummyarm.errors import DummyarmError
 from dummyarm.firmware_build import HOW_TO_BUILD
 
 SCHEDULE_PERIOD_S = 0.001  # one voltage line per controller cycle
+HARNESS_F_CPU_HZ = 16_000_000  # the simulated Mega's clock (firmware/sim/dummyarm_sim.c)
 
 
 class EmulatedDummyDevice:
@@ -61,10 +63,21 @@ class EmulatedDummyDevice:
 
 
 class FirmwareDummyDevice:
-    """The real firmware in simavr, its ADC fed the twin's potentiometer voltages (lock-step)."""
+    """The real firmware in simavr, its ADC fed the twin's potentiometer voltages.
+
+    In lock-step (--ack-fd) the harness holds the UART bytes sent up to one schedule time until
+    the next line comes, then writes them out and says how many bytes it has put on the pty in
+    all: the bench waits for exactly those, so each frame is received at the schedule time after
+    the one it was sent before (a constant delay on the firmware's own clock, however loaded the
+    machine), and the harness simulates the next step while the twin computes its own.
+    """
 
     def __init__(
-        self, millivolts_of: Callable[[float], np.ndarray], sim: Path | None = None, elf: Path | None = None
+        self,
+        millivolts_of: Callable[[float], np.ndarray],
+        sim: Path | None = None,
+        elf: Path | None = None,
+        lockstep: bool = False,
     ) -> None:
         missing = missing_binaries(sim, elf)
         if missing:
@@ -74,13 +87,23 @@ class FirmwareDummyDevice:
         self._dir = tempfile.TemporaryDirectory(prefix="dummyarm-fw-")
         pty_file = Path(self._dir.name) / "pty"
         read_fd, self._write_fd = os.pipe()
+        args = ["--uart", "pty", "--pty-file", str(pty_file), "--schedule-fd", str(read_fd)]
+        fds = [read_fd]
+        self._ack_fd: int | None = None
+        if lockstep:
+            self._ack_fd, ack_write_fd = os.pipe()
+            args += ["--ack-fd", str(ack_write_fd)]
+            fds.append(ack_write_fd)
         self.proc = launch_harness(
-            "--uart", "pty", "--pty-file", str(pty_file), "--schedule-fd", str(read_fd),
-            elf=elf, sim=sim, pass_fds=(read_fd,), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        )  # fmt: skip
-        os.close(read_fd)
+            *args, elf=elf, sim=sim, pass_fds=tuple(fds), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        )
+        for fd in fds:
+            os.close(fd)
         self._pipe = os.fdopen(self._write_fd, "w", buffering=1, encoding="ascii")
-        self._last_t_s = -1.0
+        self._last_t_s = self._prev_t_s = -1.0
+        self._ack_buf = b""
+        self._acked_us = -1
+        self.bytes_sent = 0  # put on the pty by the last acknowledged schedule time
         self.step(0.0)
         deadline = time.monotonic() + 10.0
         while not (pty_file.is_file() and pty_file.read_text(encoding="utf-8").strip()):
@@ -100,14 +123,41 @@ class FirmwareDummyDevice:
             self._pipe.write(f"{t_s:.6f} " + " ".join(str(round(v)) for v in mv) + "\n")
         except BrokenPipeError:
             raise DummyarmError("the simavr firmware harness stopped") from None
-        self._last_t_s = t_s
+        self._prev_t_s, self._last_t_s = self._last_t_s, t_s
+
+    def wait_reached(self, timeout_s: float) -> bool:
+        """Lock-step: wait until the firmware has run up to the time given before the last one and
+        its bytes up to then are on the pty (`bytes_sent`); False if the harness did not say so
+        within `timeout_s`."""
+        assert self._ack_fd is not None, "wait_reached needs a lock-step device"
+        if self._prev_t_s < 0:
+            return True
+        # the harness's own arithmetic: the line's time to cycles, reported in whole us
+        cycles = int(float(f"{self._prev_t_s:.6f}") * HARNESS_F_CPU_HZ + 0.5)
+        target_us = cycles // (HARNESS_F_CPU_HZ // 10**6)
+        deadline = time.monotonic() + timeout_s
+        while self._acked_us < target_us:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._ack_fd], [], [], left)[0]:
+                return False
+            chunk = os.read(self._ack_fd, 4096)
+            if not chunk:
+                return False  # the harness exited
+            *lines, self._ack_buf = (self._ack_buf + chunk).split(b"\n")
+            for line in lines:
+                t_us, sent = line.split()
+                self._acked_us, self.bytes_sent = int(t_us), int(sent)
+        return True
 
     def sent(self) -> int | None:
-        return None  # the firmware's count is its own; the bench waits on the host's time instead
+        return None  # the firmware's count is its own; the bench waits on its bytes instead
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
             self._pipe.close()
+        if self._ack_fd is not None:
+            os.close(self._ack_fd)
+            self._ack_fd = None
         if self.proc.poll() is None:
             self.proc.terminate()
             try:

@@ -55,7 +55,7 @@ F = TypeVar("F", bound=Frame)
 class SerialDummyLink(DummyCommands, DummyLink):
     """Samples from the dummy on `port`, commands to it, and reconnection after unplugging.
 
-    `stats` counts samples, gaps, lost_samples, rejected frames (and one entry per error code,
+    `stats` counts samples, gaps, lost_samples, rx_bytes, rejected frames (and one entry per error code,
     e.g. BAD_CRC), discarded_bytes (a fragment at connect), device_errors (unsolicited ERROR
     frames), device_resets, device_changed (another id after a reconnect), timeouts,
     disconnects, reconnects and reconnects_unverified (no PONG to tell a restart from a gap).
@@ -149,6 +149,7 @@ class SerialDummyLink(DummyCommands, DummyLink):
                 continue
             if data:
                 self._handle(data, clock.now_ns())
+                self.stats["rx_bytes"] += len(data)  # after handling: a lock-step bench waits on it
         self._end_check(verified=False)  # closed: samples still held are delivered, unverified
 
     def _handle(self, data: bytes, t_host_ns: int) -> None:

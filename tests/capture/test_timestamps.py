@@ -8,7 +8,6 @@ the monotonic clock on another epoch (`CONTROLLER_EPOCH_NS`).
 
 from __future__ import annotations
 
-import collections
 import contextlib
 import dataclasses
 import random
@@ -19,7 +18,6 @@ import time
 import numpy as np
 import pytest
 from dummyarm.capture.record import CaptureConfig, record
-from dummyarm.capture.replay import decode_serial
 from dummyarm.capture.session import load
 from dummyarm.dummy.emulated_port import EmulatedDummy
 from dummyarm.dummy.emulator import DummyDevice, sine_sweep
@@ -31,24 +29,13 @@ from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
 from dummyarm.robot.fri.messages import LBR_MONITORING_MESSAGE_ID, FriRejected, decode
 
-from tests.support.capture_helpers import CONTROLLER_EPOCH_NS, LiftingArm
+from tests.support.capture_helpers import CONTROLLER_EPOCH_NS, LiftingArm, device_us_of
 
 P99_MS = 2.0
 
 
 def p99(err_ms: np.ndarray) -> float:
     return float(np.quantile(np.abs(err_ms), 0.99))
-
-
-def device_us_of(s) -> np.ndarray:
-    """The device time of each recorded joint state, from its raw frame: frames read in one
-    chunk share a receive time, so a frame is matched by receive time and its exact angles."""
-    t_recv, t_us, counts10 = decode_serial(s.raw["serial"], collections.Counter())
-    angles = s.calibration.angles_rad(counts10)
-    by_key = {(int(r), a.tobytes()): int(t) for r, a, t in zip(t_recv, angles, t_us, strict=True)}
-    return np.array(
-        [by_key[(int(r), a.tobytes())] for r, a in zip(s.dummy.t_host_ns, s.dummy.angles_rad, strict=True)]
-    )
 
 
 def dummy_errors_ms(out, emu: EmulatedDummy, after_s: float = 1.0, t0_s: float | None = None) -> np.ndarray:
@@ -58,6 +45,15 @@ def dummy_errors_ms(out, emu: EmulatedDummy, after_s: float = 1.0, t0_s: float |
     true_ns = np.array([round((t0 + emu.device.true_s(int(t))) * 1e9) for t in device_us_of(s)])
     keep = s.dummy.t_host_ns >= s.meta["started_host_ns"] + after_s * 1e9
     return (s.dummy.t_ns - true_ns)[keep] * 1e-6
+
+
+def assert_stated_bound_holds(err_ms: np.ndarray, sync: dict) -> None:
+    """The session's stated uncertainty covers >= 99 % of its stamps, the first second included."""
+    assert sync["uncertainty_s"] is not None, sync
+    bound_ms = sync["uncertainty_s"] * 1e3
+    within = float(np.mean(np.abs(err_ms) <= bound_ms))
+    print(f"  stated bound {bound_ms:.3f} ms covers {within:.2%} of {err_ms.size} stamps")
+    assert err_ms.size and within >= 0.99
 
 
 def robot_errors_ms(out, truth_ns, after_s: float = 1.0) -> np.ndarray:
@@ -170,8 +166,9 @@ def hostile_session(tmp_path_factory):
             controller.close()
         attacker.join(5)
         dummy_err = dummy_errors_ms(out, emu)
+        dummy_whole = dummy_errors_ms(out, emu, after_s=0.0)
     expected_quarantined = sum(decodable(d) for d in stale + bits)
-    return out, result, dummy_err, expected_quarantined
+    return out, result, (dummy_err, dummy_whole), expected_quarantined
 
 
 def test_stale_and_bit_flipped_datagrams_are_quarantined_and_move_no_robot_stamp(hostile_session):
@@ -179,6 +176,7 @@ def test_stale_and_bit_flipped_datagrams_are_quarantined_and_move_no_robot_stamp
     err = robot_errors_ms(out, from_epoch)
     print(f"robot stamps: n {err.size}  p99 {p99(err):.3f} ms  max {np.max(np.abs(err)):.3f} ms")
     assert err.size > 300 and p99(err) <= P99_MS
+    assert_stated_bound_holds(robot_errors_ms(out, from_epoch, after_s=0.0), result.meta["robot"]["sync"])
     timeline = result.meta["robot"]["timeline"]
     assert timeline["quarantined"] == expected >= 40
     assert timeline["segments"] == 1
@@ -187,9 +185,10 @@ def test_stale_and_bit_flipped_datagrams_are_quarantined_and_move_no_robot_stamp
 
 
 def test_a_jumped_t_us_on_the_pty_is_quarantined_and_moves_no_dummy_stamp(hostile_session):
-    _, result, err, _ = hostile_session
+    _, result, (err, whole), _ = hostile_session
     print(f"dummy stamps: n {err.size}  p99 {p99(err):.3f} ms  max {np.max(np.abs(err)):.3f} ms")
     assert err.size > 150 and p99(err) <= P99_MS
+    assert_stated_bound_holds(whole, result.meta["dummy"]["sync"])
     timeline = result.meta["dummy"]["timeline"]
     assert timeline["quarantined"] == 1 and timeline["segments"] == 1, timeline
     assert result.meta["dummy"]["stats"]["clock_jumps"] == 1
@@ -233,13 +232,14 @@ def test_a_second_capture_after_a_gap_drains_the_backlog_and_keeps_its_stamps(tm
     sync = result.meta["dummy"]["sync"]
     assert abs(sync["drift_ppm"] - 300.0) < 1000.0
     assert sync["windows"] >= 8 and sync["uncertainty_s"] < 2e-3
+    assert_stated_bound_holds(whole, sync)
     assert result.ended_cleanly, result.problems
 
 
 # ---- FRI: the controller repeats its timestamp while it waits for MONITORING_READY ----
 
 
-def test_repeated_controller_timestamps_are_quarantined_and_the_restart_is_a_segment(tmp_path):
+def test_repeated_controller_timestamps_are_quarantined_and_the_clock_that_runs_on_is_the_timeline(tmp_path):
     arm = LiftingArm(2)
     sent: dict[int, int] = {}  # timestamp -> true send time (monotonic ns), first send
     state = {"calls": 0, "frozen": None, "lag": None}
@@ -273,14 +273,19 @@ def test_repeated_controller_timestamps_are_quarantined_and_the_restart_is_a_seg
         f"quarantined {timeline['quarantined']}"
     )
     assert err.size > 100 and p99(err) <= P99_MS
-    assert timeline["segments"] == 2
+    assert_stated_bound_holds(
+        robot_errors_ms(tmp_path / "s", lambda ts: sent[ts], after_s=0.0), result.meta["robot"]["sync"]
+    )
+    # The stream's start is held until its present clock can be fitted, so the clock that stood
+    # still is judged against the one that runs on: the repeats are refused, no second segment.
+    assert timeline["segments"] == 1
     frozen_in_session = 0
     for _, data in load(tmp_path / "s").raw["fri"]:
         ts = fri_pb2.FRIMonitoringMessage.FromString(data).monitorData.timestamp
         frozen_in_session += ts.sec * 1_000_000_000 + ts.nanosec == state["frozen"]
-    # All but the one or two kept (one per segment's sense) are refused, never stamped.
+    # All but the one or two kept (the last, which the running clock continues) are refused.
     assert timeline["quarantined"] + timeline["backlog_drained"] >= frozen_in_session - 2 >= 100
     for q in timeline["quarantined_samples"]:  # the same timestamp again, or one the model refutes
         assert q["reason"] == "repeated device timestamp" or "the clock model" in q["reason"], q
     assert not result.ended_cleanly
-    assert any("clock jumped" in e for e in result.meta["events"])
+    assert not any("clock jumped" in e for e in result.meta["events"])

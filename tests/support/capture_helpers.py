@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import time
 from dataclasses import dataclass
 
 import numpy as np
 from dummyarm.capture.record import CaptureConfig, record
+from dummyarm.capture.replay import decode_serial
 from dummyarm.dummy.emulated_port import EmulatedDummy
 from dummyarm.dummy.emulator import DummyDevice, sine_sweep
 
@@ -106,3 +108,14 @@ def capture(out_dir, robot="fri", duration_s=1.5, during=None, cal_table=None, *
         if worker is not None:
             worker.join(timeout=5)
     return result
+
+
+def device_us_of(s) -> np.ndarray:
+    """The device time of each recorded joint state, from its raw frame: frames read in one
+    chunk share a receive time, so a frame is matched by receive time and its exact angles."""
+    t_recv, t_us, counts10 = decode_serial(s.raw["serial"], collections.Counter())
+    angles = s.calibration.angles_rad(counts10)
+    by_key = {(int(r), a.tobytes()): int(t) for r, a, t in zip(t_recv, angles, t_us, strict=True)}
+    return np.array(
+        [by_key[(int(r), a.tobytes())] for r, a in zip(s.dummy.t_host_ns, s.dummy.angles_rad, strict=True)]
+    )

@@ -42,6 +42,20 @@ def errors_ms(placed, samples, after_s=1.0):
     )
 
 
+def assert_bounds_hold(tl, placed, samples, truth=None):
+    """Every phase from the first sample: >= 99 % of stamps within their own stated bound, and
+    within the session's (quality().uncertainty_s); and the session's bound is finite."""
+    truth = truth or samples
+    ok = [p for p in placed if p.verdict == OK]
+    err = np.array([abs(p.stamp_ns - truth[p.item][1]) * 1e-9 for p in ok])
+    bound = np.array([p.bound_s for p in ok])
+    session = tl.quality().uncertainty_s
+    assert np.isfinite(session)
+    assert np.mean(err <= bound) >= 0.99, f"{np.mean(err <= bound):.4f} within their own bounds"
+    assert np.mean(err <= session) >= 0.99, f"{np.mean(err <= session):.4f} within {session * 1e3:.3f} ms"
+    return err, bound
+
+
 def test_clean_stream_is_accepted_whole_and_its_bound_holds():
     samples = stream()
     tl, placed = run(samples)
@@ -49,8 +63,23 @@ def test_clean_stream_is_accepted_whole_and_its_bound_holds():
     err = errors_ms(placed, samples)
     q = tl.quality()
     assert np.quantile(np.abs(err), 0.99) <= 2.0
-    assert np.mean(np.abs(err) <= q.uncertainty_s * 1e3) >= 0.99  # the bound it states holds
+    assert_bounds_hold(tl, placed, samples)
+    assert q.uncertainty_now_s <= q.uncertainty_s <= q.uncertainty_max_s
     assert q.drift_ppm == pytest.approx(80.0, abs=20.0)
+
+
+@pytest.mark.parametrize("drift_ppm", [5000.0, -5000.0, 300.0])
+def test_the_bound_holds_from_the_first_sample_before_the_drift_is_fitted(drift_ppm):
+    # A Mega's resonator at the edge of its tolerance, 100 Hz, USB-like jitter: in the first two
+    # seconds no slope is fitted yet, and the flat line is wrong by the drift times the time since
+    # the minima it rests on. The stated bound must say so, not only the final fit's wobble.
+    samples = stream(4.0, rate_hz=100.0, drift_ppm=drift_ppm, seed=5)
+    tl, placed = run(samples)
+    err, bound = assert_bounds_hold(tl, placed, samples)
+    first = np.array([samples[p.item][1] - samples[0][1] < 2 * NS for p in placed if p.verdict == OK])
+    print(f"drift {drift_ppm:+g} ppm: first 2 s max err {err[first].max() * 1e3:.3f} ms, "
+          f"bound {bound[first].min() * 1e3:.3f}..{bound[first].max() * 1e3:.3f} ms; "
+          f"session {tl.quality().uncertainty_s * 1e3:.3f} ms")  # fmt: skip
 
 
 def verdicts(placed):
@@ -67,6 +96,7 @@ def test_one_jumped_stamp_is_quarantined_and_moves_nothing():
     assert v[QUARANTINED] == [1500, 2500, 3000]
     assert tl.segments == 0
     assert np.quantile(np.abs(errors_ms(placed, samples)), 0.99) <= 2.0
+    assert_bounds_hold(tl, placed, samples)
 
 
 def test_a_stale_replay_interleaved_with_the_live_stream_is_quarantined():
@@ -81,6 +111,7 @@ def test_a_stale_replay_interleaved_with_the_live_stream_is_quarantined():
     assert set(verdicts(placed)[QUARANTINED]) == stale
     assert tl.segments == 0
     assert np.quantile(np.abs(errors_ms(placed, mixed)), 0.99) <= 2.0
+    assert_bounds_hold(tl, placed, mixed)
 
 
 def test_repeated_stamps_are_quarantined_and_a_clock_that_resumes_late_is_a_new_segment():
@@ -99,6 +130,7 @@ def test_repeated_stamps_are_quarantined_and_a_clock_that_resumes_late_is_a_new_
     # In the new segment truth is where the device clock maps now; error is judged per segment.
     err = errors_ms([p for p in placed if p.segment == 1], truth_shifted)
     assert len(err) and np.quantile(np.abs(err), 0.99) <= 2.0 + lag * 1e-6
+    assert_bounds_hold(tl, placed, samples)  # truth: the true host times
 
 
 def test_a_backlog_at_open_is_returned_as_backlog_and_never_fitted():
@@ -115,6 +147,7 @@ def test_a_backlog_at_open_is_returned_as_backlog_and_never_fitted():
     assert not v[QUARANTINED]
     assert abs(tl.quality().drift_ppm - 80.0) < 50.0
     assert np.quantile(np.abs(errors_ms(placed, samples)), 0.99) <= 2.0
+    assert_bounds_hold(tl, placed, samples)
 
 
 def test_a_device_reset_starts_a_new_segment_and_loses_no_sample():

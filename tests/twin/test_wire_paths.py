@@ -10,12 +10,15 @@ from __future__ import annotations
 import json
 import os
 
+import numpy as np
 import pytest
-from dummyarm.capture.session import load_grasp_path, load_truth
+from dummyarm.capture.session import load, load_grasp_path, load_truth
 from dummyarm.dummy import simavr
 from dummyarm.estimate.api import estimate
-from dummyarm.twin.bench import BenchOptions
+from dummyarm.twin.bench import CLOCK_EPOCH_NS, BenchOptions
 from dummyarm.twin.run import RunConfig, run
+
+from tests.support.capture_helpers import device_us_of
 
 # Time-compressed law: the quasi-static motion gives the same path (docs/twin.md) in seconds.
 TEST_SPEED_FRACTION = 0.4
@@ -53,6 +56,21 @@ def test_a_complete_session_with_nothing_lost(session):
     assert counts["robot_samples"] == pytest.approx(sim_s * robot_hz, abs=5)
     assert meta["dummy"]["stats"].get("lost_samples", 0) == 0
     assert meta["dummy"]["stats"].get("rejected", 0) == 0
+
+
+def test_dummy_stamps_are_within_the_stated_bound_against_the_true_instants(session):
+    # In lock-step the host clock is the simulation clock from CLOCK_EPOCH_NS on, and both
+    # dummies count their microseconds on it from 0 (the emulated device's clock, the firmware's
+    # micros() from the harness's reset): a sample's true host time is its t_us on that epoch.
+    _, _, result = session
+    s = load(result.out_dir)
+    err_ms = (s.dummy.t_ns - (CLOCK_EPOCH_NS + device_us_of(s) * 1000)) * 1e-6
+    sync = s.meta["dummy"]["sync"]
+    within = float(np.mean(np.abs(err_ms) <= sync["uncertainty_s"] * 1e3))
+    bound_ms = sync["uncertainty_s"] * 1e3
+    p99_ms = np.quantile(np.abs(err_ms), 0.99)
+    print(f"dummy: p99 |err| {p99_ms:.3f} ms, bound {bound_ms:.3f} ms covers {within:.2%} of {err_ms.size}")
+    assert err_ms.size > 1000 and within >= 0.99
 
 
 def test_truth_is_in_the_sessions_sagittal_frame(session):

@@ -233,7 +233,10 @@ class Session:
                 k.removeprefix("rejected_"): v for k, v in self.counts.items() if k.startswith("rejected_")
             },
             sync_offset_s=None if q is None else q["offset_s"],
-            sync_uncertainty_ms=None if q is None or q["uncertainty_s"] is None else q["uncertainty_s"] * 1e3,
+            # the bound of a stamp placed now (meta.json's uncertainty_s is the session's 99 %)
+            sync_uncertainty_ms=None
+            if q is None or q["uncertainty_now_s"] is None
+            else q["uncertainty_now_s"] * 1e3,
             silent=sorted(self.silent),
             queued=queued,
             quarantined=self.timeline.dummy.counts["quarantined"] + self.timeline.robot.counts["quarantined"],

@@ -19,9 +19,17 @@ envelope and cannot pull it up; every sample is judged against it before it may 
 - a run of held or refused samples that agree with each other while the old clock has gone
   silent for `confirm_s` is a real jump (a device reset, a controller restart, a clock that
   stood still and ran on): a new segment begins;
-- while the stream opens, samples are held until the envelope stops falling (a backlog drains
-  at line rate, so its delays shrink sample after sample); those then queued more than
-  `step_s` are the backlog, returned as such and never fitted.
+- while the stream opens (and when a segment begins), samples are held until the envelope stops
+  falling (a backlog drains at line rate, so its delays shrink sample after sample) and those
+  on the clock it now runs on fill three windows; those queued more than `step_s` are the
+  backlog, returned as such and never fitted. The rest are fitted first and stamped after, so
+  no stamp rests on an envelope not yet seen (MAX_HOLD_S bounds the wait).
+
+Each stamp comes with a bound on its error (`Placed.bound_s`): the latency the envelope may
+still carry (half the best round trip, else the transport's floor), plus the window minima's
+99th-percentile distance above the line, plus what a drift error could add since the last
+window: the drift is known to (2 x that distance) / (the minima's span), at most
+`max_drift_ppm`. `quality().uncertainty_s` is the 99th percentile of the bounds stated so far.
 
 A sample is released only once the next one agrees with it (one sample of look-ahead), so a
 stamp that disagrees with both neighbours is the one quarantined, not the good one after it.
@@ -41,11 +49,15 @@ from typing import Generic, TypeVar
 import numpy as np
 from scipy.optimize import linprog
 
+from dummyarm.timeline.sync.bounds import BoundTally
+
 T = TypeVar("T")
 
 OK, QUARANTINED, BACKLOG = "ok", "quarantined", "backlog"
 _LATE = "received late by"
 DRIFT_SPAN_S = 2.0  # device time the window minima must span before a drift is fitted
+MAX_HOLD_S = 5.0  # the longest a stream's start is held for a fit (then stamped unbounded)
+CLOCK_STEP_S = 2e-5  # the coarsest device clock step the bound allows for (micros(): 4 us)
 _FLAT = 1e-4  # s per unit of slope: breaks ties between envelopes toward no drift (1 us at 1 %)
 
 
@@ -59,6 +71,7 @@ class Placed(Generic[T]):
     t_recv_ns: int
     reason: str = ""
     segment: int = 0
+    bound_s: float = math.inf  # the stamp's error is within this (OK samples)
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,7 +80,9 @@ class TimelineQuality:
 
     offset_s: float  # host - device at the latest window
     drift_ppm: float  # positive: the device's clock runs fast against the host's
-    uncertainty_s: float  # bound on a stamp's error that holds for >= 99 % of samples; inf: none yet
+    uncertainty_s: float  # bound that holds for >= 99 % of the stamps so far; inf: none yet
+    uncertainty_now_s: float  # the bound of a stamp placed now; inf: no fit yet
+    uncertainty_max_s: float  # the largest bound any stamp had
     windows: int
     segments: int
     round_trips: int
@@ -115,6 +130,7 @@ class DeviceTimeline(Generic[T]):
         self.max_drift = max_drift_ppm * 1e-6
         self.step_s, self.confirm_s = step_s, confirm_s
         self.window_s, self.settle_s = window_s, settle_s
+        self.bounds = BoundTally()
         self.counter_mod = counter_mod
         self.segments = 0  # segments begun after the first
         self._minima: deque[tuple[float, float]] = deque(maxlen=history)
@@ -125,13 +141,15 @@ class DeviceTimeline(Generic[T]):
 
     def _new_segment(self, opening: bool) -> None:
         self._minima.clear()
-        self._window: list[float] = []
+        self._window: list[tuple[float, float]] = []  # (d, device time) of the open window
         self._window_t0: float | None = None
-        self._window_x = 0.0
         self._lowest: list[float] = []
         self._x_ref, self._a, self._b = 0.0, math.nan, 0.0
         self._wobble_s = math.inf
+        self._drift_unc = self.max_drift  # how wrong the line's slope may be
+        self._known_s = -math.inf  # device time of the last window minimum the line was fitted to
         self._opening = opening  # holding samples until the envelope stops falling
+        self._next_fit_check_ns = 0
         self._held: list[_Obs[T]] = []
         self._last: _Obs[T] | None = None  # last accepted
         self._pending: _Obs[T] | None = None  # look-ahead: waits for its successor
@@ -187,7 +205,7 @@ class DeviceTimeline(Generic[T]):
         out: list[Placed[T]] = []
         if self._opening:
             self._held.append(obs)
-            if self._settled():
+            if self._settled() and self._fittable():
                 self._open(out)
             return out
         problem = self._judge(obs)
@@ -279,41 +297,83 @@ class DeviceTimeline(Generic[T]):
         cut = held[-1].h_ns - int(self.settle_s * 1e9)
         recent = [o.d_s for o in held if o.h_ns >= cut]
         older = [o.d_s for o in held if o.h_ns < cut]
-        # A draining backlog keeps lowering the envelope; a live stream's stays put.
-        return not older or min(recent) >= min(older) - 1e-3 or len(held) >= 100_000
+        # A draining backlog lowers the envelope at nearly a second per second; a live stream's
+        # moves no faster than its drift.
+        fell_s = min(older) - min(recent) if older else 0.0
+        return fell_s <= 1e-3 + self.max_drift * span_s or len(held) >= 100_000
+
+    def _fittable(self) -> bool:
+        """Whether the held samples on the stream's present clock make three windows to fit
+        (checked every half window), or the hold has gone on for `MAX_HOLD_S`."""
+        held = self._held
+        if (held[-1].h_ns - held[0].h_ns) * 1e-9 >= MAX_HOLD_S or len(held) >= 100_000:
+            return True
+        if held[-1].h_ns < self._next_fit_check_ns:
+            return False
+        self._next_fit_check_ns = held[-1].h_ns + int(self.window_s * 0.5e9)
+        return len(self._prefit_minima(held, self._recent_floor(held))) >= 3
+
+    def _recent_floor(self, held: list[_Obs[T]]) -> float:
+        cut = held[-1].h_ns - int(self.settle_s * 1e9)
+        recent = sorted(o.d_s for o in held if o.h_ns >= cut)
+        return recent[1] if len(recent) > 1 else recent[0]
 
     def _open(self, out: list[Placed[T]]) -> None:
         held, self._held, self._opening = self._held, [], False
-        cut = held[-1].h_ns - int(self.settle_s * 1e9)
-        recent = sorted(o.d_s for o in held if o.h_ns >= cut)
-        floor = recent[1] if len(recent) > 1 else recent[0]
+        floor = self._recent_floor(held)
         self._x_ref, self._a, self._b = held[-1].t_ns * 1e-9, floor, 0.0
+        live = []
         for obs in held:
             if obs.d_s - floor > self.step_s:
                 out.append(Placed(obs.item, BACKLOG, None, obs.h_ns, "queued before the stream was read"))
-                continue
+            else:
+                live.append(obs)
+        # Fitted before any of them is stamped; the windows are collected again as they are accepted.
+        self._minima.extend(self._prefit_minima(live, floor))
+        if self._minima:
+            self._fit()
+        self._minima.clear()
+        for obs in live:
             problem = self._judge(obs)
             if problem is None:
                 self._advance(obs, out)
             else:
                 out.append(self._quarantine(obs, problem))
 
+    def _prefit_minima(self, held: list[_Obs[T]], floor_s: float) -> list[tuple[float, float]]:
+        """The window minima of the held samples on the clock the stream now runs on: within
+        `step_s` (and the drift since) of the recent floor, each later than the one before (not
+        a backlog, a clock that stood still, a stale or a jumped stamp)."""
+        minima: list[tuple[float, float]] = []
+        t0, window, last_ns, t_end_ns = None, [], None, held[-1].t_ns
+        for obs in held:
+            drift_s = self.max_drift * abs(t_end_ns - obs.t_ns) * 1e-9
+            if abs(obs.d_s - floor_s) > self.step_s + drift_s or (
+                last_ns is not None and obs.t_ns <= last_ns
+            ):
+                continue
+            last_ns = obs.t_ns
+            t_s = obs.t_ns * 1e-9
+            if t0 is not None and t_s - t0 >= self.window_s:
+                minima.append(_window_minimum(window))
+                window, t0 = [], None
+            t0 = t_s if t0 is None else t0
+            window.append((obs.d_s, t_s))
+        return minima
+
     def _begin_segment(self, out: list[Placed[T]]) -> None:
+        """A real jump: the run that showed it opens the new segment like a stream opens (held
+        until settled and fitted)."""
         run = self._jumped
         self._jumped = []
         if self._pending is not None:
             self._accept(self._pending, out)
         self.segments += 1
-        self._new_segment(opening=False)
+        self._new_segment(opening=True)
         self._rtts.clear()  # round trips of the old clock say nothing about the new one
-        floor = sorted(o.d_s for o in run)[1]
-        self._x_ref, self._a, self._b = run[-1].t_ns * 1e-9, floor, 0.0
-        for obs in run:
-            problem = self._judge(obs)
-            if problem is None:
-                self._advance(obs, out)
-            else:
-                out.append(self._quarantine(obs, problem))
+        self._held = run
+        if self._settled() and self._fittable():
+            self._open(out)
 
     # ---- accepted samples and the fit ----
 
@@ -325,31 +385,34 @@ class DeviceTimeline(Generic[T]):
         elif t_s - self._window_t0 >= self.window_s:
             self._close_window()
             self._window_t0 = t_s
-        self._window.append(obs.d_s)
-        self._window_x = t_s
+        self._window.append((obs.d_s, t_s))
         if math.isinf(self._wobble_s):  # before a fit: the second-lowest delay so far is the offset
             self._lowest = sorted((*self._lowest, obs.d_s))[:2]
             if len(self._lowest) == 2 and self._lowest[1] < self._a:
                 self._a, self._b = self._lowest[1], 0.0
-        out.append(Placed(obs.item, OK, self.to_host_ns(obs.t_ns), obs.h_ns, segment=self.segments))
+        bound_s = self._bound_s(t_s)
+        self.bounds.add(bound_s)
+        out.append(Placed(obs.item, OK, self.to_host_ns(obs.t_ns), obs.h_ns, "", self.segments, bound_s))
 
     def _close_window(self) -> None:
-        w = sorted(self._window)
-        self._window = []
-        if not w:
-            return
-        self._minima.append((self._window_x, w[1] if len(w) > 1 else w[0]))
-        self._fit()
+        window, self._window = self._window, []
+        if window:
+            self._minima.append(_window_minimum(window))
+            self._fit()
 
     def _fit(self) -> None:
         x = np.array([m[0] for m in self._minima])
         y = np.array([m[1] for m in self._minima])
         x_ref, y_ref = float(x[-1]), float(y.min())
+        self._known_s = max(self._known_s, x_ref)
         if len(x) < 3 or x[-1] - x[0] < DRIFT_SPAN_S:
-            # Over a short span a few late windows pass for a drift: no slope yet.
-            self._x_ref, self._a, self._b = x_ref, min(y_ref, self._a), 0.0
+            # Over a short span a few late windows pass for a drift: no slope yet. A drift there
+            # is would tilt the minima about the flat line, so their spread bounds it.
+            a = y_ref if math.isnan(self._a) else min(y_ref, self._a)
+            self._x_ref, self._a, self._b = x_ref, a, 0.0
             if len(x) >= 3:
-                self._wobble_s = float(np.quantile(y - y_ref, 0.99))
+                self._wobble_s = float(np.quantile(y - a, 0.99))
+                self._drift_unc = self._slope_error(float(x[-1] - x[0]))
             return
         keep = np.ones(len(x), bool)
         for _ in range(2):  # the second pass without windows whose every sample came late
@@ -364,6 +427,24 @@ class DeviceTimeline(Generic[T]):
             keep = residual <= limit
         self._x_ref, self._a, self._b = x_ref, y_ref + a, b
         self._wobble_s = float(np.quantile(residual[keep], 0.99))
+        self._drift_unc = self._slope_error(float(x[keep][-1] - x[keep][0]))
+
+    def _slope_error(self, span_s: float) -> float:
+        """How wrong a slope through minima that lie within the wobble of it over `span_s` can be."""
+        if span_s <= 0:
+            return self.max_drift
+        return min(self.max_drift, (2 * self._wobble_s + CLOCK_STEP_S) / span_s)
+
+    def _latency_bound_s(self) -> float:
+        rtt = min((r[2] for r in self._round_trips()), default=None)
+        return rtt / 2 if rtt is not None else self.latency_floor_s
+
+    def _bound_s(self, t_s: float) -> float:
+        """The error bound of a stamp at device time t_s placed by the line as it is now."""
+        if math.isinf(self._wobble_s):
+            return math.inf
+        ahead_s = max(0.0, t_s - self._known_s)
+        return self._latency_bound_s() + self._wobble_s + self._drift_unc * ahead_s
 
     def _envelope(self, xc: np.ndarray, yc: np.ndarray) -> tuple[float, float] | None:
         """The highest line under every point at their mean time, slope within the drift bound;
@@ -385,15 +466,23 @@ class DeviceTimeline(Generic[T]):
 
     def quality(self) -> TimelineQuality:
         rtt = min((r[2] for r in self._round_trips()), default=None)
-        # The window minima's wobble about the line, plus the latency floor the line still
-        # carries: half the best round trip where pings measured it, else the transport's bound.
-        unc = self._wobble_s + (rtt / 2 if rtt is not None else self.latency_floor_s)
+        last_s = self._last.t_ns * 1e-9 if self._last is not None else self._known_s
         return TimelineQuality(
             offset_s=(self._a - self._latency_s()) if self.ready else math.nan,
             drift_ppm=(1.0 / (1.0 + self._b) - 1.0) * 1e6,
-            uncertainty_s=unc,
+            uncertainty_s=self.bounds.quantile_s(0.99),
+            uncertainty_now_s=self._bound_s(last_s),
+            uncertainty_max_s=self.bounds.max_s if self.bounds.n else math.inf,
             windows=len(self._minima),
             segments=self.segments,
             round_trips=len(self._round_trips()),
             min_round_trip_s=rtt,
         )
+
+
+def _window_minimum(window: list[tuple[float, float]]) -> tuple[float, float]:
+    """A window's point on the envelope: its second-lowest delay (one sample cannot move it), at
+    that sample's own device time (at the window's end, a drift would tilt it by a window)."""
+    ranked = sorted(window)
+    d_s, t_s = ranked[1] if len(ranked) > 1 else ranked[0]
+    return t_s, d_s

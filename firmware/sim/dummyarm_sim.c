@@ -82,6 +82,10 @@ static struct {
     int in_fd, out_fd;
     uint8_t rx[RX_FIFO_LEN];
     size_t rx_head, rx_tail;
+    /* --ack-fd: host bytes up to rx_ready may enter the UART; those up to rx_marked from cycle
+     * rx_mark_at on (the schedule line after they were read), the rest once the next line comes */
+    size_t rx_ready, rx_marked;
+    avr_cycle_count_t rx_mark_at;
     int xoff;
     uint8_t tx[8192];
     size_t tx_len;
@@ -405,6 +409,28 @@ static void on_uart_xoff(struct avr_irq_t *irq, uint32_t value, void *param) {
     sim.xoff = 1;
 }
 
+static int holding_tx(void);
+
+/* The end of the host bytes the UART may take now. In lock-step with --ack-fd the host's clock
+ * runs up to a schedule period ahead of the simulation, so a byte it sent enters the UART only
+ * from the first schedule time after it was read: never before it was sent. */
+static size_t rx_end(void) {
+    if (!holding_tx()) {
+        return sim.rx_head;
+    }
+    if (sim.rx_mark_at <= sim.avr->cycle) {
+        sim.rx_ready = sim.rx_marked;
+    }
+    return sim.rx_ready;
+}
+
+/* A schedule line for `at` arrived: the bytes read before it may enter from `at` on. */
+static void mark_rx(avr_cycle_count_t at) {
+    rx_end();
+    sim.rx_marked = sim.rx_head;
+    sim.rx_mark_at = at;
+}
+
 /* One received byte per character time at the baud the firmware set, like a real line. */
 static avr_cycle_count_t feed_rx(struct avr_t *avr, avr_cycle_count_t when, void *param) {
     (void)param;
@@ -412,7 +438,7 @@ static avr_cycle_count_t feed_rx(struct avr_t *avr, avr_cycle_count_t when, void
     uint32_t ubrr = (uint32_t)d[REG_UBRR0L] | ((uint32_t)(d[REG_UBRR0H] & 0x0F) << 8);
     uint32_t cycles_per_bit = (ubrr + 1u) * ((d[REG_UCSR0A] & 0x02) ? 8u : 16u);
     int rx_enabled = (d[REG_UCSR0B] & 0x10) != 0;
-    if (rx_enabled && !sim.xoff && sim.rx_tail != sim.rx_head) {
+    if (rx_enabled && !sim.xoff && sim.rx_tail != rx_end()) {
         uint8_t byte = sim.rx[sim.rx_tail];
         sim.rx_tail = (sim.rx_tail + 1) % RX_FIFO_LEN;
         sim.rx_bytes++;
@@ -612,6 +638,7 @@ static avr_cycle_count_t schedule_cover(avr_cycle_count_t want) {
             read_schedule(1);
             if (sim.sched_fd < 0 || sim.steps[sim.n_steps - 1].at > reached) {
                 ack_reached(reached);
+                mark_rx(sim.steps[sim.n_steps - 1].at);
             }
         }
     }

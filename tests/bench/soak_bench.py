@@ -62,7 +62,10 @@ def _devices(port: int, link: str) -> None:
                 time.sleep(0.3)
                 emu.replug()
             elif line.strip() == "stats":
-                print(f"lost {emu.samples_lost_unplugged}", flush=True)
+                print(
+                    f"lost {emu.samples_lost_unplugged} {device.stats['tx_dropped']} {emu.lost_bytes}",
+                    flush=True,
+                )
         ctl.close()
 
 
@@ -205,7 +208,7 @@ def main(argv: list[str] | None = None) -> None:
             injector.join()
             child.stdin.write("stats\n")
             child.stdin.flush()
-            lost_unplugged = int(child.stdout.readline().split()[1])
+            lost_unplugged, tx_dropped, bridge_lost_bytes = map(int, child.stdout.readline().split()[1:])
         child.stdin.close()
         child.wait(timeout=10)
     meta = result.meta
@@ -214,8 +217,10 @@ def main(argv: list[str] | None = None) -> None:
     d_stats, r_stats = meta["dummy"]["stats"], meta["robot"]["stats"]
     print(
         f"dummy: lost {d_stats.get('lost_samples', 0)} (unplugged {lost_unplugged}, unexplained "
-        f"{d_stats.get('lost_samples', 0) - lost_unplugged}), resets {d_stats.get('device_resets', 0)}"
+        f"{d_stats.get('lost_samples', 0) - lost_unplugged}), resets {d_stats.get('device_resets', 0)}; "
+        f"device tx_dropped {tx_dropped}, bridge lost bytes {bridge_lost_bytes}"
     )
+    print(f"dummy link stats: {dict(d_stats)}")
     print(
         f"robot: lost {r_stats.get('seq_lost', 0)} by sequence counter, queue overflow "
         f"{r_stats.get('queue_overflow', 0)}, rejected "

@@ -174,12 +174,19 @@ class DeviceTimeline(Generic[T]):
 
     def _latency_s(self) -> float:
         """The one-way latency the envelope still carries, from the best round trips."""
+        return self._latency()[0]
+
+    def _latency(self) -> tuple[float, float]:
+        """(the one-way latency the envelope still carries, how far a stamp may be off for it):
+        a round trip's midpoint is off by at most half the round trip, and an estimate cut
+        down to the best round trip by what was cut; without round trips, the transport's floor."""
         rtts = self._round_trips()
         if not rtts or not self.ready:
-            return 0.0
+            return 0.0, self.latency_floor_s
         best = min(r[2] for r in rtts)
-        gaps = [self._line_s(t) - mid for t, mid, rtt in rtts if rtt <= 1.5 * best + 1e-4]
-        return min(best, max(0.0, float(np.median(gaps))))
+        used = [r for r in rtts if r[2] <= 1.5 * best + 1e-4]
+        gap = float(np.median([self._line_s(t) - mid for t, mid, _ in used]))
+        return min(best, max(0.0, gap)), max(r[2] for r in used) / 2 + max(0.0, gap - best)
 
     def _tolerance_s(self, t_s: float) -> float:
         """How far below the envelope a genuine sample may fall: the fit's wobble plus what a
@@ -435,16 +442,12 @@ class DeviceTimeline(Generic[T]):
             return self.max_drift
         return min(self.max_drift, (2 * self._wobble_s + CLOCK_STEP_S) / span_s)
 
-    def _latency_bound_s(self) -> float:
-        rtt = min((r[2] for r in self._round_trips()), default=None)
-        return rtt / 2 if rtt is not None else self.latency_floor_s
-
     def _bound_s(self, t_s: float) -> float:
         """The error bound of a stamp at device time t_s placed by the line as it is now."""
         if math.isinf(self._wobble_s):
             return math.inf
         ahead_s = max(0.0, t_s - self._known_s)
-        return self._latency_bound_s() + self._wobble_s + self._drift_unc * ahead_s
+        return self._latency()[1] + self._wobble_s + self._drift_unc * ahead_s
 
     def _envelope(self, xc: np.ndarray, yc: np.ndarray) -> tuple[float, float] | None:
         """The highest line under every point at their mean time, slope within the drift bound;

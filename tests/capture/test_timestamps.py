@@ -241,7 +241,9 @@ def test_a_second_capture_after_a_gap_drains_the_backlog_and_keeps_its_stamps(tm
 
 def test_repeated_controller_timestamps_are_quarantined_and_the_clock_that_runs_on_is_the_timeline(tmp_path):
     arm = LiftingArm(2)
-    sent: dict[int, int] = {}  # timestamp -> true send time (monotonic ns), first send
+    # timestamp -> the true instant (monotonic ns) of its first message: the clock the arm read,
+    # not a second reading taken after it (a loaded machine can run other threads in between)
+    sent: dict[int, int] = {}
     state = {"calls": 0, "frozen": None, "lag": None}
 
     def waiting_then_running() -> JointState:
@@ -255,7 +257,7 @@ def test_repeated_controller_timestamps_are_quarantined_and_the_clock_that_runs_
             if state["lag"] is None:
                 state["lag"] = ts - state["frozen"] - 2_000_000
             ts -= state["lag"]
-        sent.setdefault(ts, time.monotonic_ns())
+        sent.setdefault(ts, from_epoch(js.timestamp_ns))
         return JointState(position_rad=js.position_rad, timestamp_ns=ts)
 
     with dummy_on_pty() as emu, FriStream(port=0, host="127.0.0.1") as fri:

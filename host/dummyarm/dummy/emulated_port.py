@@ -68,6 +68,9 @@ class EmulatedDummy:
         self._awaiting_host = False
         self._seq_unplugged: int | None = None
         self._backlog = bytearray()
+        # The bytes of the frame the line is in the middle of (a write the pty took only part
+        # of): pulled now, that frame is lost with the rest of the backlog.
+        self._on_line_partial = b""
         self._plug()
 
     @property
@@ -126,7 +129,7 @@ class EmulatedDummy:
         self._unplug_fds(let_host_drain=True)
         with self._lock:
             if self._seq_unplugged is None and not self._awaiting_host:
-                queued = _samples_in(self._backlog + self.device.tx)
+                queued = _samples_in(self._on_line_partial + self._backlog + self.device.tx)
                 self._seq_unplugged = (self.device.seq - queued) & 0xFFFF
         if self.link is not None:
             self.link.unlink(missing_ok=True)
@@ -140,6 +143,7 @@ class EmulatedDummy:
                 self.device.power_on(RESET_POWER_ON, self.clock())
                 self._seq_unplugged = None
             self._backlog.clear()  # what sat in the USB bridge is gone with the cable
+            self._on_line_partial = b""
             self._awaiting_host = True
         self._plug()
 
@@ -203,6 +207,9 @@ class EmulatedDummy:
             if e.errno != errno.EIO:
                 raise
             n = len(backlog)
+        written = bytes(backlog[:n])
+        end = written.rfind(0)  # the frame delimiter
+        self._on_line_partial = self._on_line_partial + written if end < 0 else written[end + 1 :]
         del backlog[:n]
 
     def _serve_samples(self) -> None:

@@ -181,6 +181,35 @@ def test_unplug_and_replug_keep_the_session(emu, link):
     assert link.stats["device_changed"] == 0
 
 
+def test_a_frame_half_on_the_line_when_unplugged_is_counted_lost(emu, link, monkeypatch):
+    # A pty that takes only part of a write (its buffer nearly full, the host behind) leaves a
+    # frame's head on the line and its tail in the bridge: pulled then, that sample is lost
+    # too, and the device side's count must say so (the soak bench's one unexplained loss).
+    from dummyarm.dummy import emulated_port
+
+    take(link, 3)
+    real_write, cut = os.write, []
+
+    def short_write(fd: int, data) -> int:
+        if fd != emu._master:
+            return real_write(fd, data)
+        if cut:  # full from now on, as a pty whose reader fell behind
+            raise BlockingIOError
+        cut.append(len(data))
+        return real_write(fd, bytes(data[:7]))
+
+    monkeypatch.setattr(emulated_port.os, "write", short_write)
+    wait_for(lambda: cut, what="a write cut short")
+    emu.unplug()
+    monkeypatch.setattr(emulated_port.os, "write", real_write)
+    wait_for(lambda: link.state == "disconnected", what="the unplug")
+    time.sleep(0.2)
+    emu.replug()
+    wait_for(lambda: link.state == "connected", what="reconnection")
+    take(link, 2)
+    assert link.stats["lost_samples"] == emu.samples_lost_unplugged > 0
+
+
 def test_repeated_unplugs_count_every_lost_sample(emu, link):
     """Short and back-to-back gaps: unplugged again as soon as the link has reopened the port,
     often before the device heard it or answered its PING."""

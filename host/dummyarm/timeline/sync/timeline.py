@@ -26,10 +26,11 @@ envelope and cannot pull it up; every sample is judged against it before it may 
   no stamp rests on an envelope not yet seen (MAX_HOLD_S bounds the wait).
 
 Each stamp comes with a bound on its error (`Placed.bound_s`): the latency the envelope may
-still carry (half the best round trip, else the transport's floor), plus the window minima's
-99th-percentile distance above the line, plus what a drift error could add since the last
-window: the drift is known to (2 x that distance) / (the minima's span), at most
-`max_drift_ppm`. `quality().uncertainty_s` is the 99th percentile of the bounds stated so far.
+still carry (half the longest round trip the latency was taken from, else the transport's
+floor), plus the window minima's 99th-percentile distance above the line, plus what a drift
+error could add since the last window: the drift is known to (2 x that distance) / (the minima's
+span), at most `max_drift_ppm`. `quality().uncertainty_s` is the 99th percentile of the bounds
+stated so far.
 
 A sample is released only once the next one agrees with it (one sample of look-ahead), so a
 stamp that disagrees with both neighbours is the one quarantined, not the good one after it.

@@ -150,12 +150,18 @@ def _errors(out: Path, t_start_s: float) -> dict[str, np.ndarray]:
             dummy.append(stamp - (t_start_s + device.true_s(t)) * 1e9)
     out_err["dummy"] = np.array(dummy) * 1e-6
     stamps = dict(zip(s.robot.t_host_ns.tolist(), s.robot.t_ns.tolist(), strict=True))
-    robot = []
+    robot, seqs = [], []
     for r, data in s.raw["fri"]:
-        if r in stamps and r >= after:
-            ts = fri_pb2.FRIMonitoringMessage.FromString(data).monitorData.timestamp
-            robot.append(stamps[r] - (ts.sec * 1_000_000_000 + ts.nanosec - CONTROLLER_EPOCH_NS))
+        if r in stamps:
+            msg = fri_pb2.FRIMonitoringMessage.FromString(data)
+            seqs.append(msg.header.sequenceCounter)
+            if r >= after:
+                ts = msg.monitorData.timestamp
+                robot.append(stamps[r] - (ts.sec * 1_000_000_000 + ts.nanosec - CONTROLLER_EPOCH_NS))
     out_err["robot"] = np.array(robot) * 1e-6
+    # The controller counts every datagram it sends: the stamped ones' counters, in receive
+    # order, show what of its stream the session is missing (injected datagrams are not in it).
+    out_err["robot_seq"] = np.array(seqs, np.int64)
     return out_err
 
 
@@ -221,10 +227,16 @@ def main(argv: list[str] | None = None) -> None:
         f"device tx_dropped {tx_dropped}, bridge lost bytes {bridge_lost_bytes}"
     )
     print(f"dummy link stats: {dict(d_stats)}")
+    seq = err["robot_seq"]
+    steps = np.diff(seq)
+    missing = int(np.sum(steps[steps > 0] - 1)) if seq.size else 0
     print(
-        f"robot: lost {r_stats.get('seq_lost', 0)} by sequence counter, queue overflow "
+        f"robot: missing from the recorded stream {missing} (counter gaps among the stamped "
+        f"datagrams; {int(np.sum(steps <= 0))} out of order), queue overflow "
         f"{r_stats.get('queue_overflow', 0)}, rejected "
-        f"{sum(v for k, v in r_stats.items() if k.startswith('rejected_'))}"
+        f"{sum(v for k, v in r_stats.items() if k.startswith('rejected_'))}; the wire's own counters, "
+        f"which the injected datagrams also move: seq_lost {r_stats.get('seq_lost', 0)}, "
+        f"out of order {r_stats.get('seq_out_of_order', 0)}, implausible {r_stats.get('seq_implausible', 0)}"
     )
     print(
         f"{'stream':>6} {'recorded':>9} {'quarantined':>11} {'drained':>8} {'segments':>8} "

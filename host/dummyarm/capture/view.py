@@ -49,6 +49,34 @@ def blueprint() -> rrb.Blueprint:
     )
 
 
+def open_recording(
+    app_id: str,
+    path: str | os.PathLike[str] | None,
+    view: str | None,
+    bp: rrb.Blueprint,
+    recording_id: str | None = None,
+) -> rr.RecordingStream:
+    """A rerun recording to `path` (.rrd, or none) and, with `view`, to a viewer it spawns
+    ("spawn") or serves over gRPC ("serve"); `bp` is sent to every sink.
+
+    rerun's FileSink raises RuntimeError for a path it cannot write; callers turn that into
+    their own message.
+    """
+    rec = rr.RecordingStream(app_id, recording_id=recording_id)
+    sinks: list = [] if path is None else [rr.FileSink(str(path))]
+    if view == "spawn":
+        rec.spawn(connect=False)
+        sinks.append(rr.GrpcSink())
+    elif view == "serve":
+        sinks.append(rr.GrpcServerSink())
+    if sinks:
+        # No default_blueprint here: if a sink fails (an unwritable path), rerun would keep
+        # that blueprint in its memory sink and warn about dropping it at exit.
+        rec.set_sinks(*sinks)
+    rec.send_blueprint(bp)  # the default and active blueprint, to every sink
+    return rec
+
+
 class SessionView:
     """Buffers a session's samples and sends them to session.rrd (and a live viewer) on flush."""
 
@@ -61,19 +89,7 @@ class SessionView:
     ) -> None:
         self.params = params
         self.joint_names = [j.name for j in params.joints]
-        self.rec = rr.RecordingStream("dummyarm", recording_id=recording_id)
-        bp = blueprint()
-        sinks: list = [] if path is None else [rr.FileSink(str(path))]
-        if view == "spawn":
-            self.rec.spawn(connect=False)
-            sinks.append(rr.GrpcSink())
-        elif view == "serve":
-            sinks.append(rr.GrpcServerSink())
-        if sinks:
-            # No default_blueprint here: if a sink fails (an unwritable path), rerun would keep
-            # that blueprint in its memory sink and warn about dropping it at exit.
-            self.rec.set_sinks(*sinks)
-        self.rec.send_blueprint(bp)  # the default and active blueprint, to every sink
+        self.rec = open_recording("dummyarm", path, view, blueprint(), recording_id)
         self.rec.log("robot", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.rec.log("dummy", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._t0_ns: int | None = None

@@ -14,6 +14,7 @@ import os
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from dummyarm.capture.view import open_recording
 from dummyarm.identify.online import Snapshot
 from dummyarm.timeline.sagittal import SagittalFrame
 
@@ -41,17 +42,7 @@ def blueprint() -> rrb.Blueprint:
 
 class IdentifyView:
     def __init__(self, path: str | os.PathLike[str] | None, view: str | None = None) -> None:
-        self.rec = rr.RecordingStream("dummyarm-identify")
-        sinks: list = [] if path is None else [rr.FileSink(str(path))]
-        if view == "spawn":
-            self.rec.spawn(connect=False)
-            sinks.append(rr.GrpcSink())
-        elif view == "serve":
-            sinks.append(rr.GrpcServerSink())
-        bp = blueprint()
-        if sinks:
-            self.rec.set_sinks(*sinks, default_blueprint=bp)
-        self.rec.send_blueprint(bp)
+        self.rec = open_recording("dummyarm-identify", path, view, blueprint())
         self.rec.log("s", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._points: list[tuple[float, float]] = []
         self._pending = 0

@@ -4,10 +4,12 @@ The family (`dummyarm.twin.paths.family_specs`: l_h1 270..330 x l_h2 180..200 mm
 stiffnesses, elbow rises of ~22, 36 and 44 deg) is made once by the twin's physics and cached
 under build/twin_paths/ (about 2 s a path the first time). Each clean path is perturbed as a bench
 would (`dummyarm.estimate.perturb`): measurement noise, lifts cut short at 5-20 deg, outliers, a
-lost stretch of samples, a slipping grasp, play in the grasp. Per method and quantity it prints
+lost stretch of samples, a grasp slipping 0.5, 1 or 2 mm, play in the grasp. Per method and quantity it prints
 the mean |error|, the share flagged determined, the false-determined rate (determined but off by
 more than the tolerance; target <= 1 %) and the 95 % intervals' coverage, then the disagreement
-between methods. Run: `python tests/bench/estimate_trust.py [--quick]`.
+between methods, and per condition the share determined, the false-determined rate and the
+coverage beside their targets. Run:
+`python tests/bench/estimate_trust.py [--quick] [--grasp-slip-mm S]` (S: the fit's slip budget).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from collections.abc import Iterator
 import numpy as np
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate import estimate
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.perturb import add_noise, add_outliers, backlash, drop_gap, slip, truncate_to_lift
 from dummyarm.twin.paths import family_specs, twin_path
 
@@ -50,17 +53,10 @@ def cases(rng: np.random.Generator, path, truth) -> Iterator[tuple[str, object, 
         yield (f"lift{lift:.0f}", *noisy(*truncate_to_lift(path, truth, lift)))
     yield ("outliers", *noisy(*add_outliers(path, truth, rng, 0.03)))
     yield ("gap", *noisy(*drop_gap(path, truth, 10.0, 60)))
-    yield ("slip", *noisy(*slip(path, truth, 0.5)))
+    yield ("slip0.5", *noisy(*slip(path, truth, 0.5)))
     yield ("backlash", *noisy(*backlash(path, truth, np.deg2rad(0.5))))
-
-
-def slip_family(quick: bool = False) -> Iterator[tuple[str, object, object]]:
-    """A 2 mm slip along the forearm during the lift: shown apart (docs/method.md, "Limits")."""
-    specs = family_specs()[:: 4 if quick else 1]
-    for i, spec in enumerate(specs):
-        path, truth = twin_path(spec)
-        p, t = add_noise(*slip(path, truth, 2.0), np.random.default_rng(1000 + i), 0.3, 0.002)
-        yield f"{spec.l1_mm:.0f}/{spec.l2_mm:.0f}/K{spec.stiffness_n_m:.0f}/slip2mm", p, t
+    for mm in (1.0, 2.0):  # after the rest, so the conditions above keep their noise draws
+        yield (f"slip{mm:.0f}", *noisy(*slip(path, truth, mm)))
 
 
 def family(quick: bool = False) -> Iterator[tuple[str, object, object]]:
@@ -90,7 +86,12 @@ def _covered(r, t) -> tuple[bool | None, bool | None, bool | None]:
     return inside(r.l1_ci95_mm, t.l1_mm), inside(r.l2_ci95_mm, t.l2_mm), None if sx is None else (sx and sz)
 
 
-def run(quick: bool = False, paths: Iterator | None = None, title: str = "") -> dict[str, dict[str, list]]:
+def run(
+    quick: bool = False,
+    paths: Iterator | None = None,
+    title: str = "",
+    slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+) -> dict[str, dict[str, list]]:
     rows: dict[str, list] = {m: [] for m in METHODS}
     disagree = 0
     n_paths = 0
@@ -99,7 +100,7 @@ def run(quick: bool = False, paths: Iterator | None = None, title: str = "") -> 
         got = {}
         for m in METHODS:
             try:
-                r = estimate(p, m)
+                r = estimate(p, m, grasp_slip_mm=slip_mm)
             except DummyarmError as e:
                 rows[m].append((name, None, str(e)))
                 continue
@@ -110,7 +111,10 @@ def run(quick: bool = False, paths: Iterator | None = None, title: str = "") -> 
             for j in range(i + 1, len(det)):
                 if abs(det[i][1].l1_mm - det[j][1].l1_mm) > det[i][1].tolerance_mm + det[j][1].tolerance_mm:
                     disagree += 1
-    print(f"\ntrust table{title}: {n_paths} twin paths, tolerance 10 mm (paper: 6 dummy experiments)")
+    print(
+        f"\ntrust table{title}: {n_paths} twin paths, tolerance 10 mm, grasp slip budget {slip_mm:g} mm "
+        "(paper: 6 dummy experiments)"
+    )
     print(
         f"{'method':6} {'qty':8} {'mean|d| all':>11} {'mean|d| det':>11} {'determined':>10} "
         f"{'false det':>9} {'coverage':>9} {'paper mean|d|':>13}"
@@ -164,38 +168,42 @@ def calibration(rows) -> None:
 COVERAGE_TARGET = (0.90, 0.98)  # the issue's band for 95 % intervals on twin paths
 
 
-def coverage_by_case(rows) -> None:
-    """Coverage per method, quantity and condition beside the target (the paper gives no intervals)."""
-    lo, hi = COVERAGE_TARGET
-    print(
-        f"\ncoverage of the 95 % intervals by condition (target {lo:.0%}-{hi:.0%}; * outside it; "
-        "the paper reports no intervals)"
-    )
+FALSE_TARGET = 0.01  # the issue's bound on the share of determined values that are off
+
+
+def _conditions(rows) -> list[str]:
     conds: list[str] = []
     for m in METHODS:
         for name, _, _ in rows[m]:
             if name.split("/")[-1] not in conds:
                 conds.append(name.split("/")[-1])
+    return conds
+
+
+def by_condition(rows) -> None:
+    """Per method and condition: determined, false determined and coverage, beside the targets."""
+    lo, hi = COVERAGE_TARGET
     print(
-        f"{'condition':10}" + "".join(f"{m + ' ' + q:>14}" for m in METHODS for q in ("l1", "l2", "shoulder"))
+        f"\nby condition: det = share determined, false = determined but > 10 mm off (n, share; target "
+        f"<= {FALSE_TARGET:.0%}), cov = 95 % coverage (target {lo:.0%}-{hi:.0%}); * misses a target; "
+        "the paper reports neither"
     )
-    for cond in [*conds, "all"]:
-        cells = []
-        for m in METHODS:
-            cs = [
-                _covered(r, t)
-                for name, r, t in rows[m]
-                if r is not None and cond in ("all", name.split("/")[-1])
-            ]
-            for k in range(3):
-                vals = [c[k] for c in cs if c[k] is not None]
-                if not vals:
-                    cells.append(f"{'-':>14}")
-                    continue
-                v = float(np.mean(vals))
-                mark = " " if lo <= v <= hi else "*"
-                cells.append(f"{v:>12.1%}{mark} ")
-        print(f"{cond:10}" + "".join(cells))
+    for m in METHODS:
+        print(f"{m:10}" + "".join(f"{q + ':  det false        cov':>30}" for q in ("l1", "l2", "shoulder")))
+        for cond in [*_conditions(rows), "all"]:
+            ok = [(r, t) for name, r, t in rows[m] if r is not None and cond in ("all", name.split("/")[-1])]
+            cells = []
+            for k, qty in enumerate(("l1", "l2", "shoulder")):
+                det = np.array([getattr(r, f"{qty}_determined") for r, _ in ok])
+                err = np.array([abs(_errors(r, t)[k]) for r, t in ok])
+                bad = int(np.sum(det & ~(err <= 10.0)))
+                share = bad / max(int(det.sum()), 1)
+                cov = [c for c in (_covered(r, t)[k] for r, t in ok) if c is not None]
+                v = float(np.mean(cov)) if cov else float("nan")
+                fmark = "*" if share > FALSE_TARGET else " "
+                cmark = " " if lo <= v <= hi else "*"
+                cells.append(f"{det.mean():>8.0%} {bad:>3d} {share:>5.1%}{fmark} {v:>5.0%}{cmark}")
+            print(f"  {cond:8}" + "".join(f"{c:>30}" for c in cells))
 
 
 def _hac_cov(jac: np.ndarray, r: np.ndarray, lags: int) -> np.ndarray:
@@ -278,12 +286,14 @@ def targets(rows) -> None:
 def main() -> None:
     warnings.simplefilter("ignore")
     quick = "--quick" in sys.argv
-    rows = run(quick)
+    slip_mm = DEFAULT_GRASP_SLIP_MM
+    if "--grasp-slip-mm" in sys.argv:
+        slip_mm = check_grasp_slip(float(sys.argv[sys.argv.index("--grasp-slip-mm") + 1]))
+    rows = run(quick, slip_mm=slip_mm)
     targets(rows)
     calibration(rows)
-    coverage_by_case(rows)
+    by_condition(rows)
     diagnosis(quick=quick or "--diagnose-all" not in sys.argv)
-    run(paths=slip_family(quick), title=" with a 2 mm slip along the forearm (not in the rate above)")
     if "--worst" in sys.argv:
         for m in METHODS:
             bad = [

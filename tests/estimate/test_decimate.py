@@ -46,7 +46,9 @@ def test_estimates_from_a_decimated_recording_are_as_good_as_from_the_plain_one(
         sh = float(np.hypot(r.shoulder_x_mm - truth.shoulder_x_mm, r.shoulder_z_mm - truth.shoulder_z_mm))
         assert sh <= l1_bound_mm + 1.0, method
         assert not r.l1_determined or abs(r.l1_mm - truth.l1_mm) <= r.tolerance_mm
-    assert estimate(slow, "fit").l1_determined
+    # the twin's grasp is a weld (docs/twin.md: < 0.5 mm between gripper and ring), so a 0.5 mm
+    # slip budget is true of it; at the default budget (2.5 mm) this 22 deg lift is not determined
+    assert estimate(slow, "fit", grasp_slip_mm=0.5).l1_determined
 
 
 def test_points_are_even_along_the_path_whatever_the_speed():

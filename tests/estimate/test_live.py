@@ -27,7 +27,9 @@ from dummyarm.estimate.synthetic import PathSpec, synthetic_path, synthetic_path
 
 def test_online_updates_track_the_batch_fit_without_rerunning_it():
     path, _ = synthetic_path(PathSpec(lift_end_deg=35.0, n_points=600), seed=11)
-    online = OnlineEstimator()
+    # a model path has no slip: a 0.5 mm budget is true of it (at the default, 2.5 mm, the online
+    # state's margin of 2 leaves l_h1 undetermined where the batch fit's margin of 1 does not)
+    online = OnlineEstimator(grasp_slip_mm=0.5)
     seeds = []
     states = []
     orig_seed = online._seed
@@ -43,7 +45,7 @@ def test_online_updates_track_the_batch_fit_without_rerunning_it():
     # once the samples stop fitting the last solve (the lift began): O(N) in all
     assert all(b >= REJECTED_RESEED_GROWTH * a for a, b in itertools.pairwise(seeds))
     assert len(seeds) <= 8
-    final, batch = states[-1], estimate_fit(path)
+    final, batch = states[-1], estimate_fit(path, grasp_slip_mm=0.5)
     # the recursive updates after the last batch solve land on the batch answer
     assert final.l1_mm == pytest.approx(batch.l1_mm, abs=0.3)
     assert final.l2_mm == pytest.approx(batch.l2_mm, abs=0.05)

@@ -70,7 +70,7 @@ def test_updates_never_run_the_batch_fit(twin, monkeypatch):
 
     monkeypatch.setattr(scipy.optimize, "least_squares", forbidden)
     path, _ = twin
-    online = OnlineEstimator()
+    online = OnlineEstimator(grasp_slip_mm=0.5)  # the twin's grasp is a weld (docs/twin.md: < 0.5 mm)
     for row in zip(path.t_s, path.x_mm, path.z_mm, path.psi_rad, strict=True):
         state = online.update(*row)
     assert np.isfinite(state.l1_mm) and state.l1_determined

@@ -57,20 +57,34 @@ def _covered(r, t):
 
 def test_the_fit_covers_the_truth_on_twin_paths_with_slip_play_outliers_and_gaps(fits):
     hits = np.array([_covered(r, t) for _, r, t in fits], dtype=float)
-    # 30 paths: measured 29/30 on l1, 30/30 on l2, 29/30 on the shoulder (the family: 97/99/97 %)
+    # 30 paths at the default slip budget: measured 30/30 on all three (29/30 on l1 and the
+    # shoulder at a 0.5 mm budget)
     assert np.all(hits.mean(axis=0) >= 0.9), hits.mean(axis=0)
     for case in ("slip", "play"):  # where the noise-only intervals covered 60-64 %; measured 6/6, 5/6
         sel = np.array([_covered(r, t) for c, r, t in fits if c == case], dtype=float)
         assert np.all(sel.mean(axis=0) >= 4 / 6), (case, sel.mean(axis=0))
 
 
-def test_the_intervals_are_not_blown_up_to_cover(fits):
-    # median l1 half-widths measured: noise 5.4, slip and outliers 3.7, gap 4.1, play 13.5 mm
+def _median_halfwidths(fits):
     half = {c: [] for c in ("noise", "slip", "play", "outliers", "gap")}
     for case, r, _ in fits:
         half[case].append((r.l1_ci95_mm[1] - r.l1_ci95_mm[0]) / 2.0)
-    assert np.median(half["noise"]) <= 8.0 and np.median(half["outliers"]) <= 6.0, half
-    assert np.median(half["slip"]) <= 6.0 and np.median(half["play"]) <= 20.0, half
+    return {c: float(np.median(v)) for c, v in half.items()}
+
+
+def test_the_intervals_are_not_blown_up_to_cover(fits):
+    # at a 0.5 mm slip budget (a grasp known not to slip) median l1 half-widths measured: noise
+    # 5.4, slip and outliers 3.6, gap 4.1, play 13.6 mm
+    weld = []
+    for i, spec in enumerate(SPECS):
+        path, truth = twin_path(spec)
+        weld += [(case, estimate(p, "fit", grasp_slip_mm=0.5), t) for case, (p, t) in _cases(i, path, truth)]
+    half = _median_halfwidths(weld)
+    assert half["noise"] <= 8.0 and half["outliers"] <= 6.0, half
+    assert half["slip"] <= 6.0 and half["play"] <= 20.0, half
+    # at the default budget (2.5 mm) the slip's share dominates: measured 13.3-14.6, play 18.1 mm
+    half = _median_halfwidths(fits)
+    assert max(half[c] for c in ("noise", "slip", "outliers", "gap")) <= 17.0 and half["play"] <= 22.0, half
 
 
 def test_play_is_seen_in_the_residuals_and_no_determined_value_is_off(fits):

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.joint import estimate_fit
 from dummyarm.estimate.paper import estimate_ht, estimate_ls
 from dummyarm.estimate.path import GraspPath
@@ -20,10 +22,18 @@ METHODS: dict[str, Callable[..., EstimateResult]] = {
 METHODS_2D = ("ht", "ls", "fit")  # what `--method all` runs on a path in S
 
 
-def estimate(path: GraspPath, method: str = "fit") -> EstimateResult:
-    """Run one estimator by name: "ht", "ls", "fit" or "fit3d" (fit3d also takes a GraspPath3D)."""
+def estimate(
+    path: GraspPath,
+    method: str = "fit",
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+) -> EstimateResult:
+    """Run one estimator by name: "ht", "ls", "fit" or "fit3d" (fit3d also takes a GraspPath3D).
+
+    `grasp_slip_mm` is the slip of the grasp along the forearm the intervals allow for (faults.py).
+    """
     try:
         fn = METHODS[method]
     except KeyError:
         raise DummyarmError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}") from None
-    return fn(path)
+    return fn(path, tolerance_mm=tolerance_mm, grasp_slip_mm=check_grasp_slip(grasp_slip_mm))

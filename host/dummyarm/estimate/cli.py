@@ -1,4 +1,4 @@
-"""`dummyarm estimate INPUT --method ht|ls|fit|fit3d|all [--json]`."""
+"""`dummyarm estimate INPUT --method ht|ls|fit|fit3d|all [--json] [--grasp-slip-mm S]`."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.api import METHODS, METHODS_2D
+from dummyarm.estimate.api import METHODS, METHODS_2D, estimate
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.metrics import table1_metrics
 from dummyarm.estimate.path import (
@@ -48,6 +49,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         default=DEFAULT_TOLERANCE_MM,
         help="a length or the shoulder is flagged determined only when it is within this (default 10)",
+    )
+    p.add_argument(
+        "--grasp-slip-mm",
+        type=float,
+        default=DEFAULT_GRASP_SLIP_MM,
+        metavar="S",
+        help="the slip of the grasp along the forearm during the lift that fit's and fit3d's 95 %% "
+        f"intervals allow for (default {DEFAULT_GRASP_SLIP_MM:g}: the printed ring is held by friction "
+        "alone; pass less only for a grasp checked not to slip)",
     )
     p.set_defaults(func=run)
 
@@ -85,14 +95,17 @@ def load_input(
 
 
 def run_methods(
-    grasp: GraspPath | GraspPath3D, method: str, tolerance_mm: float = DEFAULT_TOLERANCE_MM
+    grasp: GraspPath | GraspPath3D,
+    method: str,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
 ) -> list[EstimateResult]:
     if isinstance(grasp, GraspPath3D):
         if method not in ("fit3d", "all"):
             raise DummyarmError(f"a 3D path (t,x,y,z,ux,uy,uz) is fitted by 'fit3d', not {method!r}")
-        return [estimate_fit_3d(grasp, tolerance_mm)]
+        return [estimate_fit_3d(grasp, tolerance_mm, grasp_slip_mm)]
     names = list(METHODS_2D) if method == "all" else [method]
-    return with_disagreements([METHODS[m](grasp, tolerance_mm=tolerance_mm) for m in names])
+    return with_disagreements([estimate(grasp, m, tolerance_mm, grasp_slip_mm) for m in names])
 
 
 def with_disagreements(results: list[EstimateResult]) -> list[EstimateResult]:
@@ -137,8 +150,9 @@ def _ci(p: tuple[float, float] | None) -> str:
 def run(args: argparse.Namespace) -> int:
     if not (0.0 < args.tolerance_mm < 1000.0):
         raise DummyarmError(f"--tolerance-mm must be in (0, 1000) mm; got {args.tolerance_mm:g}")
+    check_grasp_slip(args.grasp_slip_mm)  # before reading: a bad option fails at once
     grasp, truth = load_input(args.input, args.psi_unit, args.length_unit)
-    results = run_methods(grasp, args.method, args.tolerance_mm)
+    results = run_methods(grasp, args.method, args.tolerance_mm, args.grasp_slip_mm)
     metrics = [
         table1_metrics(r, truth) if truth is not None and r.method != "fit3d" else None for r in results
     ]

@@ -64,6 +64,23 @@ def unwrap_chunked(psi_rad: np.ndarray) -> np.ndarray:
     return out
 
 
+def unwrapped_span(angle_rad: np.ndarray) -> float:
+    """np.ptp(np.unwrap(angle_rad)) (rad), a chunk at a time and without the unwrapped array."""
+    if not angle_rad.size:
+        return 0.0
+    lo, hi = np.inf, -np.inf
+    last: float | None = None  # the unwrapped value of the previous chunk's last angle
+    for a in range(0, angle_rad.size, CHUNK_ROWS):
+        if last is None:
+            u = np.unwrap(angle_rad[:CHUNK_ROWS])
+        else:  # unwrap from the previous angle on, then shift onto its unwrapped value
+            u = np.unwrap(angle_rad[a - 1 : a + CHUNK_ROWS])
+            u = u[1:] + (last - u[0])
+        last = float(u[-1])
+        lo, hi = min(lo, float(u.min())), max(hi, float(u.max()))
+    return hi - lo
+
+
 def _scatter(points: np.ndarray) -> float:
     """The blocks' noise (mm, all coordinates together) from their second differences.
 

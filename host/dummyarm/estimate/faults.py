@@ -13,7 +13,8 @@ A s^2 A^T to the covariance. Two faults of a grasp, each with its own profile al
 - slip: the grasp gives along the forearm as the load of the lift grows, c mm at the top of the
   lift, in proportion to the humerus's rise (seen as a forearm that lengthens). Its effect is
   almost entirely absorbed by l_h1 and the shoulder, so the path cannot estimate it: c gets a
-  stated prior, SLIP_PRIOR_MM.
+  stated budget, the slip the 95 % intervals allow for (`--grasp-slip-mm`, default
+  DEFAULT_GRASP_SLIP_MM; the budget is 1.96 sigma of a zero-mean prior).
 - play: the forearm-angle reading lags the motion by up to half the play, with the sign of the
   motion (a backlash operator on the smoothed angle; the twin's forearm turns past vertical and
   back, so the lag flips mid-lift). Its effect is partly visible in the residuals, so c is
@@ -27,7 +28,15 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-SLIP_PRIOR_MM = 0.25  # 1-sigma give of the grasp along the forearm over a lift: 0.5 mm is 2 sigma
+from dummyarm.errors import DummyarmError
+
+# The printed grasp holds the ring against outward slip by friction alone (one M4 set screw on the
+# PLA bone, 0.2 mm radial clearance; docs/method.md, "The slip budget"), so the hardware sets no
+# bound below the slips the trust bench runs (up to 2 mm). A 2 mm slip at a 2 mm budget sits on the
+# interval's edge and left 1 of 12 determined l_h1 10.3 mm off; 2.5 mm left none of 6.
+DEFAULT_GRASP_SLIP_MM = 2.5
+Z95 = 1.959964  # the normal's 97.5 % quantile: 95 % intervals
+MAX_GRASP_SLIP_MM = 30.0  # the ring's width: a larger slip leaves the gripper off the ring
 PLAY_HALF_RAD = np.deg2rad(0.25)  # the backlash operator's half-width for the lag's profile
 SMOOTH_SAMPLES = 25  # the play's direction comes from the angle smoothed over this many samples
 
@@ -67,21 +76,41 @@ def fault_profiles(theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: 
     return np.column_stack((jac[:, 1] * progress, g_play))
 
 
+def check_grasp_slip(slip_mm: float) -> float:
+    """The slip budget (mm) if it is one, else a one-line DummyarmError."""
+    if isinstance(slip_mm, bool) or not (
+        isinstance(slip_mm, (int, float)) and 0.0 <= slip_mm <= MAX_GRASP_SLIP_MM
+    ):
+        raise DummyarmError(
+            f"--grasp-slip-mm must be a number of mm in [0, {MAX_GRASP_SLIP_MM:g}] (the ring's width); "
+            f"got {slip_mm!r}"
+        )
+    return float(slip_mm)
+
+
 def fault_covariance(
-    theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: np.ndarray, r: np.ndarray, tau: float
+    theta: np.ndarray,
+    xz_mm: np.ndarray,
+    axis: np.ndarray,
+    jac: np.ndarray,
+    r: np.ndarray,
+    tau: float,
+    slip_mm: float = DEFAULT_GRASP_SLIP_MM,
 ) -> tuple[np.ndarray, float]:
     """(the faults' consider covariance of theta (mm^2), the play estimated from the residuals (rad)).
 
     Inputs are the inliers in time order at the solution: samples, unit forearm axes, the
-    Jacobian, the residuals and their correlation time (samples).
+    Jacobian, the residuals and their correlation time (samples); `slip_mm` is the slip budget
+    (95 %) along the forearm.
     """
+    slip_var = (slip_mm / Z95) ** 2
     g = fault_profiles(theta, xz_mm, axis, jac)
     a = np.linalg.solve(jac.T @ jac, jac.T @ g)  # (p, 2): how far each fault moves theta
     g_play = g[:, 1] - jac @ a[:, 1]  # what the model cannot absorb of a play
     gg = float(g_play @ g_play)
     if gg <= 1e-12:
-        return (a * np.array([SLIP_PRIOR_MM**2, 0.0])) @ a.T, 0.0
+        return (a * np.array([slip_var, 0.0])) @ a.T, 0.0
     play = -float(g_play @ r) / gg
     var_play = tau * float(np.mean((r + play * g_play) ** 2)) / gg
-    var = np.array([SLIP_PRIOR_MM**2, max(play**2 - var_play, 0.0)])
+    var = np.array([slip_var, max(play**2 - var_play, 0.0)])
     return (a * var) @ a.T, play

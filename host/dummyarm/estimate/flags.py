@@ -24,7 +24,8 @@ CHI2_2D_95 = float(stats.chi2.ppf(0.95, 2))
 # half-width multipliers per method, from the twin family (docs/method.md, "Honest flags")
 MARGIN = {"ht": 1.5, "ls": 2.0, "fit": 2.0, "fit3d": 2.0}
 # the batch fit's intervals carry the grasp's slip and play (faults.py), so on the twin family the
-# interval itself is the bound; the online estimator's intervals leave the faults out: MARGIN["fit"]
+# interval itself is the bound; the online estimator's intervals carry the slip but not the play:
+# MARGIN["fit"]
 MARGIN_FIT_WITH_FAULTS = 1.0
 
 

@@ -20,7 +20,8 @@ import numpy as np
 from scipy import optimize, stats
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.faults import fault_covariance
+from dummyarm.estimate.decimate import unwrapped_span
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip, fault_covariance
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, decide, shoulder_radius_mm
 from dummyarm.estimate.paper import Z95, check_grasp_arc
 from dummyarm.estimate.path import GraspPath, path_warnings, reduce_path
@@ -138,13 +139,18 @@ def _robust_sigma(r: np.ndarray) -> float:
 
 
 def fit_joint_model(
-    xz: np.ndarray, normal: np.ndarray, x0: np.ndarray | None = None, warm_only: bool = False
+    xz: np.ndarray,
+    normal: np.ndarray,
+    x0: np.ndarray | None = None,
+    warm_only: bool = False,
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
 ) -> JointModel:
     """Solve the joint model on (N, D) grasp points and their (N, D) unit forearm axes.
 
     In S (D = 2) the axis is (cos psi, sin psi); in 3D (D = 3) the gripper's measured forearm
     axis. `x0` is tried as one more start (the online estimator passes its last solution);
-    with `warm_only` it is the only start (a re-solve near a known answer).
+    with `warm_only` it is the only start (a re-solve near a known answer). `grasp_slip_mm` is
+    the slip along the forearm the intervals allow for (faults.py).
     """
     dim = xz.shape[1]
     centre = xz.mean(axis=0)
@@ -198,7 +204,7 @@ def fit_joint_model(
     cov = cov * tau  # n samples carry the information of n / tau independent ones
     play = 0.0
     if np.isfinite(cov).all():  # the grasp's slip and play, which the residuals hide (faults.py)
-        fault_cov, play = fault_covariance(theta, xi, ni, jac, r, tau)
+        fault_cov, play = fault_covariance(theta, xi, ni, jac, r, tau, grasp_slip_mm)
         cov = cov + fault_cov
     lo, hi = bounds
     span = hi - lo
@@ -235,17 +241,20 @@ def estimate_fit(
     max_l1_halfwidth_mm: float | None = None,
     x0: np.ndarray | None = None,
     tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
 ) -> EstimateResult:
     """The joint fit (eq. 30 over the whole path) with 95 % intervals; see the module docstring.
 
     `max_l1_halfwidth_mm` is kept for callers of the old gate and, when given, is the tolerance.
+    `grasp_slip_mm` is the slip along the forearm (mm) the intervals allow for (faults.py).
     """
+    grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
     check_grasp_arc(path)
     if max_l1_halfwidth_mm is not None:
         tolerance_mm = max_l1_halfwidth_mm
     t0 = time.perf_counter()
     work = reduce_path(path)
-    model = fit_joint_model(work.xz_mm, work.normal, x0)
+    model = fit_joint_model(work.xz_mm, work.normal, x0, grasp_slip_mm=grasp_slip_mm)
     l1, l2, sx, sz = (float(v) for v in model.theta)
     elbow, q1, q2 = joint_angles(path.xz_mm, path.psi_rad, l2, model.theta[2:4])
     runtime = time.perf_counter() - t0
@@ -256,7 +265,7 @@ def estimate_fit(
     tq = float(stats.t.ppf(0.975, dof)) / Z95
     halves = [(c[1] - c[0]) / 2.0 for c in ci]
     sh_radius = shoulder_radius_mm(model.cov[2:4, 2:4]) * tq
-    arc_deg = float(np.rad2deg(np.ptp(np.unwrap(q1))))
+    arc_deg = float(np.rad2deg(unwrapped_span(q1)))  # chunked: q1 has a row per input sample
     blockers = (
         ["the fit ended on a bound of its search (the path does not constrain it)"] if model.at_bound else []
     )
@@ -267,6 +276,8 @@ def estimate_fit(
     warnings = [f.reason for f in (f1, f2, fs) if not f.determined]
     if not f1.determined:
         warnings[0] += f" (elbow arc {arc_deg:.1f} deg; lift the elbow further)"
+        if grasp_slip_mm > 0.0:
+            warnings[0] += f"; the interval allows for a grasp slip of {grasp_slip_mm:g} mm (--grasp-slip-mm)"
     n_out = int((~model.inliers).sum())
     if n_out:
         warnings.append(f"{n_out} outlier sample(s) left out of the fit")
@@ -304,6 +315,7 @@ def estimate_fit(
             "residual_autocorr": model.autocorr,
             "correlation_time_samples": model.correlation_time,
             "play_deg": float(np.rad2deg(model.play_rad)),
+            "grasp_slip_mm": grasp_slip_mm,
             "l1_halfwidth_mm": halves[0],
             "l2_halfwidth_mm": halves[1],
             "shoulder_radius_mm": sh_radius,

@@ -36,6 +36,7 @@ import numpy as np
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.circle import Circle
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, Z95, check_grasp_slip, fault_profiles
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, Flag, decide, shoulder_radius_mm
 from dummyarm.estimate.joint import (
     L1_MAX_MM,
@@ -51,7 +52,6 @@ from dummyarm.estimate.paper import L1_PLAUSIBLE_MM
 from dummyarm.estimate.path import GraspPath
 from dummyarm.estimate.result import EstimateResult
 
-Z95 = 1.959964
 SEED_PSI_SPAN_RAD = np.deg2rad(10.0)  # the first batch solve waits for this much turn
 MIN_SEED_SAMPLES = 30
 SEED_SAMPLES = 1000  # a batch re-solve uses at most this many evenly spaced samples
@@ -126,8 +126,13 @@ class OnlineState:
 class OnlineEstimator:
     """Feed samples with `update` (cheap, every sample); `result()` is the batch fit on all of them."""
 
-    def __init__(self, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> None:
+    def __init__(
+        self, tolerance_mm: float = DEFAULT_TOLERANCE_MM, grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM
+    ) -> None:
         self.tolerance_mm = tolerance_mm
+        # the slip along the forearm the intervals allow for, as the batch fit's (faults.py)
+        self.grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
+        self._slip_cov = np.zeros((4, 4))  # its consider covariance at the last re-solve
         self._buf = np.empty((256, 4))
         self._n = 0
         self._grasp = _RunningCircle()
@@ -232,6 +237,10 @@ class OnlineEstimator:
         jac = jacobian(theta, xz[inl], nrm[inl])
         jtj = jac.T @ jac
         self._p = np.linalg.inv(jtj) if np.linalg.cond(jtj) < 1e12 else np.eye(4) * 1e12
+        # how far the budgeted slip would move theta: kept until the next re-solve, since the
+        # slip's profile follows the rise, which only a solve sees
+        shift = self._p @ (jac.T @ fault_profiles(theta, xz[inl], nrm[inl], jac)[:, 0])
+        self._slip_cov = np.outer(shift, shift) * (self.grasp_slip_mm / Z95) ** 2
         self._theta = theta.copy()
         self._n_fit = int(inl.sum())
         self._sum_r2 = float(np.sum(r[inl] ** 2))
@@ -285,7 +294,7 @@ class OnlineEstimator:
             none = Flag(False, "not determined: the grasp path has not turned 10 deg yet")
             return OnlineState(self._n, nan, nan, nan, nan, np.inf, np.inf, np.inf, none, none, none)
         sigma2 = self._sum_r2 / max(self._n_fit - 4, 1)
-        cov = self._p * sigma2 * self._tau + np.diag(MODEL_FLOOR_MM[:4]) ** 2
+        cov = self._p * sigma2 * self._tau + np.diag(MODEL_FLOOR_MM[:4]) ** 2 + self._slip_cov
         hw1, hw2 = (Z95 * float(np.sqrt(max(cov[k, k], 0.0))) for k in (0, 1))
         sh = shoulder_radius_mm(cov[2:, 2:])
         tol = self.tolerance_mm
@@ -317,4 +326,6 @@ class OnlineEstimator:
 
     def result(self) -> EstimateResult:
         """The batch fit (`estimate_fit`) on every sample so far, warm-started from the online estimate."""
-        return estimate_fit(self.path(), x0=self._theta, tolerance_mm=self.tolerance_mm)
+        return estimate_fit(
+            self.path(), x0=self._theta, tolerance_mm=self.tolerance_mm, grasp_slip_mm=self.grasp_slip_mm
+        )

@@ -19,13 +19,13 @@ from dummyarm.estimate.circle import (
     path_normals,
     thin_path,
 )
-from dummyarm.estimate.decimate import unwrap_chunked
+from dummyarm.estimate.decimate import unwrapped_span
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, Z95, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
 from dummyarm.estimate.path import GraspPath, check_units, path_warnings, reduce_path
 from dummyarm.estimate.pose import elbow_from_grasp, joint_angles
 from dummyarm.estimate.result import EstimateResult
 
-Z95 = 1.959964
 MIN_PSI_SPAN_RAD = np.deg2rad(5.0)  # below this the grasp path has no arc to fit a circle to
 MIN_ELBOW_ARC_RAD = np.deg2rad(5.0)  # below this the elbow's arc is not used at all
 MIN_ELBOW_ARC_POINTS = 10
@@ -40,7 +40,7 @@ REST_MM = 3.0  # elbow points this close to the resting elbow (plus 3 sigma of i
 def check_grasp_arc(path: GraspPath) -> None:
     """Raise when the units are plainly wrong, or the path has no arc (a line, a point)."""
     check_units(path)
-    span = float(np.ptp(unwrap_chunked(path.psi_rad)))
+    span = unwrapped_span(path.psi_rad)
     if span < MIN_PSI_SPAN_RAD:
         raise DummyarmError(
             f"the path has no arc: the gripper angle psi spans only {np.rad2deg(span):.1f} deg "
@@ -117,17 +117,40 @@ def gap_starts(t_s: np.ndarray) -> np.ndarray:
 
 
 def _elbow_sensitivity(
-    points: np.ndarray, normal: np.ndarray, circle: Circle, inliers: np.ndarray
+    points: np.ndarray,
+    normal: np.ndarray,
+    circle: Circle,
+    inliers: np.ndarray,
+    weight: np.ndarray | None = None,
 ) -> np.ndarray:
-    """d(r, s, t)/d l_h2 of the elbow circle: the elbow points move by -n_i per mm of l_h2."""
+    """d(r, s, t)/d l_h2 of the elbow circle: the elbow points move by -n_i per mm of l_h2.
+
+    With `weight`, point i moves by -weight_i n_i: a grasp slipping along the forearm by
+    weight_i mm per mm of slip (faults.py's slip profile).
+    """
     e = points[inliers] - np.array([circle.s_mm, circle.t_mm])
     u = e / np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-9)[:, None]
     jac = np.column_stack((-np.ones(u.shape[0]), -u))
     dres = -np.einsum("ij,ij->i", u, normal[inliers])
+    if weight is not None:
+        dres = dres * weight[inliers]
     return -np.linalg.lstsq(jac, dres, rcond=None)[0]
 
 
-def _identify(path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
+def _rise_progress(angle_rad: np.ndarray) -> np.ndarray:
+    """0 at the elbow's rest (its first points), 1 at its largest rise about the shoulder."""
+    rest = float(np.median(angle_rad[: max(1, angle_rad.size // 20)]))
+    rise = np.abs(angle_rad - rest)
+    return np.clip(rise / max(float(rise.max()), 1e-9), 0.0, 1.0)
+
+
+def _identify(
+    path: GraspPath,
+    method: str,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+) -> EstimateResult:
+    grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
     check_grasp_arc(path)
     t0 = time.perf_counter()
     work = reduce_path(path)
@@ -171,6 +194,10 @@ def _identify(path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERA
         if np.isfinite(cov1).all():
             g = _elbow_sensitivity(pts, normal_of, elbow_circle, inl)
             cov1 = cov1 + np.outer(g, g) * var_l2
+            # the grasp's slip along the forearm, which moves the elbow as l_h2 would, in
+            # proportion to the rise (a consider term with the stated budget, as the fit's)
+            g_slip = _elbow_sensitivity(pts, normal_of, elbow_circle, inl, _rise_progress(ang))
+            cov1 = cov1 + np.outer(g_slip, g_slip) * (grasp_slip_mm / Z95) ** 2
             if method == "ht":
                 cov1 = cov1 + np.eye(3) / 12.0
         l1_hw = Z95 * float(np.sqrt(cov1[0, 0]))
@@ -241,11 +268,14 @@ def _identify(path: GraspPath, method: str, tolerance_mm: float = DEFAULT_TOLERA
             "l1_halfwidth_mm": l1_hw,
             "l2_halfwidth_mm": l2_hw,
             "shoulder_radius_mm": sh_hw,
+            "grasp_slip_mm": grasp_slip_mm,
         },
     )
 
 
-def estimate_ht(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
+def estimate_ht(
+    path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM, grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM
+) -> EstimateResult:
     """Upsilon_HT, eq. 20: l_h2 = H(grasp path), l_h1 = H(elbow path by eq. 21), shoulder = F (eq. 19).
 
     H is Algorithm 1 (`circle.hough_circle`): the grasp path votes along psi. Deviations on the
@@ -253,12 +283,15 @@ def estimate_ht(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> 
     and resampled by length (`elbow_arc`), its normals come from symmetric chords, Algorithm 1's
     winner is refined by eq. 13 voted without normals with each vote spread in r
     (`circle.hough_circle_kernel`), and the shoulder is the winning circle's centre. The plain
-    Algorithm 1 is kept in tests/support/reference_ht.py. Flags and intervals: `flags`.
+    Algorithm 1 is kept in tests/support/reference_ht.py. Flags and intervals: `flags`; the
+    intervals allow for a grasp slip of `grasp_slip_mm` along the forearm (faults.py).
     """
-    return _identify(path, "ht", tolerance_mm)
+    return _identify(path, "ht", tolerance_mm, grasp_slip_mm)
 
 
-def estimate_ls(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> EstimateResult:
+def estimate_ls(
+    path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM, grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM
+) -> EstimateResult:
     """Upsilon_LS, eq. 28: l_h2 = LS(grasp path), l_h1 = LS(elbow path), shoulder = F (eq. 19).
 
     LS is the algebraic circle fit of eqs. 22-27 (`circle.ls_circle`) over every sample, as in
@@ -266,4 +299,4 @@ def estimate_ls(path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM) -> 
     and eq. 21 carries that error into the elbow path (docs/reproduction.md measures how much).
     The shoulder is the centre of eq. 27's elbow circle.
     """
-    return _identify(path, "ls", tolerance_mm)
+    return _identify(path, "ls", tolerance_mm, grasp_slip_mm)

@@ -17,6 +17,7 @@ import numpy as np
 from scipy import stats
 
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide
 from dummyarm.estimate.joint import MODEL_FLOOR_MM, SLIP_AUTOCORR, _ci, fit_joint_model
 from dummyarm.estimate.path import GraspPath, GraspPath3D
@@ -41,23 +42,31 @@ def as_3d(path: GraspPath) -> GraspPath3D:
 
 
 def estimate_fit_3d(
-    path: GraspPath3D | GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM
+    path: GraspPath3D | GraspPath,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
 ) -> EstimateResult:
-    """l_h1, l_h2 and the 3D shoulder with 95 % intervals on all five; q_h1 elevation, q_h2 flexion."""
+    """l_h1, l_h2 and the 3D shoulder with 95 % intervals on all five; q_h1 elevation, q_h2 flexion.
+
+    `grasp_slip_mm` is the slip along the forearm (mm) the intervals allow for (faults.py).
+    """
+    grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
     if isinstance(path, GraspPath):
         path = as_3d(path)
     spread = np.ptp(path.forearm_axis, axis=0).max()
     if spread < np.deg2rad(5.0):
         raise DummyarmError("the path has no arc: the forearm axis turns by less than 5 deg")
     t0 = time.perf_counter()
-    model = fit_joint_model(path.xyz_mm, path.forearm_axis)
+    model = fit_joint_model(path.xyz_mm, path.forearm_axis, grasp_slip_mm=grasp_slip_mm)
     elbow = path.xyz_mm - model.theta[1] * path.forearm_axis
     mean, axes, off_plane = _plane(elbow[model.inliers])
     # a circle lies on a family of spheres: the 3D fit says so by an infinite or huge variance
     planar = off_plane < COPLANAR_MM or model.at_bound or not np.isfinite(model.cov).all()
     if planar:  # fit in the plane: 2D coordinates along its first two axes
         to2 = axes[:2]
-        m2 = fit_joint_model((path.xyz_mm - mean) @ to2.T, path.forearm_axis @ to2.T)
+        m2 = fit_joint_model(
+            (path.xyz_mm - mean) @ to2.T, path.forearm_axis @ to2.T, grasp_slip_mm=grasp_slip_mm
+        )
         theta = np.concatenate((m2.theta[:2], mean + m2.theta[2:] @ to2))
         jac = np.zeros((5, 4))  # (l1, l2, x, y, z) from (l1, l2, a, b)
         jac[0, 0] = jac[1, 1] = 1.0

@@ -2,8 +2,9 @@
 
 The paths are the twin's physics (cached under build/twin_paths/, ~2 s each to make), not the
 fit's model; the slip is `perturb.slip` (the grasp slides outward along the forearm as the elbow
-lifts). Three arms where a 2 mm slip moves the fit's l_h1 by 14-18 mm, and two large lifts where
-it moves it by under 5 mm (the trust bench runs all 45 arms: tests/bench/estimate_trust.py).
+lifts). Three arms where a 2 mm slip moves the fit's l_h1 by 8-14 mm (22 and 36 deg lifts), and
+two 44 deg lifts where it moves it by under 6 mm (the trust bench runs all 45 arms:
+tests/bench/estimate_trust.py).
 """
 
 import subprocess
@@ -46,7 +47,7 @@ def _false_and_determined(paths, budget_mm):
 
 
 def test_a_2mm_slip_leaves_no_false_determined_l1_at_the_default_budget(slipped):
-    # at the old 0.5 mm budget all five are determined and the three low lifts 14-18 mm off
+    # at the former 0.5 mm budget all five are determined, two of them 10.3 and 14.0 mm off
     false, det = _false_and_determined(slipped, 0.5)
     assert false >= 2 and det >= 4, (false, det)
     false, det = _false_and_determined(slipped, DEFAULT_GRASP_SLIP_MM)
@@ -55,7 +56,8 @@ def test_a_2mm_slip_leaves_no_false_determined_l1_at_the_default_budget(slipped)
 
 
 def test_the_budget_widens_the_interval_only_where_a_slip_would_move_l1(slipped):
-    for k, least in ((1, 2.0), (3, 1.0)):  # a 22 deg lift (slip moved l_h1 +17 mm), a 44 deg one (+0.5)
+    # a 22 deg lift (the slip moved l_h1 +14 mm; measured 3.4x wider) and a 44 deg one (+0.5 mm)
+    for k, least in ((1, 2.0), (3, 1.0)):
         p, _ = slipped[k]
         narrow, wide = estimate(p, "fit", grasp_slip_mm=0.0), estimate(p, "fit")
         assert wide.diagnostics["grasp_slip_mm"] == DEFAULT_GRASP_SLIP_MM

@@ -1,10 +1,11 @@
 """The joint fit's 95 % intervals on twin paths (physics, not the fit's model) with the grasp's faults.
 
-A modest slice of the trust bench's family (tests/bench/estimate_trust.py runs all 450 paths):
+A modest slice of the trust bench's family (tests/bench/estimate_trust.py runs all 540 paths):
 six twin runs (every humerus length, all three lifts; cached under build/twin_paths/, ~2 s each
-to make), each with noise, slip, play, outliers and a gap. On the whole family the fit covers
-97 % (l_h1), 99 % (l_h2) and 97 % (shoulder); before the faults entered the covariance it was
-89, 89 and 84 %, and 64 % with slip, 60 % with play.
+to make), each with noise, slip, play, outliers and a gap. On the whole family, at the default
+slip budget (2.5 mm), the fit covers 99.4 % (l_h1), 99.4 % (l_h2) and 99.3 % (shoulder); at a
+0.5 mm budget 84.7, 99.4 and 84.7 % (40 % and 9 % of l_h1 with slips of 1 and 2 mm). Before the
+faults entered the covariance it was 89, 89 and 84 % on the 450 paths without those slips.
 """
 
 import numpy as np

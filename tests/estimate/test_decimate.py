@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from dummyarm.estimate import estimate
-from dummyarm.estimate.decimate import CHUNK_ROWS, _block_sums, unwrap_chunked
+from dummyarm.estimate.decimate import CHUNK_ROWS, _block_sums, unwrap_chunked, unwrapped_span
 from dummyarm.estimate.path import MAX_ESTIMATION_SAMPLES, GraspPath, reduce_path
 from dummyarm.estimate.perturb import add_noise, record_slowly
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path
@@ -90,5 +90,9 @@ def test_chunked_unwrap_and_block_sums_match_numpy_across_chunks():
     n = CHUNK_ROWS * 2 + 123
     psi = np.mod(np.cumsum(rng.normal(0.0, 0.3, n)), 2 * np.pi) - np.pi  # wraps many times
     assert np.allclose(unwrap_chunked(psi), np.unwrap(psi))
+    # the span without the unwrapped array, with its extremes in different chunks
+    drift = psi + np.linspace(0.0, 40.0, n)
+    for a in (psi, np.angle(np.exp(1j * drift)), psi[: CHUNK_ROWS + 1], psi[:5]):
+        assert unwrapped_span(a) == pytest.approx(np.ptp(np.unwrap(a)), abs=1e-9)
     starts = np.union1d(np.arange(0, n, 777), [n - 1])
     assert np.allclose(_block_sums([psi], starts, n)[:, 0], np.add.reduceat(psi, starts))

@@ -7,6 +7,8 @@ BAD = {
     "no_dummy_on_a_bench": (["--fri", "30200", "--no-dummy"], "--no-dummy is for --twin"),
     "serial_with_twin": (["--twin", "--serial", "P"], "leave out --serial"),
     "patient_on_a_bench": (["--fri", "30200", "--active-patient", "resist:5"], "--active-patient"),
+    "negative_slip": (["--twin", "--grasp-slip-mm", "-1"], "--grasp-slip-mm must be"),
+    "nan_slip": (["--twin", "--grasp-slip-mm", "nan"], "--grasp-slip-mm must be"),
 }
 
 

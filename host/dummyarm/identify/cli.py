@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 
 # The lock-step twin hands every FRI message through four threads; at Python's default 5 ms
 # switch interval each hand-over can wait that long for the GIL.
@@ -40,6 +41,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--target-mm", type=float, default=5.0, help="stop at this 95 %% half-width of l_h1 (mm)")
     p.add_argument(
         "--max-force", type=float, default=40.0, metavar="N", help="force limit at the grasp (N, 40)"
+    )
+    p.add_argument(
+        "--grasp-slip-mm",
+        type=float,
+        default=DEFAULT_GRASP_SLIP_MM,
+        metavar="S",
+        help="the grasp's slip along the forearm the estimate allows for "
+        f"(default {DEFAULT_GRASP_SLIP_MM:g}; as `dummyarm estimate`)",
     )
     p.add_argument(
         "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum (0.025)"
@@ -116,6 +125,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if not 0.0 < args.max_force <= 150.0:
         raise DummyarmError(f"--max-force must be in (0, 150] N; got {args.max_force:g}")
     check_speed_fraction(args.speed_fraction)
+    check_grasp_slip(args.grasp_slip_mm)
     forearm_axis = _forearm_axis(args.forearm_axis)
     tcp = TcpTransform(tuple(v / 1000.0 for v in _vector(args.tcp, "--tcp"))) if args.tcp else TcpTransform()
     patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
@@ -138,6 +148,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         on_status=_status_printer(),
         view_mode=args.view,
         view_rrd=not args.no_rrd,
+        grasp_slip_mm=args.grasp_slip_mm,
     )
     stop = threading.Event()
     with _stop_on_signals(stop):

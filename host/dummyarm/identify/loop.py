@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from dummyarm.capture.record import CaptureConfig, CaptureResult, record
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
 from dummyarm.estimate.result import EstimateResult
 from dummyarm.identify import limits
 from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
@@ -55,6 +56,7 @@ class IdentifyConfig:
     view_mode: str | None = None  # None, "spawn" or "serve": a live rerun viewer
     view_rrd: bool = True  # write identify.rrd
     view: Any = None  # the IdentifyView while a run is on
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM  # the slip the estimate's intervals allow for
 
 
 class _Tee(RobotStream):
@@ -97,7 +99,7 @@ class _Loop:
         self.robot, self.cfg, self.rules = robot, cfg, cfg.rules
         self.path: LiftPath | None = None
         self.commander: Commander | None = None
-        self.fit = OnlineFit()
+        self.fit = OnlineFit(cfg.grasp_slip_mm)
         self.snapshot: Snapshot | None = None
         self.estimate: EstimateResult | None = None  # the batch fit at the stop
         self.speed: limits.SpeedWatch | None = None

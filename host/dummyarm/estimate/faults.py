@@ -59,13 +59,23 @@ def _turn_plane(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return angle, perp
 
 
-def fault_profiles(theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: np.ndarray) -> np.ndarray:
-    """(N, 2) d r_i / d c for slip (per mm at the lift's top) and play (per rad of lag), time order."""
+def _humerus_dirs(theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray) -> np.ndarray:
     e = xz_mm - theta[1] * axis - theta[2:]
-    ue = e / np.linalg.norm(e, axis=1)[:, None]
+    return e / np.linalg.norm(e, axis=1)[:, None]
+
+
+def slip_profile(theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: np.ndarray) -> np.ndarray:
+    """(N,) d r_i / d c for a slip of c mm at the lift's top, growing with the humerus's rise."""
+    ue = _humerus_dirs(theta, xz_mm, axis)
     rest = np.median(ue[: max(5, ue.shape[0] // 20)], axis=0)
     rise = np.arccos(np.clip(ue @ (rest / np.linalg.norm(rest)), -1.0, 1.0))
     progress = np.clip(rise / max(float(rise.max()), 1e-9), 0.0, 1.0)
+    return jac[:, 1] * progress
+
+
+def fault_profiles(theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: np.ndarray) -> np.ndarray:
+    """(N, 2) d r_i / d c for slip (per mm at the lift's top) and play (per rad of lag), time order."""
+    ue = _humerus_dirs(theta, xz_mm, axis)
     angle, perp = _turn_plane(axis)
     smooth = uniform_filter1d(angle, SMOOTH_SAMPLES, mode="nearest")
     lag = (_backlash(smooth, PLAY_HALF_RAD) - smooth) / PLAY_HALF_RAD  # -1..1, the sign of the lag
@@ -73,7 +83,7 @@ def fault_profiles(theta: np.ndarray, xz_mm: np.ndarray, axis: np.ndarray, jac: 
     # is also in that sample's residual
     lever = uniform_filter1d(np.einsum("ij,ij->i", ue, perp), SMOOTH_SAMPLES, mode="nearest")
     g_play = theta[1] * lag * lever
-    return np.column_stack((jac[:, 1] * progress, g_play))
+    return np.column_stack((slip_profile(theta, xz_mm, axis, jac), g_play))
 
 
 def check_grasp_slip(slip_mm: float) -> float:

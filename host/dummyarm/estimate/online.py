@@ -36,7 +36,7 @@ import numpy as np
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.circle import Circle
-from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, Z95, check_grasp_slip, fault_profiles
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, Z95, check_grasp_slip, slip_profile
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, Flag, decide, shoulder_radius_mm
 from dummyarm.estimate.joint import (
     L1_MAX_MM,
@@ -239,7 +239,7 @@ class OnlineEstimator:
         self._p = np.linalg.inv(jtj) if np.linalg.cond(jtj) < 1e12 else np.eye(4) * 1e12
         # how far the budgeted slip would move theta: kept until the next re-solve, since the
         # slip's profile follows the rise, which only a solve sees
-        shift = self._p @ (jac.T @ fault_profiles(theta, xz[inl], nrm[inl], jac)[:, 0])
+        shift = self._p @ (jac.T @ slip_profile(theta, xz[inl], nrm[inl], jac))
         self._slip_cov = np.outer(shift, shift) * (self.grasp_slip_mm / Z95) ** 2
         self._theta = theta.copy()
         self._n_fit = int(inl.sum())

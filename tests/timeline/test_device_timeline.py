@@ -160,3 +160,20 @@ def test_a_device_reset_starts_a_new_segment_and_loses_no_sample():
     assert tl.segments == 1
     v = verdicts(placed)
     assert not v[QUARANTINED] and len(v[OK]) == len(samples)
+
+
+@pytest.mark.parametrize("i", [35, 65, 300, 399])
+def test_a_sample_held_up_by_a_stall_is_placed_by_the_model_in_the_opening_as_later(i):
+    # A loaded host reads the port 25 ms late: the sample sent then waits 25 ms, the next ones
+    # less. While the stream opens (0.35 s, 0.65 s), later (3 s) and as the stream ends (the last
+    # sample: nothing follows it), that is a delay, not a wrong clock and not a backlog.
+    samples = stream(4.0, rate_hz=100.0, drift_ppm=300.0, seed=2)
+    read_ns = samples[i][2] + 25_000_000
+    for k in range(i, min(i + 3, len(samples))):
+        t, h, r = samples[k]
+        samples[k] = (t, h, max(r, read_ns + (k - i) * 50_000))
+    tl, placed = run(samples)
+    v = verdicts(placed)
+    assert not v[QUARANTINED] and not v[BACKLOG], {p.item: p.reason for p in placed if p.verdict != OK}
+    assert np.quantile(np.abs(errors_ms(placed, samples)), 0.99) <= 2.0
+    assert_bounds_hold(tl, placed, samples)

@@ -15,14 +15,15 @@ envelope and cannot pull it up; every sample is judged against it before it may 
 - d below the line by more than the model's tolerance (a stamp from the future: a jumped
   clock, a flipped bit): quarantined;
 - d above the line by more than `step_s`: held, and placed by the model as soon as a sample on
-  the model follows (it was only delayed);
+  the model follows, or the stream ends (it was only delayed);
 - a run of held or refused samples that agree with each other while the old clock has gone
   silent for `confirm_s` is a real jump (a device reset, a controller restart, a clock that
   stood still and ran on): a new segment begins;
 - while the stream opens (and when a segment begins), samples are held until the envelope stops
   falling (a backlog drains at line rate, so its delays shrink sample after sample) and those
-  on the clock it now runs on fill three windows; those queued more than `step_s` are the
-  backlog, returned as such and never fitted. The rest are fitted first and stamped after, so
+  on the clock it now runs on fill three windows; those queued more than `step_s` ahead of the
+  first sample on the floor are the backlog, returned as such and never fitted (a late one after
+  it was delayed, and is held like any). The rest are fitted first and stamped after, so
   no stamp rests on an envelope not yet seen (MAX_HOLD_S bounds the wait).
 
 Each stamp comes with a bound on its error (`Placed.bound_s`): the latency the envelope may
@@ -241,15 +242,15 @@ class DeviceTimeline(Generic[T]):
                 out.append(self._quarantine(obs, obs.reason))
 
     def flush(self) -> list[Placed[T]]:
-        """The end of the stream: settle what is held (a lone pending sample is accepted)."""
+        """The end of the stream: settle what is held (a lone pending sample is accepted, a late
+        one placed by the model: a jump would have had to run on for `confirm_s`)."""
         out: list[Placed[T]] = []
         if self._opening and self._held:
             self._open(out)
+        self._refute(out)  # nothing follows: late samples are placed, the rest quarantined
         if self._pending is not None:
             self._accept(self._pending, out)
             self._pending = None
-        out.extend(self._quarantine(j, j.reason) for j in self._jumped)
-        self._jumped.clear()
         return out
 
     # ---- judging ----
@@ -330,12 +331,14 @@ class DeviceTimeline(Generic[T]):
         held, self._held, self._opening = self._held, [], False
         floor = self._recent_floor(held)
         self._x_ref, self._a, self._b = held[-1].t_ns * 1e-9, floor, 0.0
-        live = []
-        for obs in held:
-            if obs.d_s - floor > self.step_s:
-                out.append(Placed(obs.item, BACKLOG, None, obs.h_ns, "queued before the stream was read"))
-            else:
-                live.append(obs)
+        # A backlog drains ahead of the live stream; a sample late after the first one on the
+        # floor was delayed (a stalled reader) and is held like any late sample.
+        first_live = next(i for i, obs in enumerate(held) if obs.d_s - floor <= self.step_s)
+        out.extend(
+            Placed(obs.item, BACKLOG, None, obs.h_ns, "queued before the stream was read")
+            for obs in held[:first_live]
+        )
+        live = held[first_live:]
         # Fitted before any of them is stamped; the windows are collected again as they are accepted.
         self._minima.extend(self._prefit_minima(live, floor))
         if self._minima:
@@ -344,7 +347,11 @@ class DeviceTimeline(Generic[T]):
         for obs in live:
             problem = self._judge(obs)
             if problem is None:
+                self._refute(out)
                 self._advance(obs, out)
+            elif problem.startswith(_LATE):
+                obs.reason = problem
+                self._jumped.append(obs)
             else:
                 out.append(self._quarantine(obs, problem))
 

@@ -1,0 +1,265 @@
+"""One device clock placed on the host's timeline, sample by sample, with every sample judged.
+
+Each sample carries the device's clock at the instant it was taken (t) and the host time it was
+received (h). The offset line under their delays h - t (`envelope.Envelope`) maps t to host time;
+late samples (queued, a backlog at open) sit above it and cannot pull it up. Every sample is
+judged against it before it may enter:
+
+- t not after the last accepted t (repeated, as a controller waiting for MONITORING_READY
+  sends; backwards, as a stale or replayed datagram of an earlier session is), or a counter
+  that does not advance: quarantined;
+- d below the line by more than the model's tolerance (a stamp from the future: a jumped
+  clock, a flipped bit): quarantined;
+- d above the line by more than `step_s`: held, and placed by the model as soon as a sample on
+  the model follows, or the stream ends (it was only delayed);
+- a run of held or refused samples that agree with each other while the old clock has gone
+  silent for `confirm_s` is a real jump (a device reset, a controller restart, a clock that
+  stood still and ran on): a new segment begins;
+- while the stream opens (and when a segment begins), samples are held (`opening.OpeningHold`)
+  until a line can be fitted to them; a backlog among them is returned as such, never fitted.
+
+A sample is released only once the next one agrees with it (one sample of look-ahead), so a
+stamp that disagrees with both neighbours is the one quarantined, not the good one after it.
+Each stamp comes with a bound on its error (`Placed.bound_s`, from the envelope);
+`quality().uncertainty_s` is the 99th percentile of the bounds stated so far.
+"""
+
+from __future__ import annotations
+
+from typing import Generic, TypeVar
+
+from dummyarm.timeline.sync.timeline.bounds import BoundTally
+from dummyarm.timeline.sync.timeline.envelope import Envelope
+from dummyarm.timeline.sync.timeline.opening import OpeningHold
+from dummyarm.timeline.sync.timeline.samples import (
+    BACKLOG,
+    LATE,
+    OK,
+    QUARANTINED,
+    Obs,
+    Placed,
+    TimelineQuality,
+)
+
+T = TypeVar("T")
+
+
+class DeviceTimeline(Generic[T]):
+    """Judge and stamp one device clock's samples; `feed` returns those whose fate is settled.
+
+    max_drift_ppm: the largest clock rate error believed (a Mega's resonator: ~0.5 %);
+    step_s: lag beyond which a sample is held until what follows shows a delay or a clock that
+    stepped back; confirm_s: host time a run of jumped samples must go on, the old clock silent,
+    to be taken as a new segment; counter_mod: the
+    modulus of the device's sequence counter (None: it has none); latency_floor_s: the most the
+    transport's minimum one-way delay may be, which one-way samples cannot see and the bound
+    then includes (round trips measure it instead).
+    """
+
+    def __init__(
+        self,
+        *,
+        max_drift_ppm: float = 10_000.0,
+        step_s: float = 0.02,
+        confirm_s: float = 0.3,
+        window_s: float = 0.25,
+        history: int = 80,
+        settle_s: float = 0.3,
+        counter_mod: int | None = None,
+        latency_floor_s: float = 1e-3,
+    ) -> None:
+        self.latency_floor_s = latency_floor_s
+        self.max_drift = max_drift_ppm * 1e-6
+        self.step_s, self.confirm_s = step_s, confirm_s
+        self.window_s, self.settle_s, self.history = window_s, settle_s, history
+        self.bounds = BoundTally()
+        self.counter_mod = counter_mod
+        self.segments = 0  # segments begun after the first
+        self._new_segment([])
+
+    def _new_segment(self, held: list[Obs[T]]) -> None:
+        """Everything a segment has of its own: a fresh line (round trips of an old clock say
+        nothing about the new one), the opening hold with `held` in it, no samples accepted."""
+        self.envelope = Envelope(
+            max_drift=self.max_drift,
+            window_s=self.window_s,
+            history=self.history,
+            latency_floor_s=self.latency_floor_s,
+        )
+        self._hold: OpeningHold[T] | None = OpeningHold(
+            max_drift=self.max_drift,
+            step_s=self.step_s,
+            window_s=self.window_s,
+            settle_s=self.settle_s,
+            held=held,
+        )
+        self._last: Obs[T] | None = None  # last accepted
+        self._pending: Obs[T] | None = None  # look-ahead: waits for its successor
+        self._jumped: list[Obs[T]] = []  # held or refused: candidates for a new segment
+
+    @property
+    def ready(self) -> bool:
+        return self.envelope.ready
+
+    def to_host_ns(self, t_device_ns: int) -> int:
+        """Host time of the device instant `t_device_ns` (the segment's mapping)."""
+        return self.envelope.to_host_ns(t_device_ns)
+
+    # ---- input ----
+
+    def observe_round_trip(self, t_host_send_ns: int, t_device_ns: int, t_host_recv_ns: int) -> None:
+        """A PING answered with the device's clock: it removes the latency one-way samples carry."""
+        self.envelope.observe_round_trip(t_host_send_ns, t_device_ns, t_host_recv_ns)
+
+    def feed(self, item: T, t_device_ns: int, t_recv_ns: int, counter: int | None = None) -> list[Placed[T]]:
+        """Judge one sample; returns the samples (this one or earlier) whose fate is now settled."""
+        obs = Obs(item, t_device_ns, t_recv_ns, counter)
+        out: list[Placed[T]] = []
+        if self._hold is not None:
+            self._hold.held.append(obs)
+            if self._hold.ready():
+                self._open(self._hold, out)
+            return out
+        problem = self._judge(obs)
+        if problem is None:
+            self._refute(out)
+            self._advance(obs, out)
+            return out
+        obs.reason = problem
+        if self._jumped and not self._agrees(self._jumped[-1], obs):
+            self._refute(out)
+        self._jumped.append(obs)
+        run = self._jumped
+        if len(run) >= 3 and (run[-1].h_ns - run[0].h_ns) * 1e-9 >= self.confirm_s:
+            self._begin_segment(out)
+        return out
+
+    def _refute(self, out: list[Placed[T]]) -> None:
+        """A sample on the model came: the run held since was no jump. Late ones were only
+        delayed and are placed by the model; the others are quarantined."""
+        run, self._jumped = self._jumped, []
+        for obs in run:
+            if obs.reason.startswith(LATE):
+                self._advance(obs, out)
+            else:
+                out.append(self._quarantine(obs, obs.reason))
+
+    def flush(self) -> list[Placed[T]]:
+        """The end of the stream: settle what is held (a lone pending sample is accepted, a late
+        one placed by the model: a jump would have had to run on for `confirm_s`)."""
+        out: list[Placed[T]] = []
+        if self._hold is not None and self._hold.held:
+            self._open(self._hold, out)
+        self._refute(out)  # nothing follows: late samples are placed, the rest quarantined
+        if self._pending is not None:
+            self._accept(self._pending, out)
+            self._pending = None
+        return out
+
+    # ---- judging ----
+
+    def _judge(self, obs: Obs[T]) -> str | None:
+        """Why `obs` cannot follow the last accepted sample on this clock, or None."""
+        ref = self._last
+        if ref is not None:
+            if obs.t_ns == ref.t_ns:
+                return "repeated device timestamp"
+            if obs.t_ns < ref.t_ns:
+                return f"device timestamp went back {(ref.t_ns - obs.t_ns) * 1e-9:.6g} s"
+            if not self._counter_advances(ref, obs):
+                return "sequence counter did not advance"
+        t_s = obs.t_ns * 1e-9
+        offset = obs.d_s - self.envelope.line_s(t_s)
+        # Before a fit the first floor may still carry latency: only `step_s` is certain.
+        tolerance_s = self.envelope.tolerance_s(t_s) if self.envelope.fitted else self.step_s
+        if offset < -tolerance_s:
+            return f"device timestamp {-offset:.6g} s ahead of the clock model"
+        if offset > self.step_s:  # held: delayed, or the clock stepped back (decided by what follows)
+            return f"{LATE} {offset:.6g} s"
+        return None
+
+    def _counter_advances(self, a: Obs[T], b: Obs[T]) -> bool:
+        if self.counter_mod is None or a.counter is None or b.counter is None:
+            return True
+        step = (b.counter - a.counter) % self.counter_mod
+        return 0 < step < self.counter_mod // 2
+
+    def _agrees(self, a: Obs[T], b: Obs[T]) -> bool:
+        """Whether b continues a's clock: later, and its delay within the jitter a live stream has."""
+        return b.t_ns > a.t_ns and abs(b.d_s - a.d_s) <= self.step_s and self._counter_advances(a, b)
+
+    def _advance(self, obs: Obs[T], out: list[Placed[T]]) -> None:
+        """Look-ahead: the pending sample is accepted once a successor that passed the gates
+        comes after it; one that follows the last accepted but not the pending one shows the
+        pending one disagreeing with both neighbours."""
+        pending, self._pending = self._pending, obs
+        if pending is None:
+            return
+        if obs.t_ns > pending.t_ns and self._counter_advances(pending, obs):
+            self._accept(pending, out)
+        elif obs.t_ns == pending.t_ns:
+            out.append(self._quarantine(pending, "repeated device timestamp"))
+        else:
+            out.append(self._quarantine(pending, "device timestamp disagrees with both neighbours"))
+
+    # ---- segments ----
+
+    def _open(self, hold: OpeningHold[T], out: list[Placed[T]]) -> None:
+        """The hold ends: the backlog is returned, the line fitted to the rest, which are then
+        judged in order as if they had come now."""
+        self._hold = None
+        floor = hold.recent_floor()
+        backlog, live = hold.split_backlog(floor)
+        queued = "queued before the stream was read"
+        out.extend(Placed(obs.item, BACKLOG, None, obs.h_ns, queued) for obs in backlog)
+        self.envelope.start(hold.held[-1].t_ns * 1e-9, floor, hold.prefit_minima(live, floor))
+        for obs in live:
+            problem = self._judge(obs)
+            if problem is None:
+                self._refute(out)
+                self._advance(obs, out)
+            elif problem.startswith(LATE):
+                obs.reason = problem
+                self._jumped.append(obs)
+            else:
+                out.append(self._quarantine(obs, problem))
+
+    def _begin_segment(self, out: list[Placed[T]]) -> None:
+        """A real jump: the run that showed it opens the new segment like a stream opens (held
+        until settled and fitted)."""
+        run, self._jumped = self._jumped, []
+        if self._pending is not None:
+            self._accept(self._pending, out)
+        self.segments += 1
+        self._new_segment(run)
+        if self._hold is not None and self._hold.ready():
+            self._open(self._hold, out)
+
+    # ---- the verdicts ----
+
+    def _accept(self, obs: Obs[T], out: list[Placed[T]]) -> None:
+        self._last = obs
+        t_s = obs.t_ns * 1e-9
+        self.envelope.add(obs.d_s, t_s)
+        bound_s = self.envelope.bound_s(t_s)
+        self.bounds.add(bound_s)
+        out.append(Placed(obs.item, OK, self.to_host_ns(obs.t_ns), obs.h_ns, "", self.segments, bound_s))
+
+    def _quarantine(self, obs: Obs[T], reason: str) -> Placed[T]:
+        return Placed(obs.item, QUARANTINED, None, obs.h_ns, reason, self.segments)
+
+    def quality(self) -> TimelineQuality:
+        env = self.envelope
+        rtt = min((r[2] for r in env.round_trips()), default=None)
+        last_s = self._last.t_ns * 1e-9 if self._last is not None else env.known_s
+        return TimelineQuality(
+            offset_s=(env.a - env.latency_s()) if env.ready else float("nan"),
+            drift_ppm=(1.0 / (1.0 + env.b) - 1.0) * 1e6,
+            uncertainty_s=self.bounds.quantile_s(0.99),
+            uncertainty_max_s=self.bounds.max_s if self.bounds.n else float("inf"),
+            uncertainty_now_s=env.bound_s(last_s),
+            windows=len(env.minima),
+            segments=self.segments,
+            round_trips=len(env.round_trips()),
+            min_round_trip_s=rtt,
+        )

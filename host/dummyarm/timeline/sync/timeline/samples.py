@@ -1,0 +1,55 @@
+"""A device sample as the timeline judges it, and the fate it is given."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+T = TypeVar("T")
+
+OK, QUARANTINED, BACKLOG = "ok", "quarantined", "backlog"
+LATE = "received late by"  # the reason a sample is held, not refused
+
+
+@dataclass(frozen=True, slots=True)
+class Placed(Generic[T]):
+    """A sample's fate: `stamp_ns` is the host time of its device instant (None unless OK)."""
+
+    item: T
+    verdict: str  # OK, QUARANTINED or BACKLOG
+    stamp_ns: int | None
+    t_recv_ns: int
+    reason: str = ""
+    segment: int = 0
+    bound_s: float = math.inf  # the stamp's error is within this (OK samples)
+
+
+@dataclass(frozen=True, slots=True)
+class TimelineQuality:
+    """How well the mapping is known, for the status line and meta.json."""
+
+    offset_s: float  # host - device at the latest window
+    drift_ppm: float  # positive: the device's clock runs fast against the host's
+    uncertainty_s: float  # bound that holds for >= 99 % of the stamps so far; inf: none yet
+    uncertainty_now_s: float  # the bound of a stamp placed now; inf: no fit yet
+    uncertainty_max_s: float  # the largest bound any stamp had
+    windows: int
+    segments: int
+    round_trips: int
+    min_round_trip_s: float | None
+
+
+@dataclass(slots=True)
+class Obs(Generic[T]):
+    """One sample under judgement: its device clock, its host receive time, its counter."""
+
+    item: T
+    t_ns: int  # device clock
+    h_ns: int  # host receive time
+    counter: int | None
+    reason: str = ""
+
+    @property
+    def d_s(self) -> float:
+        return (self.h_ns - self.t_ns) * 1e-9

@@ -177,3 +177,31 @@ def test_a_sample_held_up_by_a_stall_is_placed_by_the_model_in_the_opening_as_la
     assert not v[QUARANTINED] and not v[BACKLOG], {p.item: p.reason for p in placed if p.verdict != OK}
     assert np.quantile(np.abs(errors_ms(placed, samples)), 0.99) <= 2.0
     assert_bounds_hold(tl, placed, samples)
+
+
+@pytest.mark.parametrize("wait_s", [0.0, 1.5])
+def test_a_stream_that_answers_pings_opens_once_a_round_trip_measured_its_latency(wait_s):
+    # The firmware stamps micros() at its sampling tick; conversions and the frame on the wire
+    # put 2.7 ms between that and the host, more than a USB link's 1 ms floor. Only a round trip
+    # (one each second, PONGs 0.2 ms each way) measures it: stamps placed before one came are
+    # off by it and their bound does not say so, unless the opening waits for it. (A PONG does not
+    # see the conversions, so the stamps stay off by them: the bound must carry what it cannot see.)
+    samples = [(t, h, r + 2_650_000) for t, h, r in stream(4.0, rate_hz=100.0, drift_ppm=300.0, seed=4)]
+    tl = DeviceTimeline(round_trip_wait_s=wait_s)
+    placed, pings = [], iter(range(1, 4))
+    next_ping_s = next(pings)
+    for i, (t, h, r) in enumerate(samples):
+        if (h - samples[0][1]) * 1e-9 >= next_ping_s:  # a PONG answered at this sample's instant
+            tl.observe_round_trip(h - 200_000, t, h + 200_000)
+            next_ping_s = next(pings, 99)
+        placed += tl.feed(i, t, r)
+    placed += tl.flush()
+    ok = [p for p in placed if p.verdict == OK]
+    err = np.array([abs(p.stamp_ns - samples[p.item][1]) * 1e-9 for p in ok])
+    within = np.mean(err <= np.array([p.bound_s for p in ok]))
+    print(f"wait {wait_s} s: first stamp's error {err[0] * 1e3:.3f} ms, {within:.2%} within their bounds")
+    assert len(ok) == len(samples)
+    if wait_s:
+        assert within >= 0.99
+    else:  # what the wait is for
+        assert within < 0.99

@@ -30,6 +30,11 @@ ROBOT_MAX_DRIFT_PPM = 1_000.0
 # USB full-speed polls every 1 ms; FRI runs over a direct Ethernet link.
 DUMMY_LATENCY_FLOOR_S = 1e-3
 ROBOT_LATENCY_FLOOR_S = 0.5e-3
+# The dummy's stamp (micros() at the sampling tick) precedes its frame on the host by its
+# conversions and the frame's time on the wire as well (the firmware in simavr: 2.7 ms), which
+# only a round trip measures: the dummy's stream opens once one came (PINGs every second), or
+# after this without one.
+DUMMY_ROUND_TRIP_WAIT_S = 1.5
 
 
 class StreamTimeline(Generic[T]):
@@ -106,7 +111,10 @@ class SessionTimeline:
             "dummy",
             started_host_ns,
             DeviceTimeline(
-                max_drift_ppm=DUMMY_MAX_DRIFT_PPM, counter_mod=1 << 16, latency_floor_s=DUMMY_LATENCY_FLOOR_S
+                max_drift_ppm=DUMMY_MAX_DRIFT_PPM,
+                counter_mod=1 << 16,
+                latency_floor_s=DUMMY_LATENCY_FLOOR_S,
+                round_trip_wait_s=DUMMY_ROUND_TRIP_WAIT_S,
             ),
         )
         self.robot: StreamTimeline[RobotSample] = StreamTimeline(

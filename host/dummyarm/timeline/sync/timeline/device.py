@@ -53,7 +53,10 @@ class DeviceTimeline(Generic[T]):
     to be taken as a new segment; counter_mod: the
     modulus of the device's sequence counter (None: it has none); latency_floor_s: the most the
     transport's minimum one-way delay may be, which one-way samples cannot see and the bound
-    then includes (round trips measure it instead).
+    then includes (round trips measure it instead); round_trip_wait_s: how long a segment's
+    opening waits for a round trip (a stream that answers PINGs), so that its first stamps do not
+    rest on `latency_floor_s`, which a device's own pipeline (its conversions, the frame on the
+    wire) may exceed.
     """
 
     def __init__(
@@ -67,8 +70,9 @@ class DeviceTimeline(Generic[T]):
         settle_s: float = 0.3,
         counter_mod: int | None = None,
         latency_floor_s: float = 1e-3,
+        round_trip_wait_s: float = 0.0,
     ) -> None:
-        self.latency_floor_s = latency_floor_s
+        self.latency_floor_s, self.round_trip_wait_s = latency_floor_s, round_trip_wait_s
         self.max_drift = max_drift_ppm * 1e-6
         self.step_s, self.confirm_s = step_s, confirm_s
         self.window_s, self.settle_s, self.history = window_s, settle_s, history
@@ -117,7 +121,7 @@ class DeviceTimeline(Generic[T]):
         out: list[Placed[T]] = []
         if self._hold is not None:
             self._hold.held.append(obs)
-            if self._hold.ready():
+            if self._latency_seen() and self._hold.ready():
                 self._open(self._hold, out)
             return out
         problem = self._judge(obs)
@@ -155,6 +159,14 @@ class DeviceTimeline(Generic[T]):
             self._accept(self._pending, out)
             self._pending = None
         return out
+
+    def _latency_seen(self) -> bool:
+        """Whether the opening may end as far as the latency goes: a usable round trip came, or
+        none is awaited any longer."""
+        if self.envelope.round_trips() or self._hold is None:
+            return True
+        held = self._hold.held
+        return (held[-1].h_ns - held[0].h_ns) * 1e-9 >= self.round_trip_wait_s
 
     # ---- judging ----
 
@@ -232,7 +244,7 @@ class DeviceTimeline(Generic[T]):
             self._accept(self._pending, out)
         self.segments += 1
         self._new_segment(run)
-        if self._hold is not None and self._hold.ready():
+        if self._latency_seen() and self._hold is not None and self._hold.ready():
             self._open(self._hold, out)
 
     # ---- the verdicts ----

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 from dummyarm.capture.record import CaptureConfig, record
-from dummyarm.capture.session import load
+from dummyarm.capture.session import consistency_warning, load
 from dummyarm.dummy.emulated_port import EmulatedDummy
 from dummyarm.dummy.emulator import DummyDevice, sine_sweep
 from dummyarm.dummy.links.serial import SerialDummyLink
@@ -293,3 +293,43 @@ def test_repeated_controller_timestamps_are_quarantined_and_the_clock_that_runs_
         assert q["reason"] == "repeated device timestamp" or "the clock model" in q["reason"], q
     assert not result.ended_cleanly
     assert not any("clock jumped" in e for e in result.meta["events"])
+
+
+# ---- FRI: a controller restart (its clock starts again): a new segment, said everywhere ----
+
+
+def test_a_controller_restart_is_a_new_segment_and_every_reader_is_told(tmp_path):
+    arm = LiftingArm(2)
+    restart_at_ns = time.monotonic_ns() + 1_500_000_000
+
+    def restarting() -> JointState:
+        js = arm()
+        ts = js.timestamp_ns
+        if time.monotonic_ns() >= restart_at_ns:  # the clock started again, 60 s back
+            ts -= 60_000_000_000
+        return JointState(position_rad=js.position_rad, timestamp_ns=ts)
+
+    with dummy_on_pty() as emu, FriStream(port=0, host="127.0.0.1") as fri:
+        controller = EmulatedFriController(restarting, client=fri.address, send_period_ms=2)
+        controller.open_session()
+        controller.start()
+        try:
+            result = capture(tmp_path / "s", emu, fri, duration_s=3.5)
+        finally:
+            controller.close()
+
+    def truth_ns(ts: int) -> int:  # a timestamp from after the restart reads 60 s less
+        restarted = ts < CONTROLLER_EPOCH_NS + restart_at_ns - 30_000_000_000
+        return from_epoch(ts + (60_000_000_000 if restarted else 0))
+
+    err = robot_errors_ms(tmp_path / "s", truth_ns)
+    timeline = result.meta["robot"]["timeline"]
+    print(f"robot: n {err.size} p99 {p99(err):.3f} ms; timeline {timeline}; problems {result.problems}")
+    assert err.size > 500 and p99(err) <= P99_MS  # the new segment's stamps too
+    assert timeline["segments"] == 2 and result.meta["robot"]["sync"]["segments"] == 1
+    assert any("robot: clock jumped; new timeline segment" in e for e in result.meta["events"])
+    assert not result.ended_cleanly and not result.meta["ended_cleanly"]
+    jumped = "robot: the device clock jumped 1 time(s); timeline segments"
+    assert jumped in result.problems and jumped in result.meta["problems"]
+    # what `dummyarm export` and `estimate` print on stderr for this session
+    assert jumped in consistency_warning(load(tmp_path / "s").meta)

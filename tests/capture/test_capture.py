@@ -44,7 +44,11 @@ def test_meta_counts_every_unit_and_ends_cleanly(fri_session):
     assert c["raw_fri"] == c["robot_samples"] >= 500  # 2 ms send period: 1000 on an idle machine
     assert meta["dummy"]["info"]["device_id"] == 0xDA0001
     assert meta["dummy"]["stats"]["samples"] >= c["dummy_samples"]
-    assert meta["dummy"]["sync"]["windows"] >= 1 and meta["dummy"]["sync"]["round_trips"] >= 1
+    # Every PONG is a round trip the sync measured; each is used or counted as rejected (under
+    # load a round trip can outlast round_trip_limit_s, and its midpoint then says less than the floor).
+    sync = meta["dummy"]["sync"]
+    assert sync["windows"] >= 1 and sync["round_trips_measured"] == c["pongs"]
+    assert sync["round_trips"] + sync["round_trips_rejected"] == c["pongs"]
     assert meta["robot"]["decoder"]["kind"] == "fri"
     assert meta["sagittal"]["forearm_axis"] == [1.0, 0.0, 0.0]
     assert meta["software"]["dummyarm"]

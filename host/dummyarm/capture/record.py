@@ -95,13 +95,15 @@ def _receiver(stream: Stream, kind: str, out: queue.SimpleQueue, stop: threading
 
 
 def _pinger(dummy: DummyLink, period_s: float, out: queue.SimpleQueue, stop: threading.Event) -> None:
-    while not stop.wait(period_s):
+    # The first at once: until a round trip measures the latency, stamps carry the floor's bound.
+    while not stop.is_set():
         try:
             r = dummy.ping()
         except DummyarmError:
             out.put(PingDone())
         else:
             out.put(PingDone(r.t_host_send_ns, r.t_device_us, r.t_host_recv_ns))
+        stop.wait(period_s)
 
 
 def _dispatch(session: Session, event: object) -> None:

@@ -101,13 +101,12 @@ class StreamTimeline(Generic[T]):
 class SessionTimeline:
     """The dummy's and the robot's clocks, mapped onto the host clock of one session."""
 
-    def __init__(self, started_host_ns: int) -> None:
+    def __init__(self, started_host_ns: int, dummy_latency_floor_s: float | None = None) -> None:
+        floor_s = DUMMY_LATENCY_FLOOR_S if dummy_latency_floor_s is None else dummy_latency_floor_s
         self.dummy: StreamTimeline[DummySample] = StreamTimeline(
             "dummy",
             started_host_ns,
-            DeviceTimeline(
-                max_drift_ppm=DUMMY_MAX_DRIFT_PPM, counter_mod=1 << 16, latency_floor_s=DUMMY_LATENCY_FLOOR_S
-            ),
+            DeviceTimeline(max_drift_ppm=DUMMY_MAX_DRIFT_PPM, counter_mod=1 << 16, latency_floor_s=floor_s),
         )
         self.robot: StreamTimeline[RobotSample] = StreamTimeline(
             "robot",

@@ -120,7 +120,7 @@ class Session:
             config.write_rrd,
             config.view,
         )
-        self.timeline = SessionTimeline(self.started_host_ns)
+        self.timeline = SessionTimeline(self.started_host_ns, dummy.latency_floor_s if dummy else None)
         self.frame = FrameOfS(self.writer, config.forearm_axis, config.grasp_time_ns)
         self.counts: Counter[str] = Counter()
         self.window: Counter[str] = Counter()

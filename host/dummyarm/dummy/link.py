@@ -55,6 +55,10 @@ class DummyLink(Stream[DummySample]):
     supports_stored_calibration: ClassVar[bool] = False  # read_calibration() reads the EEPROM table
     info: Info | None = None  # the device's INFO (id, rate, firmware), once it has sent one
     sync: ClockSync | None = None  # device clock -> host clock; None: no live device clock to map
+    # The most a sample's least delay from its instant to its receipt may be, which the session
+    # timeline's bound carries until round trips measure it; None: a USB bridge's
+    # (dummyarm.capture.session_timeline.DUMMY_LATENCY_FLOOR_S). A bench with a slower path says so.
+    latency_floor_s: float | None = None
 
     def ping(self, token: int | None = None) -> PingResult:
         """One PING round trip (only where `supports_ping`)."""

@@ -132,6 +132,8 @@ class EmulatedBench:
             # the link's opening GET_INFO before the run starts; its boot INFO still arrives.
             handshake = opt.dummy_link == "emulated"
             self.dummy = self._stack.enter_context(SerialDummyLink(dev.port, handshake=handshake))
+            if opt.dummy_link == "firmware" and self.lockstep:
+                self.dummy.latency_floor_s = wiring.LOCKSTEP_LATENCY_FLOOR_S
         if opt.robot_link == "fri":
             self._open_fri(fri_client, open_host_links)
         else:

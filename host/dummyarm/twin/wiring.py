@@ -33,6 +33,11 @@ from dummyarm.firmware_build import HOW_TO_BUILD
 
 SCHEDULE_PERIOD_S = 0.001  # one voltage line per controller cycle
 HARNESS_F_CPU_HZ = 16_000_000  # the simulated Mega's clock (firmware/sim/dummyarm_sim.c)
+# A lock-step frame reaches the host one to two schedule periods after its last byte left the
+# UART, and that byte leaves up to 1 ms after the sample's instant (x1: six 52 us conversions and
+# the 26-byte frame at 500 kbaud, 0.52 ms; docs/firmware.md): 2.72 ms measured, a USB bridge's 1 ms
+# floor would not cover it.
+LOCKSTEP_LATENCY_FLOOR_S = 2 * SCHEDULE_PERIOD_S + 1e-3
 
 
 class EmulatedDummyDevice:

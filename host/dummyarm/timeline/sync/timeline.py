@@ -86,7 +86,10 @@ class TimelineQuality:
     uncertainty_max_s: float  # the largest bound any stamp had
     windows: int
     segments: int
-    round_trips: int
+    round_trips: int  # used now (of the last 32 measured)
+    round_trips_measured: int  # every PONG the host timed
+    round_trips_rejected: int  # measured, not used: longer than round_trip_limit_s, or negative
+    round_trip_limit_s: float  # a longer round trip says less than the latency floor
     min_round_trip_s: float | None
 
 
@@ -136,6 +139,7 @@ class DeviceTimeline(Generic[T]):
         self.segments = 0  # segments begun after the first
         self._minima: deque[tuple[float, float]] = deque(maxlen=history)
         self._rtts: deque[tuple[float, float, float]] = deque(maxlen=32)
+        self.round_trips_measured = self.round_trips_rejected = 0
         self._new_segment(opening=True)
 
     # ---- state ----
@@ -171,7 +175,11 @@ class DeviceTimeline(Generic[T]):
     def _round_trips(self) -> list[tuple[float, float, float]]:
         """Round trips short enough to say something: a PONG that waited behind other frames
         (a backlog, a stalled reader) has a midpoint off by half its wait."""
-        return [r for r in self._rtts if r[2] <= 3 * self.latency_floor_s]
+        return [r for r in self._rtts if r[2] <= self.round_trip_limit_s]
+
+    @property
+    def round_trip_limit_s(self) -> float:
+        return 3 * self.latency_floor_s
 
     def _latency_s(self) -> float:
         """The one-way latency the envelope still carries, from the best round trips."""
@@ -203,6 +211,9 @@ class DeviceTimeline(Generic[T]):
     def observe_round_trip(self, t_host_send_ns: int, t_device_ns: int, t_host_recv_ns: int) -> None:
         """A PING answered with the device's clock: it removes the latency one-way samples carry."""
         rtt = (t_host_recv_ns - t_host_send_ns) * 1e-9
+        self.round_trips_measured += 1
+        if not 0 <= rtt <= self.round_trip_limit_s:
+            self.round_trips_rejected += 1
         if rtt >= 0:
             mid = 0.5 * (t_host_send_ns + t_host_recv_ns) * 1e-9 - t_device_ns * 1e-9
             self._rtts.append((t_device_ns * 1e-9, mid, rtt))
@@ -480,6 +491,9 @@ class DeviceTimeline(Generic[T]):
             windows=len(self._minima),
             segments=self.segments,
             round_trips=len(self._round_trips()),
+            round_trips_measured=self.round_trips_measured,
+            round_trips_rejected=self.round_trips_rejected,
+            round_trip_limit_s=self.round_trip_limit_s,
             min_round_trip_s=rtt,
         )
 

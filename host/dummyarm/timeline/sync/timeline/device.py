@@ -79,6 +79,7 @@ class DeviceTimeline(Generic[T]):
         self.bounds = BoundTally()
         self.counter_mod = counter_mod
         self.segments = 0  # segments begun after the first
+        self.round_trips_measured = self.round_trips_rejected = 0
         self._new_segment([])
 
     def _new_segment(self, held: list[Obs[T]]) -> None:
@@ -113,6 +114,10 @@ class DeviceTimeline(Generic[T]):
 
     def observe_round_trip(self, t_host_send_ns: int, t_device_ns: int, t_host_recv_ns: int) -> None:
         """A PING answered with the device's clock: it removes the latency one-way samples carry."""
+        rtt_s = (t_host_recv_ns - t_host_send_ns) * 1e-9
+        self.round_trips_measured += 1
+        if not 0 <= rtt_s <= self.envelope.round_trip_limit_s:
+            self.round_trips_rejected += 1
         self.envelope.observe_round_trip(t_host_send_ns, t_device_ns, t_host_recv_ns)
 
     def feed(self, item: T, t_device_ns: int, t_recv_ns: int, counter: int | None = None) -> list[Placed[T]]:
@@ -273,5 +278,8 @@ class DeviceTimeline(Generic[T]):
             windows=len(env.minima),
             segments=self.segments,
             round_trips=len(env.round_trips()),
+            round_trips_measured=self.round_trips_measured,
+            round_trips_rejected=self.round_trips_rejected,
+            round_trip_limit_s=env.round_trip_limit_s,
             min_round_trip_s=rtt,
         )

@@ -73,7 +73,12 @@ class Envelope:
     def round_trips(self) -> list[tuple[float, float, float]]:
         """Round trips short enough to say something: a PONG that waited behind other frames
         (a backlog, a stalled reader) has a midpoint off by half its wait."""
-        return [r for r in self._rtts if r[2] <= 3 * self.latency_floor_s]
+        return [r for r in self._rtts if r[2] <= self.round_trip_limit_s]
+
+    @property
+    def round_trip_limit_s(self) -> float:
+        """A longer round trip says less about the latency than the floor does."""
+        return 3 * self.latency_floor_s
 
     def latency_s(self) -> float:
         """The one-way latency the envelope still carries, from the best round trips."""

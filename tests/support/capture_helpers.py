@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import tempfile
 import time
 from dataclasses import dataclass
 
@@ -60,7 +61,10 @@ def emulated_bench(robot: str | None = "fri", send_period_ms: int = 2, cal_table
     device = DummyDevice(sine_sweep([500.0] * 6, 80.0, 2.0), noise_counts=0.3, seed=1, device_id=0xDA0001)
     device.cal_table = cal_table  # the EEPROM's calibration table (None: none stored)
     with contextlib.ExitStack() as stack:
-        emu = stack.enter_context(EmulatedDummy(device))
+        # A stable name for the port, as udev gives a real dummy: a replug gets the first free
+        # /dev/pts/N, which on a shared machine another program may have taken meanwhile.
+        port_name = f"{stack.enter_context(tempfile.TemporaryDirectory())}/ttyDUMMY"
+        emu = stack.enter_context(EmulatedDummy(device, link=port_name))
         link = stack.enter_context(SerialDummyLink(emu.port))
         stream = controller = None
         if robot == "fri":

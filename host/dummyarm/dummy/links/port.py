@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import errno
+import termios
 
 import serial
 
@@ -30,5 +31,7 @@ def open_port(port: str, baudrate: int = BAUD, timeout_s: float = 0.05) -> seria
         else:
             hint = str(e)
         raise DummyarmError(f"cannot open {port}: {hint}") from None
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, termios.error) as e:
+        # termios.error: the port vanished between open() and setting its line (a cable pulled
+        # mid-open); escaping, it would end the reconnecting reader thread for good.
         raise DummyarmError(f"cannot open {port}: {e}") from None

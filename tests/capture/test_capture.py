@@ -14,6 +14,7 @@ from dummyarm.capture.replay import replay
 from dummyarm.capture.session import grasp_path_of, load, load_grasp_path, load_truth
 from dummyarm.cli import main
 from dummyarm.estimate.path import read_csv
+from dummyarm.robot.fri.fri_pb2 import FRIMonitoringMessage
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -41,7 +42,12 @@ def test_meta_counts_every_unit_and_ends_cleanly(fri_session):
     not_placed = timeline["backlog_drained"] + timeline["quarantined"]
     late_pongs = c["raw_serial"] - c["dummy_samples"] - not_placed - c["pongs"]  # pings timed out under load
     assert 0 <= late_pongs <= c.get("ping_failures", 0)
-    assert c["raw_fri"] == c["robot_samples"] >= 500  # 2 ms send period: 1000 on an idle machine
+    # Every datagram the controller numbered between the first and the last recorded is recorded
+    # once or counted lost on the wire: how many it sent depends on the machine's speed, not this.
+    fri = load(out).raw["fri"]
+    seqs = np.array([FRIMonitoringMessage.FromString(d).header.sequenceCounter for _, d in fri])
+    assert c["raw_fri"] == c["robot_samples"] == seqs.size > 50 and (np.diff(seqs) > 0).all()
+    assert seqs[-1] - seqs[0] + 1 - seqs.size <= meta["robot"]["stats"].get("seq_lost", 0)
     assert meta["dummy"]["info"]["device_id"] == 0xDA0001
     assert meta["dummy"]["stats"]["samples"] >= c["dummy_samples"]
     # Every PONG is a round trip the sync measured; each is used or counted as rejected (under

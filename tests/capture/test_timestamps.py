@@ -90,6 +90,18 @@ def capture(out, emu, robot=None, duration_s=2.5, **config):
 # ---- FRI: a hostile sender, a stale replay, bit flips; the dummy: a jumped t_us ----
 
 
+def capture_with_controller(out, arm, duration_s: float):
+    """A capture of the emulated dummy and a controller whose joint states come from `arm`."""
+    with dummy_on_pty() as emu, FriStream(port=0, host="127.0.0.1") as fri:
+        controller = EmulatedFriController(arm, client=fri.address, send_period_ms=2)
+        controller.open_session()
+        controller.start()
+        try:
+            return capture(out, emu, fri, duration_s=duration_s)
+        finally:
+            controller.close()
+
+
 def earlier_session_datagrams(n: int, seconds_ago: float) -> list[bytes]:
     """Real datagrams of an emulated controller whose clock read `seconds_ago` less: a recording."""
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -262,14 +274,7 @@ def test_repeated_controller_timestamps_are_quarantined_and_the_clock_that_runs_
         sent.setdefault(ts, from_epoch(js.timestamp_ns))
         return JointState(position_rad=js.position_rad, timestamp_ns=ts)
 
-    with dummy_on_pty() as emu, FriStream(port=0, host="127.0.0.1") as fri:
-        controller = EmulatedFriController(waiting_then_running, client=fri.address, send_period_ms=2)
-        controller.open_session()
-        controller.start()
-        try:
-            result = capture(tmp_path / "s", emu, fri, duration_s=2.5)
-        finally:
-            controller.close()
+    result = capture_with_controller(tmp_path / "s", waiting_then_running, duration_s=2.5)
     err = robot_errors_ms(tmp_path / "s", lambda ts: sent[ts], after_s=1.0)
     timeline = result.meta["robot"]["timeline"]
     print(
@@ -309,14 +314,7 @@ def test_a_controller_restart_is_a_new_segment_and_every_reader_is_told(tmp_path
             ts -= 60_000_000_000
         return JointState(position_rad=js.position_rad, timestamp_ns=ts)
 
-    with dummy_on_pty() as emu, FriStream(port=0, host="127.0.0.1") as fri:
-        controller = EmulatedFriController(restarting, client=fri.address, send_period_ms=2)
-        controller.open_session()
-        controller.start()
-        try:
-            result = capture(tmp_path / "s", emu, fri, duration_s=3.5)
-        finally:
-            controller.close()
+    result = capture_with_controller(tmp_path / "s", restarting, duration_s=3.5)
 
     def truth_ns(ts: int) -> int:  # a timestamp from after the restart reads 60 s less
         restarted = ts < CONTROLLER_EPOCH_NS + restart_at_ns - 30_000_000_000

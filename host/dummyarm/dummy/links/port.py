@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import errno
-import termios
 
 import serial
+
+try:
+    from termios import error as TermiosError
+except ImportError:  # Windows has no termios; pyserial raises OSErrors there
+    TermiosError = OSError
 
 from dummyarm.dummy import firmware_constants as fw
 from dummyarm.errors import DummyarmError
@@ -31,7 +35,7 @@ def open_port(port: str, baudrate: int = BAUD, timeout_s: float = 0.05) -> seria
         else:
             hint = str(e)
         raise DummyarmError(f"cannot open {port}: {hint}") from None
-    except (OSError, ValueError, termios.error) as e:
-        # termios.error: the port vanished between open() and setting its line (a cable pulled
+    except (OSError, ValueError, TermiosError) as e:
+        # TermiosError: the port vanished between open() and setting its line (a cable pulled
         # mid-open); escaping, it would end the reconnecting reader thread for good.
         raise DummyarmError(f"cannot open {port}: {e}") from None

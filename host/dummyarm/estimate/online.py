@@ -65,6 +65,8 @@ OUTLIER_SIGMAS = 5.0
 LINEAR_HALFWIDTH_MM = 50.0
 MAX_REJECTED = 20
 REJECTED_RESEED_GROWTH = 1.05  # a re-solve after MAX_REJECTED misfits waits for this growth
+TIGHT_MM = 2.0  # below this l_h1 half-width and shoulder radius, re-solves go back to doubling
+TIGHT_RESEED_GROWTH = 1.10
 
 
 class _RunningCircle:
@@ -253,6 +255,11 @@ class OnlineEstimator:
         self._linear = bool(np.all(hw < LINEAR_HALFWIDTH_MM)) and not solution.at_bound and plausible
         self._at_bound = solution.at_bound
         self._rejected = 0
+        if self._linear and self._loose():
+            # the budgeted slip's share (kept from this solve) still widens l_h1 or the shoulder:
+            # only a re-solve sees how the arc has grown, so look again after 10 % more samples
+            # (a closed-loop lift stops as soon as both are tight; still O(N) in all)
+            self._next_seed = int(np.ceil(TIGHT_RESEED_GROWTH * n))
         if not self._linear:  # l_h1 still loose: look again after 25 % more samples, not 100 %,
             # and after 5 % once a humerus shows (the lift is under way, perhaps in its last samples)
             growth = REJECTED_RESEED_GROWTH if plausible and not solution.at_bound else 1.25
@@ -263,6 +270,10 @@ class OnlineEstimator:
             self._next_seed = np.iinfo(np.int64).max
         elif solution.at_bound:  # an arc too short yet (l_h1 ran to its bound): re-solve soon
             self._next_seed = int(np.ceil(1.25 * n))
+
+    def _loose(self) -> bool:
+        st = self.state()
+        return bool(st.l1_halfwidth_mm > TIGHT_MM or st.shoulder_radius_mm > TIGHT_MM)
 
     def _step(self, xz: np.ndarray, nrm: np.ndarray) -> None:
         """One recursive Gauss-Newton update with the new sample (skipped if it is an outlier)."""

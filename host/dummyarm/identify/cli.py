@@ -51,6 +51,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         f"(default {DEFAULT_GRASP_SLIP_MM:g}; as `dummyarm estimate`)",
     )
     p.add_argument(
+        "--motion",
+        choices=("active", "paper"),
+        default="active",
+        help="active: planned from the online estimate (default); paper: eq. 3's line",
+    )
+    p.add_argument(
         "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum (0.025)"
     )
     p.add_argument("--tcp", metavar="X,Y,Z", help="flange-to-TCP offset in mm (default 0,0,150)")
@@ -149,6 +155,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         view_mode=args.view,
         view_rrd=not args.no_rrd,
         grasp_slip_mm=args.grasp_slip_mm,
+        motion=args.motion,
     )
     stop = threading.Event()
     with _stop_on_signals(stop):

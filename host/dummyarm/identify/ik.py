@@ -34,15 +34,19 @@ def solve(
     seed_rad: np.ndarray,
     posture_rad: np.ndarray,
     tcp: TcpTransform | None = None,
+    accept: float = TOLERANCE_M,
+    iterations: int = MAX_ITERATIONS,
 ) -> np.ndarray:
     """Joint angles putting the TCP at the 4x4 `target`, from `seed_rad`, posture kept near `posture_rad`.
 
-    Raises DummyarmError when the pose is not reached within the joint limits.
+    `accept` (m and rad) is the error left that still counts as reached: a motion that solves a
+    new target every cycle from the last solution takes a few iterations and leaves the rest to
+    the next cycle. Raises DummyarmError when the pose is not reached within the joint limits.
     """
     tcp = tcp or TcpTransform()
     q = np.asarray(seed_rad, float).copy()
     posture = np.asarray(posture_rad, float)
-    for _ in range(MAX_ITERATIONS):
+    for _ in range(iterations):
         err = pose_error(kinematics.tcp_pose(q, tcp), target)
         if np.max(np.abs(err)) < TOLERANCE_M:
             break
@@ -54,6 +58,8 @@ def solve(
         null = np.eye(N_JOINTS) - np.linalg.pinv(jac) @ jac
         q = q + step + NULL_GAIN * null @ (posture - q)
     else:
+        err = pose_error(kinematics.tcp_pose(q, tcp), target)
+    if np.max(np.abs(err)) >= max(accept, TOLERANCE_M):
         raise DummyarmError(
             f"the robot cannot reach the pose {np.round(target[:3, 3], 3).tolist()} m "
             f"(left {np.linalg.norm(err[:3]) * 1e3:.1f} mm off): the identification line leaves its workspace"

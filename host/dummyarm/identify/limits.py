@@ -11,7 +11,8 @@ Every robot sample is checked, in this order (the first that holds names the sto
   further than `plane_margin_mm` out of S;
 - speed: a measured joint faster than `speed_factor` times its 2.5 % limit (averaged over 0.1 s);
 - session: FRI leaving COMMANDING_ACTIVE, or its quality below GOOD;
-- determined: l_h1's 95 % half-width <= `target_mm` and both lengths determined.
+- determined: l_h1's 95 % half-width <= `target_mm`, the shoulder's 95 % radius <=
+  `shoulder_target_mm` and both lengths determined.
 
 The force limit holds after a stop too: `ForceWatch` follows it in every phase, and while it is
 exceeded the loop holds the lowering (`Commander.held`); every excursion is reported.
@@ -40,6 +41,7 @@ L2_PLAUSIBLE_MM = (100.0, 400.0)
 class StopRules:
     target_mm: float = 5.0  # l_h1's 95 % half-width that ends the lift
     l2_target_mm: float = 5.0  # l_h2 counts as determined within this half-width
+    shoulder_target_mm: float = 5.0  # the shoulder's 95 % radius that ends the lift, with l_h1's
     max_force_n: float = lbr_application.GRASP_FORCE_LIMIT_N
     joint_margin_deg: float = 5.0
     workspace_margin_mm: float = 50.0
@@ -69,6 +71,7 @@ def determined(snap: Snapshot | None, rules: StopRules) -> bool:
         return False
     return (
         snap.l1_halfwidth_mm <= rules.target_mm
+        and snap.shoulder_halfwidth_mm <= rules.shoulder_target_mm
         and snap.l2_halfwidth_mm <= rules.l2_target_mm
         and L1_PLAUSIBLE_MM[0] <= snap.l1_mm <= L1_PLAUSIBLE_MM[1]
         and L2_PLAUSIBLE_MM[0] <= snap.l2_mm <= L2_PLAUSIBLE_MM[1]

@@ -57,6 +57,7 @@ class IdentifyConfig:
     view_rrd: bool = True  # write identify.rrd
     view: Any = None  # the IdentifyView while a run is on
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM  # the slip the estimate's intervals allow for
+    motion: str = "active"  # "active" (identify.active) or "paper" (eq. 3's line, identify.commander)
 
 
 class _Tee(RobotStream):
@@ -138,7 +139,7 @@ class _Loop:
         if self.state in COMMANDING:
             self.robot.command_joints(self.path.joints_rad[0])
         if self.state == SessionState.COMMANDING_ACTIVE:
-            self.commander = Commander(self.path)
+            self.commander = make_motion(self.cfg, self.path)
             self.speed = limits.SpeedWatch(self.path.speed_limit_rad_s, self.rules.speed_factor)
             self.t_lift0_ns = self.t_last_ns = sample.t_robot_ns
 
@@ -181,6 +182,8 @@ class _Loop:
                 self.snapshot = new
                 if self.cfg.view is not None:
                     self.cfg.view.estimate(new, self.path.frame, self.rules.target_mm)
+            if hasattr(cmd, "observe"):  # the active motion plans from the measured grasp and estimate
+                cmd.observe(sample, self.snapshot, force_vec)
             reason = self._check(force, xyz, t_s, sample.joints_rad)
             if reason is not None:
                 cmd.stop(*reason)
@@ -246,6 +249,15 @@ class _Loop:
             "l2_mm": None if snap is None else snap.l2_mm,
             "force_n": force_n,
         }
+
+
+def make_motion(cfg: IdentifyConfig, path: LiftPath) -> Any:
+    """The motion `cfg.motion` names, from the grasp pose the line was planned at."""
+    if cfg.motion == "paper":
+        return Commander(path)
+    from dummyarm.identify.active import ActiveMotion
+
+    return ActiveMotion(path, cfg.rules, cfg.tcp, cfg.grasp_slip_mm)
 
 
 def _line_tangent(path: LiftPath, s: float) -> np.ndarray:

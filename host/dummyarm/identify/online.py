@@ -8,6 +8,7 @@ eqs. 29-30.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -33,6 +34,9 @@ class Snapshot:
     shoulder_xz_mm: tuple[float, float]
     elbow_xz_mm: tuple[float, float]
     grasp_xz_mm: tuple[float, float]
+    l2_flagged: bool = False  # the estimator's own l_h2 flag
+    shoulder_halfwidth_mm: float = float("inf")  # 95 % radius of the shoulder's position
+    shoulder_flagged: bool = False
 
 
 class OnlineFit:
@@ -48,7 +52,7 @@ class OnlineFit:
         state = self.estimator.update(t_s, x_mm, z_mm, psi_rad)
         if state is None or not math.isfinite(state.l1_mm):
             return None
-        return self._snapshot(
+        snap = self._snapshot(
             t_s,
             (x_mm, z_mm, psi_rad),
             state.l1_mm,
@@ -58,6 +62,12 @@ class OnlineFit:
             state.shoulder_x_mm,
             state.shoulder_z_mm,
             bool(state.l1_determined),
+        )
+        return dataclasses.replace(
+            snap,
+            l2_flagged=bool(state.l2_determined),
+            shoulder_halfwidth_mm=float(state.shoulder_radius_mm),
+            shoulder_flagged=bool(state.shoulder_determined),
         )
 
     def _snapshot(

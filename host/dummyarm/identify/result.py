@@ -50,6 +50,7 @@ class Outcome:
                 "elbow_arc_deg": None if est is None else est.diagnostics.get("elbow_arc_deg"),
                 "force_n": loop.force_at_stop_n,
             },
+            "motion": cmd.summary() if hasattr(cmd, "summary") else {"kind": "paper"},
             "full_line": {
                 "lift_deg": None if path is None else path.lift_deg(1.0),
                 "time_s": line_s,
@@ -80,6 +81,13 @@ class Outcome:
         lines = []
         if st["reason"] is None:
             lines.append(f"identify: no lift ({st['detail']})")
+        elif d["motion"]["kind"] == "active":
+            line_s = d["full_line"]["time_s"]
+            share = f": {100 * st['time_s'] / line_s:.0f} %" if line_s else ""
+            lines.append(
+                f"stopped: {st['reason']} ({st['detail']}) after {st['time_s']:.1f} s of the active motion "
+                f"(the whole eq. 3 line takes {line_s:.1f} s at this speed{share})"
+            )
         else:
             lines.append(
                 f"stopped: {st['reason']} ({st['detail']}) after {st['time_s']:.1f} s and "

@@ -1,0 +1,386 @@
+"""The active identification motion: planned stretch by stretch from the online estimate.
+
+Same interface as `commander.Commander` (the eq. 3 line): `step(dt_s)` gives the joint target,
+`stop(reason)` brakes and lowers, `phase`, `stopped`, `held`, `done`. The loop also hands it each
+robot sample with the online estimate (`observe`).
+
+- Phase A turns the forearm about its resting elbow (the grasp moves along the tangent of its
+  circle, perpendicular to the measured forearm axis) only until l_h2 is determined.
+- Phase B lifts the elbow: the grasp moves as the arm's own chain (eq. 30) does when the humerus
+  turns about the currently estimated shoulder, in the direction `planner.choose` picks for each
+  stretch (information on l_h1 and the shoulder per degree and per newton).
+
+How the grasp is made to move: the impedance set point is a reference on the arm's path plus a
+lead. The reference runs ahead of the measured grasp by at most `REF_AHEAD_MM`; the lead is the
+integral of the reference's error, so the spring pulls what the arm's weight needs there and no
+more, whatever the arm weighs. The set point never gets further than the force budget / K from
+the measured grasp, so the spring cannot pull harder than the budget; if the arm does not follow
+with the budget spent (a person holding it down), the motion stops on force and says so.
+Every target is solved by `ik.solve` from the last one and each step's joint increment is kept
+within the speed limit. The lowering runs the commanded joints back to the grasp pose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from dummyarm.errors import DummyarmError
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
+from dummyarm.identify import ik, planner
+from dummyarm.identify.commander import LIFTING, LOWERING, RAMP_S, REST, STOPPING, StopRecord
+from dummyarm.identify.limits import StopRules
+from dummyarm.identify.online import Snapshot
+from dummyarm.identify.path import LiftPath
+from dummyarm.robot import kinematics, lbr_application
+from dummyarm.robot.kinematics import TcpTransform
+from dummyarm.robot.stream import RobotSample
+from dummyarm.timeline.sagittal import grasp_path
+from scipy.spatial.transform import Rotation
+
+PHASE_A, PHASE_B = "A", "B"
+REF_AHEAD_MM = 15.0  # the reference waits for the arm beyond this
+LEAD_GAIN_PER_S = 2.5  # integral gain of the lead (the spring's time constant is ~0.35 s)
+RATE_SHARE = 0.9  # joint increments stay within this share of the speed limit
+REF_SHARE = 0.6  # the reference alone uses this share; the lead's growth takes the rest
+FORCE_BUDGET_N = 26.0  # the most the set point's spring may pull (the done criterion's 30 N less dynamics)
+STALL_S = 3.0  # budget spent and the arm moved less than STALL_MM in this time: it is held down
+STALL_MM = 4.0
+STRETCH_S = 1.0  # the planner chooses the direction again after this much motion
+ELBOW_UP_MM = 8.0  # the elbow counts as off the table (for the gravity fit and the shoulder)
+L2_PRIOR_MM = 200.0
+UNREACHABLE_S = 1.0  # the set point out of the robot's reach this long: a stop on workspace
+SPEED_EVERY = 10
+IK_ACCEPT = 1e-3  # m, rad: a target left this close is reached; the next cycle solves on from it
+
+
+@dataclass
+class Measured:
+    xz_mm: np.ndarray
+    psi_rad: float
+    lift_force_n: np.ndarray  # the force the robot exerts on the arm, in S (x, z)
+
+
+class ActiveMotion:
+    """Advance with `step(dt_s)`; feed every sample with `observe`."""
+
+    def __init__(
+        self,
+        path: LiftPath,
+        rules: StopRules,
+        tcp: TcpTransform | None = None,
+        grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+    ) -> None:
+        self.path, self.rules, self.tcp = path, rules, tcp or TcpTransform()
+        self.frame = path.frame
+        self.q_start = np.asarray(path.joints_rad[0], float)
+        self.start_pose = kinematics.tcp_pose(self.q_start, self.tcp)
+        self.turn_axis = np.cross(self.frame.x_hat, self.frame.z_hat)
+        position, quat = kinematics.pose_to_position_quaternion(self.start_pose)
+        self.psi_start = float(grasp_path(self.frame, position[None], quat[None])[2][0])
+        self.limit = np.asarray(path.speed_limit_rad_s, float)
+        self.k_n_m = lbr_application.STIFFNESS_N_M[0]
+        ox, oz = path.offset_s_mm
+        m = rules.workspace_margin_mm * 0.5
+        self.limits = planner.Limits(
+            rules.q1_range_deg,
+            rules.q2_range_deg,
+            (min(0.0, ox) - m, max(0.0, ox) + m),
+            (min(0.0, oz) - m, max(0.0, oz) + m),
+            min(FORCE_BUDGET_N, rules.max_force_n * 0.9),
+        )
+        self.phase, self.stage = LIFTING, PHASE_A
+        self.stopped: StopRecord | None = None
+        self.held = False
+        # No line parameter: s is the commanded forearm turn as a share of the line's (90 deg), so
+        # the status line's and identify.json's "lift" read the forearm's turn as for the line.
+        self.s = self.s_max = 0.0
+        self.t_s = 0.0
+        self.cmd = self.q_start.copy()
+        self.history = [self.cmd.copy()]
+        self.setpoint = np.zeros(3)  # (x mm, z mm, psi rad) in S of the last command
+        self.ref: np.ndarray | None = None
+        self.meas: Measured | None = None
+        self.snap: Snapshot | None = None
+        self.gravity = planner.GravityFit()
+        self.resting = planner.RestingElbowFit(grasp_slip_mm)
+        self.l2_phase_a: tuple[np.ndarray, float, float] | None = None
+        self.info = planner.ShoulderInformation()
+        self.elbow_rest: np.ndarray | None = None
+        self.psi_rest = 0.0
+        self.choice: planner.Choice | None = None
+        self.t_choice = -math.inf
+        self.progress: list[tuple[float, np.ndarray]] = []
+        self.velocity = np.zeros(7)
+        self.share = 0.0  # the lowering's rate, as a share of the limit
+        self.cursor = 0.0  # the lowering's position in `history` (index, fractional)
+        self.cum_s = np.zeros(1)  # time at the full rate from history[0] to each entry
+        self.phase_a_s: float | None = None
+        self.joint_travel_rad = 0.0
+        self.unreachable_s = 0.0
+        self.steps = 0
+        self.jac_pinv: np.ndarray | None = None
+        self.plan_log: list[str] = []
+
+    # --- inputs ----------------------------------------------------------------------------------
+
+    def observe(self, sample: RobotSample, snap: Snapshot | None, force_base_n: np.ndarray) -> None:
+        """The measured grasp, the online estimate and the grasp force (the arm on the robot, base frame)."""
+        x, z, psi = (
+            float(v[0]) for v in grasp_path(self.frame, sample.position_m[None], sample.quaternion_wxyz[None])
+        )
+        lift = -np.array([force_base_n @ self.frame.x_hat, force_base_n @ self.frame.z_hat])
+        self.meas = Measured(np.array([x, z]), psi, lift)
+        self.snap = snap
+
+    # --- the interface of Commander -------------------------------------------------------------
+
+    def stop(self, reason: str, detail: str = "") -> None:
+        if self.stopped is None:
+            self.stopped = StopRecord(reason, detail, self.s, self.t_s)
+        if self.phase == LIFTING:
+            self.phase = STOPPING
+
+    @property
+    def done(self) -> bool:
+        return self.phase == REST
+
+    def step(self, dt_s: float) -> np.ndarray:
+        dt_s = min(max(dt_s, 0.0), 0.1)
+        self.t_s += dt_s
+        if self.phase == LIFTING:
+            self._lift(dt_s)
+        if self.phase == STOPPING:
+            self._brake(dt_s)
+        elif self.phase == LOWERING:
+            self._lower(dt_s)
+        return self.cmd.copy()
+
+    # --- lifting ---------------------------------------------------------------------------------
+
+    def _model(self) -> planner.ArmModel:
+        snap, meas = self.snap, self.meas
+        assert meas is not None
+        if snap is not None and snap.l2_flagged and snap.l2_halfwidth_mm <= self.rules.l2_target_mm:
+            l2 = snap.l2_mm
+        elif self.l2_phase_a is not None:
+            l2 = self.l2_phase_a[1]
+        else:
+            l2 = L2_PRIOR_MM
+        if self.elbow_rest is None:
+            self.elbow_rest = meas.xz_mm - l2 * planner._u(meas.psi_rad)
+            self.psi_rest = meas.psi_rad
+        if snap is not None and self._shoulder_known(snap):
+            return planner.ArmModel(np.array(snap.shoulder_xz_mm), snap.l1_mm, l2)
+        # before the humerus has moved: the arm lies extended, the humerus in line with the forearm at rest
+        prior = self.elbow_rest - planner.L1_PRIOR_MM * planner._u(self.psi_rest)
+        return planner.ArmModel(prior, planner.L1_PRIOR_MM, l2)
+
+    def _shoulder_known(self, snap: Snapshot) -> bool:
+        return snap.l1_halfwidth_mm < 30.0 and 150.0 <= snap.l1_mm <= 500.0 and snap.elbow_travel_mm >= 10.0
+
+    def _direction(self, model: planner.ArmModel, ref: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """The reference's (x, z) direction (unit, mm) and psi per mm, for the current stage.
+
+        Taken at the reference's own configuration, not the measured one, so that an arm that
+        gives way elsewhere (the forearm turning when the humerus should) is pulled back onto
+        the planned path rather than followed.
+        """
+        if self.stage == PHASE_A:
+            return np.array([-math.sin(ref[2]), math.cos(ref[2])]), 1.0 / model.l2_mm
+        q1, q2 = model.joints(ref[:2], ref[2])
+        if self.choice is None or self.t_s - self.t_choice >= STRETCH_S:
+            self.choice = planner.choose(model, self.gravity, self.info, q1, q2, self.limits)
+            self.t_choice = self.t_s
+            if self.choice is not None:
+                d1, d2 = self.choice.dq_unit
+                self.plan_log.append(
+                    f"{self.t_s:.1f} s q=({math.degrees(q1):.0f},{math.degrees(q2):.0f}) deg "
+                    f"dq=({d1:+.2f},{d2:+.2f}) {self.choice.why} F={self.choice.force_n:.1f} N"
+                )
+        if self.choice is None:
+            return None
+        d1, d2 = self.choice.dq_unit
+        v = model.grasp_rate(q1, q2, d1, d2)
+        n = float(np.linalg.norm(v))
+        return v / n, (d1 + d2) / n
+
+    def _lift(self, dt_s: float) -> None:
+        meas = self.meas
+        if meas is None:
+            return  # no sample yet: hold the grasp pose
+        model = self._model()
+        q1, _ = model.joints(meas.xz_mm, meas.psi_rad)
+        elbow = meas.xz_mm - model.l2_mm * planner._u(meas.psi_rad)
+        elbow_up = float(np.linalg.norm(elbow - self.elbow_rest)) >= ELBOW_UP_MM
+        self.gravity.add(q1, meas.psi_rad, meas.lift_force_n, elbow_up and self.stage == PHASE_B)
+        if self.stage == PHASE_B and elbow_up:
+            self.info.add(elbow)
+        if self.stage == PHASE_A:
+            self.resting.add(meas.xz_mm, meas.psi_rad)
+            fit = self.resting.solve()
+            if fit is not None and fit[2] <= self.rules.l2_target_mm and 100.0 <= fit[1] <= 400.0:
+                self.l2_phase_a, self.elbow_rest = fit, fit[0]
+                self.stage, self.phase_a_s = PHASE_B, self.t_s
+        here = np.array([*meas.xz_mm, meas.psi_rad])
+        if self.ref is None:
+            self.ref = here.copy()
+            self.setpoint = self.ref.copy()
+        direction = self._direction(model, self.ref)
+        if direction is None:
+            self.stop("planner", "no stretch left inside the safe ranges, the workspace and the force budget")
+            return
+        tangent, psi_per_mm = direction
+        ref = self.ref.copy()
+        if np.linalg.norm(ref[:2] - here[:2]) <= REF_AHEAD_MM:  # else the reference waits for the arm
+            speed = self._speed(tangent, psi_per_mm) * REF_SHARE * min(1.0, self.t_s / RAMP_S)
+            ref += speed * dt_s * np.array([*tangent, psi_per_mm])
+        lead = self.setpoint - self.ref
+        lead[:2] += LEAD_GAIN_PER_S * (ref[:2] - here[:2]) * dt_s
+        target = ref + lead
+        target[2] = ref[2]
+        reach = self.limits.force_budget_n / self.k_n_m * 1e3  # mm of spring
+        pull = target[:2] - here[:2]
+        saturated = bool(np.linalg.norm(pull) > reach)
+        if saturated:
+            target[:2] = here[:2] + pull * reach / np.linalg.norm(pull)
+        self._stall(here[:2], saturated)
+        if self._command(target, dt_s):
+            self.ref = ref
+            self.s = max(0.0, (ref[2] - self.psi_start) / self.path.turn_rad)
+            self.s_max = max(self.s_max, self.s)
+
+    def _stall(self, here: np.ndarray, saturated: bool) -> None:
+        if not saturated:
+            self.progress.clear()
+            return
+        self.progress.append((self.t_s, here.copy()))
+        t0, p0 = self.progress[0]
+        if self.t_s - t0 >= STALL_S:
+            moved = float(np.linalg.norm(here - p0))
+            if moved < STALL_MM:
+                f = float(np.linalg.norm(self.meas.lift_force_n)) if self.meas else float("nan")
+                self.stop(
+                    "force",
+                    f"the arm does not follow: {f:.1f} N at the grasp (the motion's budget "
+                    f"{self.limits.force_budget_n:g} N) moved it {moved:.1f} mm in {STALL_S:g} s; "
+                    "the person resists or something holds the arm",
+                )
+            while self.progress and self.t_s - self.progress[0][0] > STALL_S:
+                self.progress.pop(0)
+
+    def _speed(self, tangent: np.ndarray, psi_per_mm: float) -> float:
+        """mm/s along `tangent` (with its psi) that keeps every joint within RATE_SHARE of its limit.
+
+        The Jacobian's pseudo-inverse is taken again every SPEED_EVERY steps: it changes little
+        over 0.1 s of this slow motion, and it is the step's costliest part.
+        """
+        self.steps += 1
+        if self.jac_pinv is None or self.steps % SPEED_EVERY == 0:
+            self.jac_pinv = np.linalg.pinv(kinematics.jacobian(self.cmd, self.tcp))
+        twist = np.concatenate(
+            [
+                (tangent[0] * self.frame.x_hat + tangent[1] * self.frame.z_hat) * 1e-3,
+                psi_per_mm * self.turn_axis,
+            ]
+        )
+        dq = self.jac_pinv @ twist
+        return float(np.min(RATE_SHARE * self.limit / np.maximum(np.abs(dq), 1e-12)))
+
+    def _pose(self, xz_psi: np.ndarray) -> np.ndarray:
+        pose = self.start_pose.copy()
+        x, z, psi = xz_psi
+        pose[:3, 3] = self.frame.origin_m + (x * self.frame.x_hat + z * self.frame.z_hat) * 1e-3
+        turn = Rotation.from_rotvec((psi - self.psi_start) * self.turn_axis).as_matrix()
+        pose[:3, :3] = turn @ self.start_pose[:3, :3]
+        return pose
+
+    def _command(self, target: np.ndarray, dt_s: float) -> bool:
+        """Command towards the set point `target`; False (and the last command held) where the robot
+        cannot reach it, and a stop on workspace once that lasts UNREACHABLE_S."""
+        try:
+            q = ik.solve(self._pose(target), self.cmd, self.q_start, self.tcp, accept=IK_ACCEPT, iterations=2)
+        except DummyarmError as e:
+            self.unreachable_s += dt_s
+            if self.unreachable_s >= UNREACHABLE_S:
+                self.stop("workspace", str(e))
+            self._advance(self.cmd, dt_s)
+            return False
+        self.unreachable_s = 0.0
+        step = q - self.cmd
+        share = float(np.max(np.abs(step) / np.maximum(self.limit * dt_s * RATE_SHARE, 1e-12)))
+        f = 1.0 if share <= 1.0 else 1.0 / share
+        self.setpoint = self.setpoint + f * (target - self.setpoint)  # what was commanded (lead anti-windup)
+        self._advance(self.cmd + f * step, dt_s)
+        return True
+
+    def _advance(self, q: np.ndarray, dt_s: float) -> None:
+        self.velocity = (q - self.cmd) / dt_s if dt_s > 0 else np.zeros(7)
+        self.joint_travel_rad += float(np.sum(np.abs(q - self.cmd)))
+        self.cmd = q
+        self.history.append(q.copy())
+
+    # --- stopping and lowering -------------------------------------------------------------------
+
+    def _brake(self, dt_s: float) -> None:
+        """The joints' last velocity ramps to zero over RAMP_S / 2, then the lowering begins."""
+        decay = max(0.0, 1.0 - 2.0 * dt_s / RAMP_S)
+        self.velocity = self.velocity * decay
+        if np.max(np.abs(self.velocity) / self.limit) < 0.02 or dt_s == 0.0:
+            self._begin_lowering()
+            return
+        q = self.cmd + self.velocity * dt_s
+        self.joint_travel_rad += float(np.sum(np.abs(q - self.cmd)))
+        self.cmd = q
+        self.history.append(q.copy())
+
+    def _begin_lowering(self) -> None:
+        self.phase, self.cursor, self.share = LOWERING, float(len(self.history) - 1), 0.0
+        seg = np.abs(np.diff(np.array(self.history), axis=0))
+        self.cum_s = np.concatenate([[0.0], np.cumsum(np.max(seg / (self.limit * RATE_SHARE), axis=1))])
+
+    def _remaining_s(self) -> float:
+        """Time the lowering still needs at the full rate, from the cursor back to the grasp pose."""
+        k = int(self.cursor)
+        if k + 1 >= len(self.cum_s):
+            return float(self.cum_s[-1])
+        return float(self.cum_s[k] + (self.cursor - k) * (self.cum_s[k + 1] - self.cum_s[k]))
+
+    def _lower(self, dt_s: float) -> None:
+        remaining = self._remaining_s()
+        goal = 0.0 if self.held else min(RATE_SHARE, math.sqrt(max(remaining, 0.0) / RAMP_S) + 0.05)
+        self.share = (
+            min(goal, self.share + dt_s / RAMP_S)
+            if goal > self.share
+            else max(goal, self.share - dt_s / RAMP_S)
+        )
+        budget = self.share * self.limit * dt_s  # per joint, this step
+        q = self.cmd.copy()
+        while self.cursor > 0.0:
+            k = math.ceil(self.cursor) - 1  # moving from the cursor back towards history[k]
+            target = self.history[k]
+            need = np.abs(target - q)
+            frac = float(np.min(np.where(need > 1e-12, budget / np.maximum(need, 1e-12), np.inf)))
+            if frac >= 1.0:
+                budget = budget - need
+                q, self.cursor = target.copy(), float(k)
+                continue
+            q = q + frac * (target - q)
+            self.cursor = k + (self.cursor - k) * (1.0 - frac)
+            break
+        self.joint_travel_rad += float(np.sum(np.abs(q - self.cmd)))
+        self.cmd = q
+        if self.cursor <= 0.0:
+            self.cmd, self.phase = self.history[0].copy(), REST
+
+    def summary(self) -> dict:
+        """What identify.json keeps of the motion."""
+        return {
+            "kind": "active",
+            "phase_a_s": self.phase_a_s,
+            "l2_phase_a_mm": None if self.l2_phase_a is None else self.l2_phase_a[1],
+            "joint_travel_deg": math.degrees(self.joint_travel_rad),
+            "gravity_n": {"G1": self.gravity.g1_n, "G2": self.gravity.g2_n},
+            "stretches": self.plan_log[-40:],
+        }

@@ -1,0 +1,284 @@
+"""Phase B's next stretch: the arm's joint direction that adds most on l_h1 and the shoulder.
+
+The arm in S is the paper's 2-link chain (eq. 30): shoulder Σ_hS, humerus l_h1 at q_h1, forearm
+to the grasp l_h2 at psi = q_h1 + q_h2. The planner works on the current online estimate of it
+(`ArmModel`) and chooses, every stretch, a direction (dq_h1, dq_h2) among a fan of candidates:
+
+- information: the elbow points a stretch adds, as rows of the shoulder circle's Jacobian
+  (|x_E - Σ_hS| - l_h1 = 0, the LS model of eq. 25 in its geometric form) with respect to
+  (s, t, l_h1); the gain is how much the stretch shrinks the trace of that fit's covariance
+  (A-optimality, the criterion behind Nahvi and Hollerbach's observability index O_4);
+- cost: per degree of the person's joint motion and per newton of pull the grasp needs there,
+  the static force of eq. 2 with tau_h = 0, f = J_h^-T g_h(q_h), from a gravity model fitted
+  to the grasp forces measured so far (`GravityFit`);
+- feasibility: inside the arm's safe ranges (params.toml less margins) and the workspace box
+  at the stretch's end; within the force budget by the model, or else the least force.
+
+A stretch that lifts nothing is only chosen when no lifting one is feasible: it turns the forearm
+to where lifting needs less force.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+G_M_S2 = 9.81
+L1_PRIOR_MM = 300.0  # the shoulder's distance before the humerus has moved: the paper's l_h0
+STRETCH_DEG = 3.0  # one stretch moves the person's joints this much (|dq_h1| + |dq_h2|)
+CANDIDATE_DEG = (-45.0, -20.0, 0.0, 20.0, 45.0, 70.0, 90.0, -90.0)  # direction in (q_h1, q_h2)
+RANGE_MARGIN_DEG = 12.0  # the stop rule's 5 deg plus the estimate's uncertainty of q_h1, q_h2
+LOW_END_SLACK_DEG = 3.0
+POINT_SPACING_MM = 1.0
+ELBOW_SIGMA_MM = 1.0  # scale of the elbow points' scatter; sets the prior's weight only
+PRIOR_SIGMA_MM = (300.0, 300.0, 150.0)  # before any arc: the shoulder and l_h1 unknown
+
+
+def _u(a: float) -> np.ndarray:
+    return np.array([math.cos(a), math.sin(a)])
+
+
+def _cross(u: np.ndarray, f: np.ndarray) -> float:
+    return float(u[0] * f[1] - u[1] * f[0])
+
+
+@dataclass
+class ArmModel:
+    """The arm as the estimate has it (mm, rad, in S)."""
+
+    shoulder_xz: np.ndarray
+    l1_mm: float
+    l2_mm: float
+
+    def joints(self, grasp_xz: np.ndarray, psi_rad: float) -> tuple[float, float]:
+        """(q_h1, q_h2) of the measured grasp (eq. 29)."""
+        elbow = grasp_xz - self.l2_mm * _u(psi_rad)
+        d = elbow - self.shoulder_xz
+        q1 = math.atan2(d[1], d[0])
+        return q1, math.remainder(psi_rad - q1, 2 * math.pi)
+
+    def elbow(self, q1: float) -> np.ndarray:
+        return self.shoulder_xz + self.l1_mm * _u(q1)
+
+    def grasp(self, q1: float, q2: float) -> np.ndarray:
+        """The grasp (x, z) at (q_h1, q_h2) (eq. 30)."""
+        return self.elbow(q1) + self.l2_mm * _u(q1 + q2)
+
+    def grasp_rate(self, q1: float, q2: float, dq1: float, dq2: float) -> np.ndarray:
+        """d(x, z)/dt of the grasp for joint rates (dq1, dq2) (rad/s -> mm/s)."""
+        n1 = np.array([-math.sin(q1), math.cos(q1)])
+        n2 = np.array([-math.sin(q1 + q2), math.cos(q1 + q2)])
+        return self.l1_mm * dq1 * n1 + self.l2_mm * (dq1 + dq2) * n2
+
+
+@dataclass
+class GravityFit:
+    """The arm's gravity as the grasp must carry it: two coefficients, fitted to measured forces.
+
+    With tau_h = 0 and a point force f at the grasp, eq. 2's statics split into two scalar
+    balances: about the elbow, u_2 x f = G_2 cos(psi) (G_2 = g m_2 c_2 / l_h2), and about the
+    shoulder less the elbow, u_1 x f = G_1 cos(q_h1) (G_1 = g (m_1 c_1 / l_h1 + m_2)).
+    G_2 is fitted while the forearm turns about its resting elbow; G_1 only once the elbow is
+    off the table (before, the table carries part of the humerus), and until then it is taken
+    as the largest of what the samples show and 1.2 G_2.
+    """
+
+    g2_num: float = 0.0
+    g2_den: float = 0.0
+    g1_num: float = 0.0
+    g1_den: float = 0.0
+    g1_seen: float = 0.0
+
+    def add(self, q1: float, psi: float, lift_force: np.ndarray, elbow_up: bool) -> None:
+        c2, c1 = math.cos(psi), math.cos(q1)
+        self.g2_num += _cross(_u(psi), lift_force) * c2
+        self.g2_den += c2 * c2
+        a = _cross(_u(q1), lift_force)
+        if elbow_up:
+            self.g1_num += a * c1
+            self.g1_den += c1 * c1
+        elif c1 > 0.5:
+            self.g1_seen = max(self.g1_seen, a / c1)
+
+    @property
+    def g2_n(self) -> float:
+        return self.g2_num / self.g2_den if self.g2_den > 1.0 else 15.0
+
+    @property
+    def g1_n(self) -> float:
+        if self.g1_den > 1.0:
+            return self.g1_num / self.g1_den
+        return max(self.g1_seen, 1.2 * self.g2_n)
+
+    def force(self, q1: float, q2: float) -> np.ndarray:
+        """The static lift force (x, z) the grasp needs at (q_h1, q_h2), N (f = J_h^-T g_h)."""
+        u1, u2 = _u(q1), _u(q1 + q2)
+        rows = np.array([[-u1[1], u1[0]], [-u2[1], u2[0]]])
+        rhs = np.array([self.g1_n * math.cos(q1), self.g2_n * math.cos(q1 + q2)])
+        if abs(np.linalg.det(rows)) < 0.05:  # humerus and forearm nearly in line: no static lift
+            return np.array([math.inf, math.inf])
+        return np.linalg.solve(rows, rhs)
+
+
+@dataclass
+class RestingElbowFit:
+    """Phase A's own fit: the grasp on its circle about a resting elbow, eq. 30 with q_h1 fixed.
+
+    With the elbow E still, every sample gives x_G = E + l_h2 (cos psi, sin psi), linear in
+    (E_x, E_z, l_h2); psi is the grasp's measured orientation. The samples of a smooth path are
+    not independent: the half-width counts one per `CORRELATED_SAMPLES`, and adds the grasp-slip
+    budget, which moves the grasp along the forearm and so l_h2 by as much.
+    """
+
+    slip_mm: float
+    ata: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+    atb: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    btb: float = 0.0
+    n: int = 0
+    psi_lo: float = math.inf
+    psi_hi: float = -math.inf
+
+    CORRELATED_SAMPLES = 10
+    MIN_TURN_DEG = 10.0
+
+    def add(self, grasp_xz: np.ndarray, psi: float) -> None:
+        c, s = math.cos(psi), math.sin(psi)
+        rows = np.array([[1.0, 0.0, c], [0.0, 1.0, s]])
+        self.ata += rows.T @ rows
+        self.atb += rows.T @ grasp_xz
+        self.btb += float(grasp_xz @ grasp_xz)
+        self.n += 1
+        self.psi_lo, self.psi_hi = min(self.psi_lo, psi), max(self.psi_hi, psi)
+
+    def solve(self) -> tuple[np.ndarray, float, float] | None:
+        """(elbow (x, z), l_h2, l_h2's 95 % half-width), mm; None before the forearm has turned."""
+        if math.degrees(self.psi_hi - self.psi_lo) < self.MIN_TURN_DEG or self.n < 20:
+            return None
+        theta = np.linalg.solve(self.ata, self.atb)
+        rss = max(self.btb - float(theta @ self.atb), 0.0)
+        sigma2 = rss / max(2 * self.n - 3, 1)
+        var = sigma2 * float(np.linalg.inv(self.ata)[2, 2]) * self.CORRELATED_SAMPLES
+        return theta[:2], float(theta[2]), 1.96 * math.sqrt(var) + self.slip_mm
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Where a stretch may end: the arm's safe ranges, the workspace box in S and the force budget."""
+
+    q1_range_deg: tuple[float, float]
+    q2_range_deg: tuple[float, float]
+    box_x_mm: tuple[float, float]
+    box_z_mm: tuple[float, float]
+    force_budget_n: float
+
+    def admits(self, model: ArmModel, q1: float, q2: float) -> str | None:
+        """Why (q_h1, q_h2) is out, or None."""
+        # The arm rests on its stops, so the low ends bound only by the stop rule's margin (5 deg)
+        # less what the estimate of q_h1 may be off there.
+        m, low = RANGE_MARGIN_DEG, LOW_END_SLACK_DEG
+        if not self.q1_range_deg[0] - low <= math.degrees(q1) <= self.q1_range_deg[1] - m:
+            return "shoulder range"
+        if not self.q2_range_deg[0] - low <= math.degrees(q2) <= self.q2_range_deg[1] - m:
+            return "elbow range"
+        x, z = model.grasp(q1, q2)
+        if not (self.box_x_mm[0] <= x <= self.box_x_mm[1] and self.box_z_mm[0] <= z <= self.box_z_mm[1]):
+            return "workspace"
+        return None
+
+
+@dataclass
+class Choice:
+    dq_unit: tuple[float, float]  # (dq_h1, dq_h2) per unit of joint motion (|dq1| + |dq2| = 1)
+    score: float
+    force_n: float
+    why: str  # "information" or "force": lifting, or only turning the forearm to lift for less
+
+
+@dataclass
+class ShoulderInformation:
+    """The elbow points seen since the elbow began to move, for the shoulder circle's information."""
+
+    points: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, elbow_xz: np.ndarray) -> None:
+        if not self.points or np.linalg.norm(elbow_xz - self.points[-1]) >= POINT_SPACING_MM:
+            self.points.append(np.asarray(elbow_xz, float))
+
+    def _spaced(self, points: np.ndarray) -> np.ndarray:
+        """The points a stretch adds, one per POINT_SPACING_MM of elbow travel: the information is
+        in the arc, and standing still adds no more (the slip is a bias, not noise)."""
+        kept, last = [], self.points[-1] if self.points else None
+        for p in np.atleast_2d(points):
+            if last is None or np.linalg.norm(p - last) >= POINT_SPACING_MM:
+                kept.append(p)
+                last = p
+        return np.array(kept).reshape(-1, 2)
+
+    @staticmethod
+    def _rows(points: list[np.ndarray] | np.ndarray, shoulder: np.ndarray) -> np.ndarray:
+        p = np.atleast_2d(np.asarray(points, float))
+        d = p - shoulder
+        n = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        return np.column_stack([-n, -np.ones(len(p))]) / ELBOW_SIGMA_MM
+
+    def matrix(self, shoulder: np.ndarray) -> np.ndarray:
+        info = np.diag(1.0 / np.square(PRIOR_SIGMA_MM))
+        if self.points:
+            rows = self._rows(self.points, shoulder)
+            info = info + rows.T @ rows
+        return info
+
+    def gain(self, info: np.ndarray, new_points: np.ndarray, shoulder: np.ndarray) -> float:
+        """How much the new elbow points shrink tr(cov) of (s, t, l_h1), mm^2."""
+        new_points = self._spaced(new_points)
+        if not len(new_points):
+            return 0.0
+        rows = self._rows(new_points, shoulder)
+        return float(np.trace(np.linalg.inv(info)) - np.trace(np.linalg.inv(info + rows.T @ rows)))
+
+
+def choose(
+    model: ArmModel,
+    gravity: GravityFit,
+    info: ShoulderInformation,
+    q1: float,
+    q2: float,
+    limits: Limits,
+) -> Choice | None:
+    """The next stretch's direction from (q_h1, q_h2), or None when none is admissible.
+
+    Ranges and workspace exclude a candidate; the force model (fitted, so only as good as the
+    forces seen so far) ranks them: a lifting stretch within the budget first, by information
+    per degree and per newton; else a forearm turn that lowers the force lifting needs; else
+    the lifting stretch that needs least (the set point's spring stays bounded by the budget
+    whatever the model says, and an arm that does not follow is a stop on force).
+    """
+    base = info.matrix(model.shoulder_xz)
+    f_now = float(np.linalg.norm(gravity.force(q1, q2)))
+    within: Choice | None = None
+    least: Choice | None = None
+    turn: Choice | None = None
+    stretch = math.radians(STRETCH_DEG)
+    for a_deg in CANDIDATE_DEG:
+        a = math.radians(a_deg)
+        d1, d2 = math.cos(a), math.sin(a)
+        norm = abs(d1) + abs(d2)
+        d1, d2 = d1 / norm, d2 / norm
+        e1, e2 = q1 + stretch * d1, q2 + stretch * d2
+        if limits.admits(model, e1, e2) is not None:
+            continue
+        f_end = float(np.linalg.norm(gravity.force(e1, e2)))
+        if d1 > 1e-6:
+            steps = np.linspace(0.1, 1.0, 10)
+            elbows = np.array([model.elbow(q1 + stretch * d1 * k) for k in steps])
+            gain = info.gain(base, elbows, model.shoulder_xz)
+            choice = Choice((d1, d2), gain / (STRETCH_DEG * max(f_end, 1.0)), f_end, "information")
+            if f_end <= limits.force_budget_n and (within is None or choice.score > within.score):
+                within = choice
+            if least is None or f_end < least.force_n:
+                least = choice
+        elif f_end < f_now and (turn is None or f_end < turn.force_n):
+            turn = Choice((d1, d2), 0.0, f_end, "force")
+    return within or turn or least

@@ -1,0 +1,124 @@
+"""The active motion's parts: phase A's resting-elbow fit, the statics, the planner's choice, the lowering."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from dummyarm.identify import planner
+from dummyarm.identify.active import RATE_SHARE, ActiveMotion
+from dummyarm.identify.commander import LOWERING, REST
+from dummyarm.identify.limits import StopRules
+from dummyarm.identify.path import plan
+
+G = 9.81
+
+
+def test_the_resting_elbow_fit_finds_l2_and_waits_for_ten_degrees_of_turn():
+    rng = np.random.default_rng(1)
+    elbow, l2 = np.array([-200.0, 3.0]), 187.0
+    fit = planner.RestingElbowFit(slip_mm=2.5)
+    for psi in np.radians(np.linspace(-10.0, 9.0, 400)):
+        grasp = elbow + l2 * np.array([math.cos(psi), math.sin(psi)]) + rng.normal(0.0, 0.2, 2)
+        fit.add(grasp, float(psi))
+        if math.degrees(fit.psi_hi - fit.psi_lo) < planner.RestingElbowFit.MIN_TURN_DEG:
+            assert fit.solve() is None
+    found_elbow, found_l2, half = fit.solve()
+    assert abs(found_l2 - l2) < 1.0 and np.linalg.norm(found_elbow - elbow) < 1.0
+    assert 2.5 < half < 5.0  # the slip budget is part of the half-width
+
+
+def test_the_static_force_balances_both_joints_of_a_two_link_arm():
+    """f = J_h^-T g_h (eq. 2, tau_h = 0), checked against the torques of point masses."""
+    l1, l2, m1, c1, m2, c2 = 0.30, 0.20, 1.55, 0.14, 1.32, 0.26
+    # the fit's sums as two samples at cos = 1 would leave them
+    gravity = planner.GravityFit(
+        g2_num=2.0 * G * m2 * c2 / l2, g2_den=2.0, g1_num=2.0 * G * (m1 * c1 / l1 + m2), g1_den=2.0
+    )
+    for q1, q2 in [(0.0, 0.5), (0.3, 1.2), (-0.15, 0.3), (0.6, 1.9)]:
+        f = gravity.force(q1, q2)
+        u1 = np.array([math.cos(q1), math.sin(q1)])
+        u2 = np.array([math.cos(q1 + q2), math.sin(q1 + q2)])
+        grasp, elbow = l1 * u1 + l2 * u2, l1 * u1
+        shoulder_torque = grasp[0] * f[1] - grasp[1] * f[0]
+        elbow_torque = (grasp - elbow)[0] * f[1] - (grasp - elbow)[1] * f[0]
+        # the weights' torques about each joint (positive: flexing)
+        need_shoulder = G * (m1 * c1 * u1[0] + m2 * (elbow[0] + c2 * u2[0]))
+        need_elbow = G * m2 * c2 * u2[0]
+        assert shoulder_torque == pytest.approx(need_shoulder, rel=1e-9)
+        assert elbow_torque == pytest.approx(need_elbow, rel=1e-9)
+
+
+def _limits(**kw: object) -> planner.Limits:
+    base = {
+        "q1_range_deg": (-10.0, 180.0),
+        "q2_range_deg": (0.0, 145.0),
+        "box_x_mm": (-540.0, 30.0),
+        "box_z_mm": (-30.0, 540.0),
+        "force_budget_n": 26.0,
+    }
+    return planner.Limits(**{**base, **kw})
+
+
+def _gravity() -> planner.GravityFit:
+    return planner.GravityFit(g2_num=12.0, g2_den=2.0, g1_num=40.0, g1_den=2.0)
+
+
+def test_the_planner_lifts_the_humerus_and_stays_inside_the_ranges_and_the_box():
+    model = planner.ArmModel(np.array([-500.0, 90.0]), 300.0, 200.0)
+    info = planner.ShoulderInformation()
+    choice = planner.choose(model, _gravity(), info, math.radians(-8.0), math.radians(40.0), _limits())
+    assert choice is not None and choice.why == "information" and choice.dq_unit[0] > 0.0
+    # near the elbow's upper end no stretch may flex it further
+    q2_top = math.radians(145.0 - planner.RANGE_MARGIN_DEG - 1.0)
+    choice = planner.choose(model, _gravity(), info, 0.2, q2_top, _limits())
+    assert choice is not None and choice.dq_unit[1] <= 0.2
+    # a box that ends just above the grasp leaves no stretch at all
+    q1, q2 = math.radians(-8.0), math.radians(40.0)
+    z = model.grasp(q1, q2)[1]
+    assert planner.choose(model, _gravity(), info, q1, q2, _limits(box_z_mm=(-30.0, z + 1.0))) is None
+
+
+def test_information_grows_with_the_elbow_arc_and_not_with_a_forearm_turn():
+    shoulder = np.array([-500.0, 90.0])
+    model = planner.ArmModel(shoulder, 300.0, 200.0)
+    info = planner.ShoulderInformation()
+    for q in np.radians(np.linspace(-10.0, -5.0, 30)):
+        info.add(model.elbow(float(q)))
+    base = info.matrix(shoulder)
+    short = np.array([model.elbow(float(q)) for q in np.radians(np.linspace(-5.0, -3.0, 5))])
+    long = np.array([model.elbow(float(q)) for q in np.radians(np.linspace(-5.0, 5.0, 5))])
+    assert info.gain(base, long, shoulder) > info.gain(base, short, shoulder) > 0.0
+    same = np.repeat(model.elbow(math.radians(-5.0))[None], 5, axis=0)  # the elbow did not move
+    assert info.gain(base, same, shoulder) == 0.0
+
+
+@pytest.fixture(scope="module")
+def line():
+    from dummyarm import params as hw
+    from dummyarm.identify.twin import SHOULDER_XY_M
+    from dummyarm.twin.sim import Twin
+
+    return plan(
+        Twin(hw.load().with_lengths(300.0, 200.0), shoulder_xy_m=SHOULDER_XY_M).robot_q, grid_points=101
+    )
+
+
+def test_a_stop_brakes_then_lowers_back_to_the_grasp_pose_within_the_speed_limit(line):
+    motion = ActiveMotion(line, StopRules())
+    rng = np.random.default_rng(0)
+    q = motion.cmd.copy()
+    for _ in range(300):  # a wandering commanded path stands in for the lift's
+        q = q + rng.uniform(-1.0, 1.0, 7) * motion.limit * 0.01 * 0.5
+        motion._advance(q, 0.01)
+    motion.stop("operator", "test")
+    steps, prev, lowered = 0, motion.cmd.copy(), False
+    while not motion.done and steps < 5000:
+        now = motion.step(0.01)
+        assert np.all(np.abs(now - prev) <= motion.limit * 0.01 * RATE_SHARE + 1e-12)
+        lowered |= motion.phase == LOWERING
+        prev, steps = now, steps + 1
+    assert lowered and motion.phase == REST
+    assert np.allclose(motion.cmd, line.joints_rad[0], atol=1e-12)
+    assert motion.stopped.reason == "operator"

@@ -16,9 +16,9 @@ COMMAND_MODULES: tuple[str, ...] = (
     "dummyarm.capture.cli",
     "dummyarm.estimate.cli",
     "dummyarm.hardware.cli",
-    "dummyarm.twin.cli",
-    "dummyarm.reproduce.cli",
     "dummyarm.identify.cli",
+    "dummyarm.twin.cli",  # after identify: it adds identify's --twin runner
+    "dummyarm.reproduce.cli",
 )
 
 

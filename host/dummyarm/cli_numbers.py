@@ -1,11 +1,14 @@
 """Numeric command-line options, checked as they are parsed: finite and in range, or a one-line
-error naming the option, before any port, socket or directory exists (argparse exits 2)."""
+error naming the option, before any port, socket or directory exists (argparse exits 2).
+The vector, address and axis options every command shares are read here too."""
 
 from __future__ import annotations
 
 import argparse
 import math
 from collections.abc import Callable
+
+from dummyarm.errors import DummyarmError
 
 
 def number(
@@ -45,3 +48,37 @@ def number(
 
     parse.__name__ = "integer" if integer else "number"  # argparse names the type in its messages
     return parse
+
+
+def parse_vector(text: str, what: str) -> tuple[float, float, float]:
+    """Option `what` as three numbers X,Y,Z."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise DummyarmError(f"{what} must be three numbers X,Y,Z; got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def parse_fri_address(text: str) -> tuple[str, int]:
+    """`--fri [HOST:]PORT` as (host, port); no host: every interface."""
+    host, _, port_text = text.rpartition(":")
+    try:
+        port = int(port_text)
+    except ValueError:
+        port = -1
+    if not 1 <= port <= 65535:
+        raise DummyarmError(
+            f"--fri takes [HOST:]PORT with PORT 1..65535, e.g. 30200 or 192.170.10.1:30200; got {text!r}"
+        )
+    return host or "0.0.0.0", port
+
+
+def parse_forearm_axis(text: str) -> tuple[float, float, float]:
+    """`--forearm-axis X,Y,Z`: a nonzero direction of the TCP frame."""
+    axis = parse_vector(text, "--forearm-axis")
+    norm = math.hypot(*axis)
+    if not math.isfinite(norm) or norm == 0.0:
+        raise DummyarmError(f"--forearm-axis must be a nonzero direction X,Y,Z; got {text!r}")
+    return axis

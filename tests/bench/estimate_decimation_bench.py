@@ -12,8 +12,9 @@ point counts and how many points the first rest got. Run:
 from __future__ import annotations
 
 import numpy as np
+from dummyarm.arm.path import GraspPath, gap_mask
 from dummyarm.estimate import estimate
-from dummyarm.estimate.path import MAX_ESTIMATION_SAMPLES, GraspPath, gap_mask, reduce_path
+from dummyarm.estimate.path import MAX_ESTIMATION_SAMPLES, reduce_path
 from dummyarm.estimate.perturb import add_noise, record_slowly
 from dummyarm.twin.paths import TwinPathSpec, twin_path
 

@@ -17,9 +17,9 @@ from pathlib import Path
 
 from dummyarm.capture.record import CaptureConfig
 from dummyarm.identify.loop import IdentifyConfig
-from dummyarm.identify.twin import TwinConfig, run_twin
 from dummyarm.reproduce.experiments import EXPERIMENTS
 from dummyarm.reproduce.table import paper_rows
+from dummyarm.twin.identify import TwinConfig, run_twin
 
 
 def main() -> None:

@@ -130,9 +130,9 @@ def _rss_mb() -> float:
 
 def _errors(out: Path, t_start_s: float) -> dict[str, np.ndarray]:
     from dummyarm.capture.replay import decode_serial
-    from dummyarm.capture.session import load
     from dummyarm.dummy.emulator import DummyDevice
     from dummyarm.robot.fri import fri_pb2
+    from dummyarm.session.reader import load
 
     s = load(out)
     after = s.meta["started_host_ns"] + 1_000_000_000

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from dummyarm.capture.align import poses_at, values_at
 from dummyarm.errors import DummyarmError
+from dummyarm.session.align import poses_at, values_at
 from scipy.spatial.transform import Rotation
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 from dummyarm import params as hw
-from dummyarm.capture import applied_calibration
 from dummyarm.capture.decoders import describe_robot, robot_decoder
 from dummyarm.dummy.link import DummyLink
 from dummyarm.dummy.links.file import FileDummyLink
@@ -15,6 +14,7 @@ from dummyarm.robot.can.frames import CanPoseDecoder
 from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.session import calibration as applied_calibration
 
 
 @pytest.fixture
@@ -27,7 +27,7 @@ def file_link(tmp_path):
 
 def test_the_base_declares_every_capability_off_and_the_serial_link_turns_them_on():
     assert not DummyLink.supports_ping and not DummyLink.supports_stored_calibration
-    assert DummyLink.info is None and DummyLink.sync is None and RobotStream.decoder is None
+    assert DummyLink.info is None and RobotStream.decoder is None
     assert SerialDummyLink.supports_ping and SerialDummyLink.supports_stored_calibration
 
 

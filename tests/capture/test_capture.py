@@ -8,13 +8,13 @@ import sys
 import numpy as np
 import pyarrow.parquet as pq
 from dummyarm import params as hw
-from dummyarm.capture import msgs
+from dummyarm.arm.path import read_csv
 from dummyarm.capture.export import export
 from dummyarm.capture.replay import replay
-from dummyarm.capture.session import grasp_path_of, load, load_grasp_path, load_truth
 from dummyarm.cli import main
-from dummyarm.estimate.path import read_csv
 from dummyarm.robot.fri.fri_pb2 import FRIMonitoringMessage
+from dummyarm.session import msgs
+from dummyarm.session.reader import grasp_path_of, load, load_grasp_path, load_truth
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -153,7 +153,7 @@ def test_grasp_path_is_on_the_dummys_times_and_matches_the_live_channel(fri_sess
     assert len(grasp) >= 0.6 * len(session.dummy.t_ns)  # the robot's span, less on a loaded machine
     assert np.ptp(grasp.z_mm) > 5.0  # the emulated arm lifts
     # The live /grasp/pose channel, at the robot's own times, agrees with the offline path.
-    from dummyarm.capture.mcapfile import read
+    from dummyarm.session.mcapfile import read
 
     live = read(out / "session.mcap").topics[msgs.GRASP_TOPIC]
     x_live = np.array([m.pose.position.x for _, m in live]) * 1e3

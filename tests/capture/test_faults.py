@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dummyarm.capture import msgs
-from dummyarm.capture.mcapfile import read
 from dummyarm.capture.replay import replay
-from dummyarm.capture.session import load, load_grasp_path, load_truth
 from dummyarm.errors import DummyarmError
+from dummyarm.session import msgs
+from dummyarm.session.mcapfile import read
+from dummyarm.session.reader import load, load_grasp_path, load_truth
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from mcap_ros2.decoder import DecoderFactory

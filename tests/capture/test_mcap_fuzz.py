@@ -1,9 +1,9 @@
 """A damaged session.mcap is read up to the damage or rejected with DummyarmError, never a traceback."""
 
 import pytest
-from dummyarm.capture import msgs
-from dummyarm.capture.mcapfile import McapSessionWriter, read
 from dummyarm.errors import DummyarmError
+from dummyarm.session import msgs
+from dummyarm.session.mcapfile import McapSessionWriter, read
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

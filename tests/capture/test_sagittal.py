@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-from dummyarm.errors import DummyarmError
-from dummyarm.timeline.sagittal import (
+from dummyarm.arm.frame import (
     SagittalFrame,
     elbow_from_grasp,
     frame_at_grasp,
@@ -11,6 +10,7 @@ from dummyarm.timeline.sagittal import (
     orientations_in_plane,
     points_in_plane,
 )
+from dummyarm.errors import DummyarmError
 from scipy.spatial.transform import Rotation
 
 L1_M, L2_M = 0.30, 0.20

@@ -18,7 +18,6 @@ import time
 import numpy as np
 import pytest
 from dummyarm.capture.record import CaptureConfig, record
-from dummyarm.capture.session import consistency_warning, load
 from dummyarm.dummy.emulated_port import EmulatedDummy
 from dummyarm.dummy.emulator import DummyDevice, sine_sweep
 from dummyarm.dummy.links.serial import SerialDummyLink
@@ -28,6 +27,7 @@ from dummyarm.robot.fri.client import FriStream
 from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
 from dummyarm.robot.fri.messages import LBR_MONITORING_MESSAGE_ID, FriRejected, decode
+from dummyarm.session.reader import consistency_warning, load
 
 from tests.support.capture_helpers import CONTROLLER_EPOCH_NS, LiftingArm, device_us_of
 

@@ -6,8 +6,8 @@ import sys
 
 import numpy as np
 import pytest
+from dummyarm.arm.path import write_csv
 from dummyarm.cli import main
-from dummyarm.estimate import write_csv
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path, synthetic_path_3d
 
 SCHEMA = {

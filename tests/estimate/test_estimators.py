@@ -2,16 +2,10 @@
 
 import numpy as np
 import pytest
+from dummyarm.arm.path import GraspPath
+from dummyarm.arm.pose import forward, joint_angles
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate import (
-    GraspPath,
-    estimate,
-    estimate_fit,
-    estimate_ht,
-    estimate_ls,
-    forward,
-    joint_angles,
-)
+from dummyarm.estimate import estimate, estimate_fit, estimate_ht, estimate_ls
 from dummyarm.estimate.flags import MARGIN_FIT_WITH_FAULTS
 from dummyarm.estimate.perturb import backlash
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path

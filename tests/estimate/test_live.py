@@ -4,9 +4,9 @@ import itertools
 
 import numpy as np
 import pytest
+from dummyarm.arm.path import GraspPath3D
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate import (
-    GraspPath3D,
     OnlineEstimator,
     SafetyLimits,
     SafetyMonitor,

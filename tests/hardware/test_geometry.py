@@ -9,6 +9,7 @@ import pytest
 import trimesh
 from build123d import Axis
 from dummyarm.hardware.layout import key_dimensions
+from dummyarm.hardware.massprops import link_mass_properties
 
 from tests.support.hw_measure import AXLE_PIN_BORE_R_MM, AXLE_PIN_HOLE_R_MM, y_axis_x
 
@@ -137,9 +138,9 @@ def test_mesh_of_a_part_keeps_its_volume(paper):
 def test_link_centres_of_mass_lie_along_their_links(paper):
     model = paper[(300.0, 200.0)]
     lay = model.layout
-    x, y, z = model.centre_of_mass_mm("upper_arm")
+    x, y, z = link_mass_properties(model, "upper_arm").centre_mm
     assert 0 < x < lay.elbow_axis_x and abs(y) < 5 and abs(z) < 5
-    x, y, z = model.centre_of_mass_mm("forearm")
+    x, y, z = link_mass_properties(model, "forearm").centre_mm
     assert lay.elbow_axis_x < x < lay.wrist_axis_x + model.params.hand_length_mm and abs(y) < 5 and abs(z) < 5
 
 

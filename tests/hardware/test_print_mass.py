@@ -13,6 +13,7 @@ import trimesh
 from build123d import Box, Pos
 from dummyarm.errors import DummyarmError
 from dummyarm.hardware import geom
+from dummyarm.hardware.massprops import link_mass_properties
 from dummyarm.hardware.model import Model, build_model
 from dummyarm.hardware.parts import hand
 from dummyarm.hardware.parts import weight_holder as wh
@@ -122,8 +123,8 @@ def test_each_link_weighs_m1_and_m2_with_its_centre_of_mass_on_the_link(models, 
         assert model.link_mass_kg("forearm") == pytest.approx(params.m2_kg, rel=LINK_MASS_RTOL), size
         printed = sum(pp.mass.mass_kg for pp in model.parts.values() if pp.link != "base")
         assert printed > 0.5, size  # the slicer found ~0.6 kg moving; infill alone gave half
-        x1, *_ = model.centre_of_mass_mm("upper_arm")
-        x2, *_ = model.centre_of_mass_mm("forearm")
+        x1, *_ = link_mass_properties(model, "upper_arm").centre_mm
+        x2, *_ = link_mass_properties(model, "forearm").centre_mm
         assert 0 < x1 < size[0] < x2 < model.layout.wrist_axis_x + params.hand_length_mm, size
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 from dummyarm import params as hw
-from dummyarm.capture import session as session_io
+from dummyarm.session import reader as session_io
 
 SPEED = "0.1"
 

@@ -9,7 +9,7 @@ from dummyarm.identify import ik
 from dummyarm.identify import path as lift
 from dummyarm.identify.commander import LOWERING, RAMP_S, REST, Commander
 from dummyarm.robot import kinematics
-from dummyarm.twin.motion import x_r_offset_m
+from dummyarm.robot.lbr_application import x_r_offset_m
 from scipy.spatial.transform import Rotation
 
 # A grasp posture from which the LBR reaches the whole line (the twin's identify placement, 300/200).
@@ -19,7 +19,7 @@ GRASP_Q = np.radians([-99.0, 40.0, 10.0, -102.0, 12.0, 36.0, -99.0])
 @pytest.fixture(scope="module")
 def grasp_q():
     from dummyarm import params as hw
-    from dummyarm.identify.twin import SHOULDER_XY_M
+    from dummyarm.twin.identify import SHOULDER_XY_M
     from dummyarm.twin.sim import Twin
 
     return Twin(hw.load().with_lengths(300.0, 200.0), shoulder_xy_m=SHOULDER_XY_M).robot_q

@@ -14,7 +14,6 @@ import pytest
 from dummyarm.robot import lbr_application as app
 from dummyarm.twin import lbr
 from dummyarm.twin.controller import ImpedanceConfig
-from dummyarm.twin.motion import SPEED_FRACTION
 
 SUNRISE = Path(__file__).resolve().parents[2] / "robot" / "sunrise"
 JAVA = SUNRISE / "src" / "dummyarm" / "DummyarmIdentification.java"
@@ -76,14 +75,13 @@ def test_the_twin_runs_the_same_impedance():
     assert cfg.stiffness == app.STIFFNESS_N_M + app.STIFFNESS_NM_RAD
     assert cfg.damping_ratio == app.DAMPING_RATIO
     assert cfg.max_force_n == app.MAX_FORCE_N and cfg.max_torque_nm == app.MAX_TORQUE_NM
-    assert SPEED_FRACTION == app.SPEED_FRACTION
 
 
 def test_speed_and_force_limits(source):
     assert _constant(source, "SPEED_FRACTION") == app.SPEED_FRACTION == 0.025
     assert _constant(source, "GRASP_FORCE_LIMIT_N") == app.GRASP_FORCE_LIMIT_N
     speeds = _constant(source, "MAX_AXIS_SPEED_DEG_S")
-    assert speeds == tuple(float(j.max_speed_deg_s) for j in lbr.JOINTS)
+    assert speeds == app.MAX_JOINT_SPEED_DEG_S
     assert "SPEED_FRACTION * MAX_AXIS_SPEED_DEG_S[i]" in source
     assert "createSpatialForceCondition(grasp, GRASP_FORCE_LIMIT_N)" in source
     assert ".breakWhen(tooHard)" in source
@@ -92,6 +90,6 @@ def test_speed_and_force_limits(source):
 def test_readme_states_it_is_not_compiled_and_lists_the_safety_speeds():
     readme = (SUNRISE / "README.md").read_text(encoding="utf-8")
     assert "has not been compiled" in readme
-    for j in lbr.JOINTS:
-        value = f"{app.SPEED_FRACTION * j.max_speed_deg_s:g}"
+    for j, max_speed_deg_s in zip(lbr.JOINTS, app.MAX_JOINT_SPEED_DEG_S, strict=True):
+        value = f"{app.SPEED_FRACTION * max_speed_deg_s:g}"
         assert value in readme, f"{j.name}'s {value} deg/s is not in the safety configuration step"

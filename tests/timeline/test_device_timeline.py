@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from dummyarm.timeline.sync.timeline import BACKLOG, OK, QUARANTINED, DeviceTimeline
+from dummyarm.timeline import BACKLOG, OK, QUARANTINED, DeviceTimeline
 
 NS = 1_000_000_000
 

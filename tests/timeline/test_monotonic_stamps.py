@@ -1,7 +1,7 @@
 """Stamps keep the samples' order through backward corrections of the clock mapping."""
 
 import numpy as np
-from dummyarm.timeline.sync import MonotonicStamps
+from dummyarm.timeline import MonotonicStamps
 
 
 def test_a_backward_step_is_slewed_out_and_forward_steps_pass():

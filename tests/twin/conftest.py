@@ -14,4 +14,4 @@ TEST_SPEED_FRACTION = 0.4
 @pytest.fixture(scope="session")
 def paper_run():
     twin = Twin(hw.load().with_lengths(300.0, 200.0), speed_fraction=TEST_SPEED_FRACTION)
-    return twin, twin.identify()
+    return twin, twin.scripted_lift()

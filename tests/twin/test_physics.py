@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 from dummyarm import params as hw
-from dummyarm.twin import lbr
+from dummyarm.robot.lbr_application import MAX_SPEED_RAD_S, SPEED_FRACTION
 from dummyarm.twin.controller import CartesianImpedance, ImpedanceConfig, Setpoint, robot_only_mjcf
-from dummyarm.twin.motion import SPEED_FRACTION, plan
+from dummyarm.twin.motion import plan
 from dummyarm.twin.sim import N_ROBOT, Twin
 
 
@@ -183,7 +183,7 @@ def test_motion_is_timed_by_the_speed_limit(twin):
     jac = np.vstack([jp, jr])[:, :N_ROBOT]
     pos, rot = twin.site_pose(twin.grasp_site)
     path = plan(pos, rot, jac)
-    limits = SPEED_FRACTION * np.asarray(lbr.MAX_SPEED_RAD_S)
+    limits = SPEED_FRACTION * np.asarray(MAX_SPEED_RAD_S)
     peak = 0.0
     for t_s in np.linspace(0.0, path.duration_s, 201):
         qd = np.linalg.pinv(jac) @ path.setpoint(t_s).velocity

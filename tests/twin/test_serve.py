@@ -12,8 +12,7 @@ from dummyarm import params as hw
 from dummyarm.robot import kinematics
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.fri.messages import LBR_COMMAND_MESSAGE_ID, SessionState
-from dummyarm.robot.lbr_application import SPEED_FRACTION
-from dummyarm.twin import lbr
+from dummyarm.robot.lbr_application import MAX_SPEED_RAD_S, SPEED_FRACTION
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
 from dummyarm.twin.hold import HoldApplication
 from dummyarm.twin.patient import ActivePatient
@@ -149,7 +148,7 @@ def test_the_hold_moves_its_set_point_to_a_joint_command_no_faster_than_the_spee
         client.stop.set()
         thread.join(2)
     a1 = np.array(setpoints)[:, 0] - app.hold_q[0]
-    limit_rad_s = SPEED_FRACTION * lbr.MAX_SPEED_RAD_S[0]
+    limit_rad_s = SPEED_FRACTION * MAX_SPEED_RAD_S[0]
     assert np.max(np.diff(a1)) <= limit_rad_s * twin.model.opt.timestep * (1 + 1e-9)
     assert 0.9 * limit_rad_s < a1[-1] < 0.2  # about 1.4 s of commanding at the limit, still on the way
     position, _ = twin.controller.grasp_pose(app.setpoint_q)

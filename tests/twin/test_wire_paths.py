@@ -12,9 +12,9 @@ import os
 
 import numpy as np
 import pytest
-from dummyarm.capture.session import load, load_grasp_path, load_truth
 from dummyarm.dummy import simavr
 from dummyarm.estimate.api import estimate
+from dummyarm.session.reader import load, load_grasp_path, load_truth
 from dummyarm.twin.bench import CLOCK_EPOCH_NS, BenchOptions
 from dummyarm.twin.run import RunConfig, run
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import os
 import signal
 import sys
@@ -12,39 +11,8 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
-from dummyarm.cli_numbers import number
+from dummyarm.cli_numbers import number, parse_forearm_axis, parse_fri_address, parse_vector
 from dummyarm.errors import DummyarmError
-
-
-def _vector(text: str, what: str) -> tuple[float, float, float]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != 3:
-        raise DummyarmError(f"{what} must be three numbers X,Y,Z; got {text!r}")
-    return values  # type: ignore[return-value]
-
-
-def _fri_address(text: str) -> tuple[str, int]:
-    host, _, port_text = text.rpartition(":")
-    try:
-        port = int(port_text)
-    except ValueError:
-        port = -1
-    if not 1 <= port <= 65535:
-        raise DummyarmError(
-            f"--fri takes [HOST:]PORT with PORT 1..65535, e.g. 30200 or 192.170.10.1:30200; got {text!r}"
-        )
-    return host or "0.0.0.0", port
-
-
-def _forearm_axis(text: str) -> tuple[float, float, float]:
-    axis = _vector(text, "--forearm-axis")
-    norm = math.hypot(*axis)
-    if not math.isfinite(norm) or norm == 0.0:
-        raise DummyarmError(f"--forearm-axis must be a nonzero direction X,Y,Z; got {text!r}")
-    return axis
 
 
 @contextlib.contextmanager
@@ -64,10 +32,10 @@ def _open_robot(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     if args.fri:
         from dummyarm.robot.kinematics import TcpTransform
 
-        host, port = _fri_address(args.fri)
+        host, port = parse_fri_address(args.fri)
         kwargs: dict[str, Any] = {"port": port, "host": host}
         if args.tcp:
-            kwargs["tcp"] = TcpTransform(tuple(v / 1000.0 for v in _vector(args.tcp, "--tcp")))
+            kwargs["tcp"] = TcpTransform(tuple(v / 1000.0 for v in parse_vector(args.tcp, "--tcp")))
         return open_robot("fri", **kwargs), {"link": "fri", "listen": [host, port], "tcp_mm": args.tcp}
     if args.can:
         return open_robot("can", interface=args.can), {"link": "can", "channel": args.can}
@@ -85,10 +53,10 @@ def cmd_capture(args: argparse.Namespace) -> int:
         raise DummyarmError("--tcp applies to FRI; a CAN arm reports its own end pose")
     # every option is checked before a port is opened: a typo costs no wait for the dummy
     if args.fri:
-        _fri_address(args.fri)
+        parse_fri_address(args.fri)
     if args.tcp:
-        _vector(args.tcp, "--tcp")
-    forearm_axis = _forearm_axis(args.forearm_axis)
+        parse_vector(args.tcp, "--tcp")
+    forearm_axis = parse_forearm_axis(args.forearm_axis)
     if args.calibration and not os.path.isfile(args.calibration):
         raise DummyarmError(f"calibration file not found: {args.calibration}")
     params = load_params(args.params)
@@ -152,10 +120,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from dummyarm.capture import meta as metafile
     from dummyarm.capture.export import export
-    from dummyarm.capture.record import META_NAME
-    from dummyarm.capture.session import consistency_warning
+    from dummyarm.session import meta as metafile
+    from dummyarm.session.layout import META_NAME
+    from dummyarm.session.reader import consistency_warning
 
     for path in export(args.dir, args.format, args.out):
         print(path)

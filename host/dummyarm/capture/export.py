@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dummyarm.capture.session import Session, grasp_path_of, load
 from dummyarm.errors import DummyarmError
+from dummyarm.session.reader import Session, grasp_path_of, load
 
 FORMATS = ("csv", "parquet")
 

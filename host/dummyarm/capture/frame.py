@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from dummyarm.arm.frame import SagittalFrame, frame_at_grasp, grasp_path, orientations_in_plane
 from dummyarm.capture.writer import SessionWriter
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.stream import RobotSample
-from dummyarm.timeline.sagittal import SagittalFrame, frame_at_grasp, grasp_path, orientations_in_plane
 
 
 class FrameOfS:

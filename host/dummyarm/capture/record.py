@@ -19,15 +19,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dummyarm import clock
 from dummyarm.capture.state import CaptureConfig, Session, Status
-from dummyarm.capture.writer import MCAP_NAME, META_NAME, RRD_NAME, TRUTH_NAME
 from dummyarm.dummy.link import DummyLink, DummySample
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.stream import RobotSample, RobotStream
-from dummyarm.timeline import clock
-from dummyarm.timeline.streams import RawRecord, Stream
+from dummyarm.session.layout import MCAP_NAME, META_NAME, RRD_NAME, TRUTH_NAME
+from dummyarm.stream import RawRecord, Stream
 
-__all__ = ["MCAP_NAME", "META_NAME", "RRD_NAME", "TRUTH_NAME", "CaptureConfig", "CaptureResult", "Status"]
+__all__ = ["CaptureConfig", "CaptureResult", "Status"]
 
 BATCH_WAIT_S = 0.01  # the writer's pause when the queue is empty
 BATCH_MAX = 5000  # events handled before the writer looks at its clocks again

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from dummyarm.capture.decoders import robot_decoder
-from dummyarm.capture.session import Session, grasp_path_of, load
 from dummyarm.capture.view import SessionView
 from dummyarm.dummy.protocol import FrameError, Sample, decode_wire
 from dummyarm.errors import DummyarmError
 from dummyarm.params import load as load_params
+from dummyarm.session.reader import Session, grasp_path_of, load
 
 _WRAP_US = 1 << 32
 

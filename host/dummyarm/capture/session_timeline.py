@@ -1,6 +1,6 @@
 """The session's one timeline: every sample of every stream judged, stamped or quarantined.
 
-Each device clock has its own `DeviceTimeline` (dummyarm.timeline.sync.timeline). What it settles comes
+Each device clock has its own `DeviceTimeline` (dummyarm.timeline). What it settles comes
 back here in stream order: accepted samples with their stamps (kept strictly increasing by
 `MonotonicStamps`), quarantined ones with their reason and time (recorded raw only, listed in
 meta.json), a backlog queued before the capture (drained, counted) and new clock segments (an
@@ -17,8 +17,7 @@ from typing import Any, Generic, TypeVar
 
 from dummyarm.dummy.link import DummySample
 from dummyarm.robot.stream import RobotSample
-from dummyarm.timeline.sync import MonotonicStamps
-from dummyarm.timeline.sync.timeline import BACKLOG, OK, DeviceTimeline, Placed
+from dummyarm.timeline import BACKLOG, OK, DeviceTimeline, MonotonicStamps, Placed
 
 T = TypeVar("T")
 MAX_LISTED = 200  # quarantined samples listed one by one in meta.json; the count keeps the total

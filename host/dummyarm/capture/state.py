@@ -16,20 +16,20 @@ from typing import Any
 
 import numpy as np
 
-from dummyarm import __version__
+from dummyarm import __version__, clock
 from dummyarm import params as hw
-from dummyarm.capture import applied_calibration as capture_calibration
-from dummyarm.capture import meta as metafile
+from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS
 from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.frame import FrameOfS
 from dummyarm.capture.session_timeline import SessionTimeline
-from dummyarm.capture.writer import MCAP_NAME, RRD_NAME, SessionWriter
+from dummyarm.capture.writer import SessionWriter
 from dummyarm.dummy.calibration import Calibration
 from dummyarm.dummy.link import DummyLink, DummySample
 from dummyarm.robot.stream import RobotSample, RobotStream
-from dummyarm.timeline import clock
-from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS
-from dummyarm.timeline.streams import RawRecord, Stream
+from dummyarm.session import calibration as capture_calibration
+from dummyarm.session import meta as metafile
+from dummyarm.session.layout import MCAP_NAME, RRD_NAME
+from dummyarm.stream import RawRecord, Stream
 
 
 @dataclass
@@ -82,7 +82,7 @@ class CaptureConfig:
     status_period_s: float = 0.5
     silence_s: float = 1.0  # a stream with nothing for this long is reported silent
     # PING round trips give the timeline the one-way latency that receive times alone cannot
-    # (dummyarm.timeline.sync); None: no pings (a link without ping(), or a twin that wants none).
+    # (dummyarm.timeline); None: no pings (a link without ping(), or a twin that wants none).
     ping_period_s: float | None = 1.0
     on_status: Any = None  # Callable[[Status], None]
     extra_meta: dict[str, Any] = field(default_factory=dict)

@@ -18,9 +18,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from dummyarm.arm.frame import SagittalFrame
 from dummyarm.capture.skeleton import skeleton_mm
 from dummyarm.params import HardwareParams
-from dummyarm.timeline.sagittal import SagittalFrame
 
 TIMELINE = "time"
 

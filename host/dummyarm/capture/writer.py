@@ -13,17 +13,13 @@ from typing import Any
 import numpy as np
 
 from dummyarm import params as hw
-from dummyarm.capture import meta as metafile
-from dummyarm.capture import msgs
-from dummyarm.capture.mcapfile import McapSessionWriter
+from dummyarm.arm.frame import SagittalFrame
 from dummyarm.capture.view import SessionView
 from dummyarm.errors import DummyarmError
-from dummyarm.timeline.sagittal import SagittalFrame
-
-MCAP_NAME = "session.mcap"
-META_NAME = "meta.json"
-RRD_NAME = "session.rrd"
-TRUTH_NAME = "truth.json"
+from dummyarm.session import meta as metafile
+from dummyarm.session import msgs
+from dummyarm.session.layout import MCAP_NAME, META_NAME, RRD_NAME
+from dummyarm.session.mcapfile import McapSessionWriter
 
 
 class SessionWriter:

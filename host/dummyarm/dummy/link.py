@@ -10,11 +10,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from dummyarm.errors import DummyarmError
-from dummyarm.timeline.streams import Stream, open_source
+from dummyarm.stream import Stream, open_source
 
 if TYPE_CHECKING:
     from dummyarm.dummy.protocol import Cal, Info
-    from dummyarm.timeline.sync import ClockSync
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,10 +50,9 @@ class DummyLink(Stream[DummySample]):
     """
 
     kind = "dummy"
-    supports_ping: ClassVar[bool] = False  # ping() answers; each round trip also feeds `sync`
+    supports_ping: ClassVar[bool] = False  # ping() answers (capture's timeline takes the round trips)
     supports_stored_calibration: ClassVar[bool] = False  # read_calibration() reads the EEPROM table
     info: Info | None = None  # the device's INFO (id, rate, firmware), once it has sent one
-    sync: ClockSync | None = None  # device clock -> host clock; None: no live device clock to map
     # The most a sample's least delay from its instant to its receipt may be, which the session
     # timeline's bound carries until round trips measure it; None: a USB bridge's
     # (dummyarm.capture.session_timeline.DUMMY_LATENCY_FLOOR_S). A bench with a slower path says so.

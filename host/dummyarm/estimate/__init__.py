@@ -1,11 +1,12 @@
 """Estimators of the arm's kinematics from the grasp path (paper Sec. III-C/D) and what uses them.
 
-One input type (`GraspPath`), one result type (`EstimateResult`), pure functions on arrays:
+One input type (`dummyarm.arm.path.GraspPath`), one result type (`EstimateResult`), pure functions on arrays:
 
 - `estimate_ht` (Upsilon_HT, eq. 20, Algorithm 1), `estimate_ls` (Upsilon_LS, eq. 28),
   `estimate_fit` (the joint model of eq. 30 with 95 % intervals), `estimate(path, method)`;
 - `lift_needed` (observability), `OnlineEstimator`, `estimate_fit_3d` (sphere variant);
-- `joint_angles`/`forward` (eqs. 29/30), `table1_metrics`/`table1_row`, `SafetyMonitor`.
+- `table1_metrics`/`table1_row`, `SafetyMonitor`. The arm model they fit (the frame S, the
+  path type, eqs. 29/30, the truth) is `dummyarm.arm`.
 """
 
 from dummyarm.estimate.api import METHODS, estimate
@@ -14,9 +15,7 @@ from dummyarm.estimate.metrics import TABLE1_COLUMNS, Table1Metrics, table1_metr
 from dummyarm.estimate.observability import lift_needed
 from dummyarm.estimate.online import OnlineEstimator
 from dummyarm.estimate.paper import estimate_ht, estimate_ls
-from dummyarm.estimate.path import GraspPath, GraspPath3D, read_csv, read_csv3d, write_csv
-from dummyarm.estimate.pose import forward, joint_angles
-from dummyarm.estimate.result import EstimateResult, Truth
+from dummyarm.estimate.result import EstimateResult
 from dummyarm.estimate.safety import SafetyLimits, SafetyMonitor, SafetyReport
 from dummyarm.estimate.sphere import estimate_fit_3d
 
@@ -24,25 +23,17 @@ __all__ = [
     "METHODS",
     "TABLE1_COLUMNS",
     "EstimateResult",
-    "GraspPath",
-    "GraspPath3D",
     "OnlineEstimator",
     "SafetyLimits",
     "SafetyMonitor",
     "SafetyReport",
     "Table1Metrics",
-    "Truth",
     "estimate",
     "estimate_fit",
     "estimate_fit_3d",
     "estimate_ht",
     "estimate_ls",
-    "forward",
-    "joint_angles",
     "lift_needed",
-    "read_csv",
-    "read_csv3d",
     "table1_metrics",
     "table1_row",
-    "write_csv",
 ]

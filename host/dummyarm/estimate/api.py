@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from dummyarm.arm.path import GraspPath
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.joint import estimate_fit
 from dummyarm.estimate.paper import estimate_ht, estimate_ls
-from dummyarm.estimate.path import GraspPath
 from dummyarm.estimate.result import EstimateResult
 from dummyarm.estimate.sphere import estimate_fit_3d
 

@@ -11,12 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dummyarm.errors import DummyarmError
-from dummyarm.estimate.api import METHODS, METHODS_2D, estimate
-from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
-from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
-from dummyarm.estimate.metrics import table1_metrics
-from dummyarm.estimate.path import (
+from dummyarm.arm.path import (
     CSV3D_COLUMNS,
     LENGTH_UNITS_MM,
     PSI_UNITS_RAD,
@@ -25,7 +20,13 @@ from dummyarm.estimate.path import (
     read_csv,
     read_csv3d,
 )
-from dummyarm.estimate.result import EstimateResult, Truth
+from dummyarm.arm.truth import Truth
+from dummyarm.errors import DummyarmError
+from dummyarm.estimate.api import METHODS, METHODS_2D, estimate
+from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
+from dummyarm.estimate.metrics import table1_metrics
+from dummyarm.estimate.result import EstimateResult
 from dummyarm.estimate.sphere import estimate_fit_3d
 
 
@@ -78,10 +79,10 @@ def load_input(
 ) -> tuple[GraspPath | GraspPath3D, Truth | None]:
     """The path from a session directory (with its truth, if any) or a CSV file."""
     if path.is_dir():
-        from dummyarm.capture.session import load_grasp_path, load_truth, warn_if_inconsistent
-        from dummyarm.capture.writer import TRUTH_NAME
+        from dummyarm.session.layout import TRUTH_NAME
+        from dummyarm.session.reader import load_grasp_path, load_truth, warn_if_inconsistent
 
-        warn_if_inconsistent(path)  # only sessions need capture
+        warn_if_inconsistent(path)  # only sessions need the session reader
         grasp = load_grasp_path(path)
         truth = load_truth(path)
         if truth is None and (path / TRUTH_NAME).is_file():

@@ -19,13 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, stats
 
+from dummyarm.arm.path import GraspPath
+from dummyarm.arm.pose import joint_angles
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.decimate import unwrapped_span
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip, fault_covariance
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, decide, shoulder_radius_mm
 from dummyarm.estimate.paper import Z95, check_grasp_arc
-from dummyarm.estimate.path import GraspPath, path_warnings, reduce_path
-from dummyarm.estimate.pose import joint_angles
+from dummyarm.estimate.path import path_warnings, reduce_path
 from dummyarm.estimate.result import EstimateResult
 
 L2_GRID_MM = np.arange(50.0, 501.0, 2.0)  # the forearm lengths the initial profile tries

@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dummyarm.arm.pose import wrap_rad
+from dummyarm.arm.truth import Truth
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.pose import wrap_rad
-from dummyarm.estimate.result import EstimateResult, Truth
+from dummyarm.estimate.result import EstimateResult
 
 TABLE1_COLUMNS = (
     "exp", "l_h1", "l_h2", "method", "l_h1_est", "l_h2_est", "mu_q1", "sigma_q1", "mu_q2", "sigma_q2",

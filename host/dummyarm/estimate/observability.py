@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dummyarm.arm.path import GraspPath
+from dummyarm.arm.pose import forward
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.joint import MAX_L1_HALFWIDTH_MM, jacobian
-from dummyarm.estimate.path import GraspPath
-from dummyarm.estimate.pose import forward
 from dummyarm.estimate.result import EstimateResult
 
 Z95 = 1.959964

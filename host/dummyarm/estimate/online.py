@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dummyarm.arm.path import GraspPath
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.circle import Circle
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, Z95, check_grasp_slip, slip_profile
@@ -49,7 +50,6 @@ from dummyarm.estimate.joint import (
 )
 from dummyarm.estimate.online_solve import STEP_WORK, Solution, solve
 from dummyarm.estimate.paper import L1_PLAUSIBLE_MM
-from dummyarm.estimate.path import GraspPath
 from dummyarm.estimate.result import EstimateResult
 
 SEED_PSI_SPAN_RAD = np.deg2rad(10.0)  # the first batch solve waits for this much turn

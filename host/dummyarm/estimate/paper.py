@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import median_filter
 
+from dummyarm.arm.path import GraspPath
+from dummyarm.arm.pose import elbow_from_grasp, joint_angles
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.circle import (
     RHO_MM,
@@ -22,8 +24,7 @@ from dummyarm.estimate.circle import (
 from dummyarm.estimate.decimate import unwrapped_span
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, Z95, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
-from dummyarm.estimate.path import GraspPath, check_units, path_warnings, reduce_path
-from dummyarm.estimate.pose import elbow_from_grasp, joint_angles
+from dummyarm.estimate.path import check_units, path_warnings, reduce_path
 from dummyarm.estimate.result import EstimateResult
 
 MIN_PSI_SPAN_RAD = np.deg2rad(5.0)  # below this the grasp path has no arc to fit a circle to
@@ -111,7 +112,7 @@ def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray, gap_after: np.ndarray | 
 
 def gap_starts(t_s: np.ndarray) -> np.ndarray:
     """Indices where a new gap-free piece starts (after a gap in the sample times)."""
-    from dummyarm.estimate.path import gap_mask
+    from dummyarm.arm.path import gap_mask
 
     return np.flatnonzero(gap_mask(t_s)) + 1
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dummyarm.estimate.path import GraspPath
-from dummyarm.estimate.result import Truth
+from dummyarm.arm.path import GraspPath
+from dummyarm.arm.truth import Truth
 
 
 def _take(path: GraspPath, truth: Truth, keep: np.ndarray) -> tuple[GraspPath, Truth]:

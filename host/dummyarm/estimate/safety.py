@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dummyarm.arm.pose import joint_angles
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.pose import joint_angles
 from dummyarm.estimate.result import EstimateResult
 
 Q1_OUT_OF_RANGE = 1

@@ -16,11 +16,11 @@ import time
 import numpy as np
 from scipy import stats
 
+from dummyarm.arm.path import GraspPath, GraspPath3D
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide
 from dummyarm.estimate.joint import MODEL_FLOOR_MM, SLIP_AUTOCORR, _ci, fit_joint_model
-from dummyarm.estimate.path import GraspPath, GraspPath3D
 from dummyarm.estimate.result import EstimateResult
 
 COPLANAR_MM = 0.5  # the elbow path's rms spread out of its best plane below which it is planar

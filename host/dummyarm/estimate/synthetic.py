@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dummyarm.estimate.path import GraspPath, GraspPath3D
-from dummyarm.estimate.pose import forward
-from dummyarm.estimate.result import Truth
+from dummyarm.arm.path import GraspPath, GraspPath3D
+from dummyarm.arm.pose import forward
+from dummyarm.arm.truth import Truth
 
 ADC_STEP_10BIT_RAD = 0.0047  # the dummy's joint resolution with a 10-bit ADC (paper, Sec. IV-A)
 

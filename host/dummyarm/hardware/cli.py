@@ -83,6 +83,8 @@ def run_build(args: argparse.Namespace) -> int:
 
 def link_summary(model: Model) -> str:
     """Each link's printed, bought and shot mass, its total against the paper's, and its centre."""
+    from dummyarm.hardware.massprops import link_mass_properties
+
     lines = []
     for link, target, label in (
         ("upper_arm", model.params.m1_kg, "upper arm (m1)"),
@@ -91,7 +93,7 @@ def link_summary(model: Model) -> str:
         printed = sum(pp.mass.mass_kg for pp in model.parts.values() if pp.link == link)
         shot = sum(kg for h, kg in model.shot_kg.items() if model.parts[h].link == link)
         bought = model.link_mass_kg(link) - printed - shot
-        x, y, z = model.centre_of_mass_mm(link)
+        x, y, z = link_mass_properties(model, link).centre_mm
         lines.append(
             f"{label}: printed {printed * 1000:.0f} g + bought {bought * 1000:.0f} g + shot "
             f"{shot * 1000:.0f} g = {model.link_mass_kg(link):.3f} kg (target {target} kg); "

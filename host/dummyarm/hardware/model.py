@@ -98,13 +98,6 @@ class Model:
             return hand.paddle(self.params, self.layout).chamber_volume_mm3()
         return self.holders[holder].chamber_volume_mm3(self.layout)
 
-    def centre_of_mass_mm(self, link: str) -> tuple[float, float, float]:
-        """Centre of mass of a link at the zero pose (assembly frame, mm): printed parts at their
-        modelled centres, shot spread through its chamber, bought parts where they are fitted."""
-        from dummyarm.hardware.massprops import link_mass_properties
-
-        return link_mass_properties(self, link).centre_mm
-
     def shot_centre_mm(self, holder: str) -> tuple[float, float, float]:
         if holder == "hand":
             x0, x1, y0, y1, z0, z1 = hand.paddle(self.params, self.layout).chamber()

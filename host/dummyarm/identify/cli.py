@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import math
 import signal
 import sys
@@ -13,12 +12,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from dummyarm.cli_numbers import parse_forearm_axis, parse_fri_address, parse_vector
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
-
-# The lock-step twin hands every FRI message through four threads; at Python's default 5 ms
-# switch interval each hand-over can wait that long for the GIL.
-TWIN_SWITCH_INTERVAL_S = 2e-4
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -71,7 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="leave the twin's dummy unrecorded: a session without ground truth (a bench without --serial)",
     )
-    p.set_defaults(func=cmd_identify)
+    # --twin runs on the twin's bench, which the twin package supplies (its command module sets
+    # run_twin): identify imports nothing of the twin.
+    p.set_defaults(func=cmd_identify, run_twin=None)
 
 
 @contextlib.contextmanager
@@ -110,14 +108,12 @@ def _status_printer() -> Any:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from dummyarm.capture.cli import _forearm_axis, _fri_address, _vector
     from dummyarm.capture.record import CaptureConfig, prepare_out_dir
     from dummyarm.identify.limits import StopRules
     from dummyarm.identify.loop import IdentifyConfig
     from dummyarm.params import load as load_params
     from dummyarm.robot.kinematics import TcpTransform
-    from dummyarm.twin.motion import check_speed_fraction
-    from dummyarm.twin.patient import ActivePatient
+    from dummyarm.robot.lbr_application import check_speed_fraction
 
     # every option is checked before a port or a directory is opened
     if not 0.0 < args.target_mm <= 50.0:
@@ -126,16 +122,19 @@ def cmd_identify(args: argparse.Namespace) -> int:
         raise DummyarmError(f"--max-force must be in (0, 150] N; got {args.max_force:g}")
     check_speed_fraction(args.speed_fraction)
     check_grasp_slip(args.grasp_slip_mm)
-    forearm_axis = _forearm_axis(args.forearm_axis)
-    tcp = TcpTransform(tuple(v / 1000.0 for v in _vector(args.tcp, "--tcp"))) if args.tcp else TcpTransform()
-    patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
+    forearm_axis = parse_forearm_axis(args.forearm_axis)
+    tcp = (
+        TcpTransform(tuple(v / 1000.0 for v in parse_vector(args.tcp, "--tcp")))
+        if args.tcp
+        else TcpTransform()
+    )
     if args.twin and (args.serial or args.tcp):
         raise DummyarmError("--twin brings its own dummy and gripper: leave out --serial and --tcp")
-    if not args.twin and patient is not None:
+    if not args.twin and args.active_patient:
         raise DummyarmError("--active-patient is a property of the twin's arm; use it with --twin")
     if not args.twin and args.no_dummy:
         raise DummyarmError("--no-dummy is for --twin; on a bench, leave out --serial")
-    address = None if args.twin else _fri_address(args.fri)
+    address = None if args.twin else parse_fri_address(args.fri)
     params = load_params(args.params)
     prepare_out_dir(args.out, force=args.force, create=False)  # refused before any port opens
     rules = StopRules.for_arm(params, target_mm=args.target_mm, max_force_n=args.max_force)
@@ -152,34 +151,17 @@ def cmd_identify(args: argparse.Namespace) -> int:
     )
     stop = threading.Event()
     with _stop_on_signals(stop):
-        outcome = _run_twin(args, icfg, patient, stop) if args.twin else _run_bench(args, address, icfg, stop)
+        outcome = _run_twin(args, icfg, stop) if args.twin else _run_bench(args, address, icfg, stop)
     print(file=sys.stderr)
     print(outcome.summary())
     print(f"{outcome.out_dir}: session.mcap, identify.json")
     return 0 if outcome.doc["lowered"] and outcome.capture.ended_cleanly else 1
 
 
-def _run_twin(args: argparse.Namespace, icfg: Any, patient: Any, stop: threading.Event) -> Any:
-    from dummyarm.identify.twin import TwinConfig, run_twin
-    from dummyarm.twin.bench import BenchOptions
-
-    cfg = TwinConfig(
-        l1_mm=args.l1,
-        l2_mm=args.l2,
-        bench=BenchOptions(fri_send_period_ms=args.fri_period_ms, seed=args.seed),
-        speed_fraction=max(args.speed_fraction, 0.025),
-        patient=patient,
-        record_dummy=not args.no_dummy,
-    )
-    cfg.bench.validate()
-    previous = sys.getswitchinterval()
-    sys.setswitchinterval(TWIN_SWITCH_INTERVAL_S)
-    try:
-        outcome, truth = run_twin(cfg, args.out, icfg, stop, force=args.force)
-    finally:
-        sys.setswitchinterval(previous)
-    (args.out / "truth.json").write_text(json.dumps(truth), encoding="utf-8")
-    return outcome
+def _run_twin(args: argparse.Namespace, icfg: Any, stop: threading.Event) -> Any:
+    if args.run_twin is None:
+        raise DummyarmError("--twin needs the twin package, which this installation does not register")
+    return args.run_twin(args, icfg, stop)
 
 
 def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, stop: threading.Event) -> Any:

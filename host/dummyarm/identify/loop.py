@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
 from dummyarm.capture.record import CaptureConfig, CaptureResult, record
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
@@ -34,8 +35,7 @@ from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.fri.messages import Quality, SessionState, quality_name, state_name
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
-from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
-from dummyarm.timeline.streams import RawRecord
+from dummyarm.stream import RawRecord
 
 REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends
 REPLAN_TOLERANCE_RAD = 1e-3  # the robot's held position moved: plan the line again

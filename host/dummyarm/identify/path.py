@@ -1,11 +1,11 @@
 """The identification line of eq. 3 as robot joint positions, and the speed it may be run at.
 
 From the grasp pose x_G the line goes to x_R = x_G + l_h0 (cos q_hf + 1, sin q_hf + 1) in the
-sagittal plane S while the forearm axis turns by +pi/2 (eq. 3). S is `dummyarm.timeline.sagittal`'s: x̂
+sagittal plane S while the forearm axis turns by +pi/2 (eq. 3). S is `dummyarm.arm.frame`'s: x̂
 along the forearm from the elbow towards the hand, ẑ up. The paper's x in eq. 3 grows towards
 the elbow (lifting the forearm about its resting elbow brings the grasp back over the elbow), so
 in S the line runs along -x̂ and +ẑ; the turn is about x̂ × ẑ, which tilts the forearm axis from
-x̂ towards ẑ. `dummyarm.twin.motion` plans the same line for the twin's own motion.
+x̂ towards ẑ. The twin plans the same line for its own scripted lift.
 
 The line is sampled on a grid of path parameter s in [0, 1], each pose solved by `ik`. The
 speed limit (2.5 % of each joint's maximum speed, the paper's) bounds ds/dt along the whole line:
@@ -17,13 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS, SagittalFrame, frame_at_grasp
 from dummyarm.identify import ik
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import TcpTransform
-from dummyarm.robot.lbr_application import SPEED_FRACTION
-from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, SagittalFrame, frame_at_grasp
-from dummyarm.twin.lbr import MAX_SPEED_RAD_S
-from dummyarm.twin.motion import L_H0_M, Q_HF_RAD, x_r_offset_m
+from dummyarm.robot.lbr_application import L_H0_M, MAX_SPEED_RAD_S, Q_HF_RAD, SPEED_FRACTION, x_r_offset_m
 from scipy.spatial.transform import Rotation
 
 GRID_POINTS = 401  # 1.8 mm and 0.23 deg of line between grid poses; joints are interpolated between

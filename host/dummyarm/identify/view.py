@@ -14,9 +14,9 @@ import os
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from dummyarm.arm.frame import SagittalFrame
 from dummyarm.capture.view import open_recording
 from dummyarm.identify.online import Snapshot
-from dummyarm.timeline.sagittal import SagittalFrame
 
 TIMELINE = "lift"
 FLUSH_SAMPLES = 50

@@ -64,7 +64,7 @@ def _identify_experiments(text: str) -> tuple[int, ...]:
 def _run(args: argparse.Namespace) -> int:
     from dummyarm.reproduce import figures, ls_row, table
     from dummyarm.reproduce.experiments import EXPERIMENTS, run_all
-    from dummyarm.twin.motion import check_speed_fraction
+    from dummyarm.robot.lbr_application import check_speed_fraction
 
     if args.workers < 1:
         raise DummyarmError(f"--workers must be 1 or more; got {args.workers}")

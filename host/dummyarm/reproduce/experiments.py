@@ -45,9 +45,9 @@ def run_experiment(
     exp: int, l1_mm: float, l2_mm: float, out_dir: str, speed_fraction: float, seed: int
 ) -> ExperimentResult:
     """One experiment: the twin run over FRI + emulated dummy, then HT, LS and the joint fit."""
-    from dummyarm.capture.session import load_grasp_path, load_truth
     from dummyarm.estimate.api import estimate
     from dummyarm.estimate.metrics import table1_row
+    from dummyarm.session.reader import load_grasp_path, load_truth
     from dummyarm.twin.run import RunConfig, run
 
     t0 = time.perf_counter()
@@ -90,8 +90,8 @@ def run_experiment(
 
 def _off_plane_mm(session: Path) -> dict[str, list[float]]:
     """The grasp's distance from S over time (mm), for Fig. 4's 'deviates a little from S'."""
-    from dummyarm.capture.session import load
-    from dummyarm.timeline.sagittal import points_in_plane
+    from dummyarm.arm.frame import points_in_plane
+    from dummyarm.session.reader import load
 
     s = load(session)
     return {

@@ -26,7 +26,7 @@ def run(
     """Run identify on the twin for `experiments` (numbers 1..6); the rows, also in identify.json."""
     from dummyarm.capture.record import CaptureConfig
     from dummyarm.identify.loop import IdentifyConfig
-    from dummyarm.identify.twin import TwinConfig, run_twin
+    from dummyarm.twin.identify import TwinConfig, run_twin
 
     lengths = {exp: (l1, l2) for exp, l1, l2 in EXPERIMENTS}
     paper = {int(r["exp"]): r for r in paper_rows() if r["method"] == "HT"}

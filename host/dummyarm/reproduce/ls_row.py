@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from dummyarm.arm.pose import elbow_from_grasp
 from dummyarm.estimate.circle import ls_circle
-from dummyarm.estimate.pose import elbow_from_grasp
 
 LIFT_ONSET_DEG = 1.0  # the elbow "starts to lift" once q_h1 is this far above its start
 SENSITIVITY_STEP_MM = 5.0

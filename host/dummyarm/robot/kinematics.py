@@ -9,9 +9,9 @@ as the wrist point of the paper's Section III-A; the paper's robot path is this 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -145,9 +145,27 @@ def jacobian(joints_rad: np.ndarray, tcp: TcpTransform | None = None) -> np.ndar
 
 
 def pose_to_position_quaternion(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Split a 4x4 pose into a position (3,) and a unit quaternion (4,) scalar first, w >= 0."""
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(pose[:3, :3]).ravel())  # C, ~50x scipy's speed
+    """Split a 4x4 pose into a position (3,) and a unit quaternion (4,) scalar first, w >= 0.
+
+    Shepperd's method on Python floats: one pose per FRI message, where scipy's Rotation costs
+    about 300 us a call and MuJoCo's would tie the robot to the simulator.
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = pose[:3, :3].tolist()
+    trace = r00 + r11 + r22
+    if trace > 0.0:
+        s = 0.5 / math.sqrt(trace + 1.0)
+        w, x, y, z = 0.25 / s, (r21 - r12) * s, (r02 - r20) * s, (r10 - r01) * s
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        w, x, y, z = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        w, x, y, z = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
+    quat = np.array([w, x, y, z])
+    quat /= np.linalg.norm(quat)
     if quat[0] < 0:
         quat = -quat
     return pose[:3, 3].copy(), quat

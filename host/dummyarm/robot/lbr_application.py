@@ -2,7 +2,8 @@
 
 The Sunrise application in `robot/sunrise/` holds the same values as Java constants
 (`tests/robot/test_sunrise_app.py` reads both and checks they agree); the twin's controller and
-motion take their defaults from here, and `dummyarm identify` plans with them.
+motion take their defaults from here, and `dummyarm identify` plans with them: the impedance
+(stiffness, damping, force limits), the FRI send period, the joint speed limits and eq. 3's line.
 
 Frames: the Cartesian values are in the grasp (tool) frame, whose x runs along the forearm and
 whose y is normal to the sagittal plane S; the twin's world-frame values are the same numbers,
@@ -12,6 +13,9 @@ Rotations are listed as (about x, about y, about z); KUKA's CartDOF A, B, C are 
 
 from __future__ import annotations
 
+import math
+
+from dummyarm.errors import DummyarmError
 from dummyarm.robot.fri.messages import DEFAULT_PORT
 
 FRI_PORT = DEFAULT_PORT  # the client's port, and the controller's own (KUKA's setPortOnRemote)
@@ -26,3 +30,29 @@ MAX_TORQUE_NM = (20.0, 2.0, 20.0)
 NULL_SPACE_STIFFNESS_NM_RAD = 10.0
 SPEED_FRACTION = 0.025  # 2.5 % of each joint's maximum speed (Section IV-B)
 GRASP_FORCE_LIMIT_N = 40.0  # external force at the grasp that ends the motion
+
+# The LBR iiwa 7 R800's rated joint speeds, A1..A7 (KUKA's data sheet, docs/sources.md); the
+# application commands at most SPEED_FRACTION of each.
+MAX_JOINT_SPEED_DEG_S = (98.0, 98.0, 100.0, 130.0, 140.0, 180.0, 180.0)
+MAX_SPEED_RAD_S: tuple[float, ...] = tuple(math.radians(v) for v in MAX_JOINT_SPEED_DEG_S)
+
+# Eq. 3: from the grasp x_G the line goes to x_R = x_G + l_h0 (cos q_hf + 1, sin q_hf + 1) in S
+# while the forearm turns by pi/2.
+L_H0_M = 0.300
+Q_HF_RAD = math.pi / 4
+
+
+def check_speed_fraction(speed_fraction: float) -> float:
+    """The joint speed limit as a fraction of the maximum: in (0, 1], else a clear error."""
+    if not 0.0 < speed_fraction <= 1.0:  # also refuses NaN
+        raise DummyarmError(f"--speed-fraction must be in (0, 1]; got {speed_fraction:g}")
+    return speed_fraction
+
+
+def x_r_offset_m(l_h0_m: float = L_H0_M, q_hf_rad: float = Q_HF_RAD) -> tuple[float, float, float]:
+    """Eq. 3 relative to x_G: (dx, dz, dpsi) in S."""
+    return (
+        l_h0_m * (math.cos(q_hf_rad) + 1.0),
+        l_h0_m * (math.sin(q_hf_rad) + 1.0),
+        math.pi / 2,
+    )

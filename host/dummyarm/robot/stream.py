@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from dummyarm.timeline.streams import Stream, open_source
+from dummyarm.stream import Stream, open_source
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,7 +3,7 @@
 `EmulatedBench` opens the dummy (pty) and the robot (FRI over UDP or CAN) devices and the host's
 own links to them (`dummyarm.dummy.links.serial.SerialDummyLink`, `dummyarm.robot` streams), so a
 capture reads them exactly as it reads a bench. Lock-step mode installs the simulation clock as
-the host clock (`dummyarm.timeline.clock.install`) and, after each unit a device puts on the wire, waits
+the host clock (`dummyarm.clock.install`) and, after each unit a device puts on the wire, waits
 until the host link has received it: receive times are simulation times, nothing is dropped,
 and the run goes as fast as the machine allows. Paced mode (`twin serve`) sleeps to wall-clock.
 """
@@ -19,9 +19,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from dummyarm import clock
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
-from dummyarm.timeline import clock
 from dummyarm.twin import wiring
 from dummyarm.twin.restamp import SimClockStamped
 from dummyarm.twin.sensors import EncoderModel, PotentiometerModel

@@ -1,4 +1,7 @@
-"""`dummyarm twin run` and `dummyarm twin serve`: the twin's bench from the command line."""
+"""`dummyarm twin run` and `dummyarm twin serve`: the twin's bench from the command line.
+
+The twin also gives `dummyarm identify` its --twin runner (registered after identify's command).
+"""
 
 from __future__ import annotations
 
@@ -12,13 +15,15 @@ from pathlib import Path
 from dummyarm.cli_numbers import number
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
+from dummyarm.robot.lbr_application import SPEED_FRACTION, check_speed_fraction
 from dummyarm.twin.bench import CAN_INTERFACES, DUMMY_LINKS, ROBOT_LINKS, BenchOptions
-from dummyarm.twin.motion import SPEED_FRACTION, check_speed_fraction
 
 MOTIONS = ("line", "hold")  # dummyarm.twin.serve's, named here so `--help` does not load MuJoCo
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    if "identify" in subparsers.choices:
+        subparsers.choices["identify"].set_defaults(run_twin=_identify_on_twin)
     twin = subparsers.add_parser("twin", help="the MuJoCo twin of the bench (no hardware needed)")
     sub = twin.add_subparsers(dest="twin_command", required=True, metavar="SUBCOMMAND")
 
@@ -196,3 +201,9 @@ def _serve(args: argparse.Namespace) -> int:
     if seen:
         print("FRI session states: " + ", ".join(f"{k} ({v} cycles)" for k, v in seen.items()))
     return 0
+
+
+def _identify_on_twin(args: argparse.Namespace, icfg: object, stop: threading.Event) -> object:
+    from dummyarm.twin.identify import run_from_cli
+
+    return run_from_cli(args, icfg, stop)

@@ -45,7 +45,7 @@ class HoldApplication:
         self.bench, self.twin = bench, bench.twin
         self.hold_q = self.twin.robot_q  # the interpolator's position: the grasp, held
         self.setpoint_q = self.hold_q.copy()
-        self.rate_limit_rad_s = speed_fraction * np.asarray(lbr.MAX_SPEED_RAD_S)
+        self.rate_limit_rad_s = speed_fraction * np.asarray(lbr_application.MAX_SPEED_RAD_S)
         self.force_limit_n = force_limit_n
         self.patient = patient
         self.lift_start_s: float | None = None

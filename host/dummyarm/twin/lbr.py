@@ -1,7 +1,8 @@
 """The KUKA LBR iiwa 7 R800 as MJCF, from the public lbr_description URDF (tabulated in docs/sources.md).
 
 All joints revolute; the zero configuration is the arm pointing straight up. Torque limits are the
-manufacturer's (176/176/110/110/110/40/40 Nm); speed limits feed the 2.5 % safety limit. Every
+manufacturer's (176/176/110/110/110/40/40 Nm); the speed limits are the robot application's
+(`dummyarm.robot.lbr_application`). Every
 moving body carries MuJoCo's gravcomp, routed through the motors (actuatorgravcomp): that is the
 controller's g(q) of eq. 12, computed by the physics and limited by the motors' torque range.
 
@@ -24,7 +25,6 @@ class LbrJoint:
     origin_m: tuple[float, float, float]  # joint origin in the parent link's frame
     axis: tuple[float, float, float]
     limit_deg: float  # symmetric +- range
-    max_speed_deg_s: float
     max_torque_nm: float
 
 
@@ -36,13 +36,13 @@ class LbrLink:
 
 
 JOINTS: tuple[LbrJoint, ...] = (
-    LbrJoint("A1", (0.0, 0.0, 0.1475), (0, 0, 1), 170, 98, 176),
-    LbrJoint("A2", (0.0, -0.0105, 0.1925), (0, 1, 0), 120, 98, 176),
-    LbrJoint("A3", (0.0, 0.0105, 0.2075), (0, 0, 1), 170, 100, 110),
-    LbrJoint("A4", (0.0, 0.0105, 0.1925), (0, -1, 0), 120, 130, 110),
-    LbrJoint("A5", (0.0, -0.0105, 0.2075), (0, 0, 1), 170, 140, 110),
-    LbrJoint("A6", (0.0, -0.0707, 0.1925), (0, 1, 0), 120, 180, 40),
-    LbrJoint("A7", (0.0, 0.0707, 0.091), (0, 0, 1), 175, 180, 40),
+    LbrJoint("A1", (0.0, 0.0, 0.1475), (0, 0, 1), 170, 176),
+    LbrJoint("A2", (0.0, -0.0105, 0.1925), (0, 1, 0), 120, 176),
+    LbrJoint("A3", (0.0, 0.0105, 0.2075), (0, 0, 1), 170, 110),
+    LbrJoint("A4", (0.0, 0.0105, 0.1925), (0, -1, 0), 120, 110),
+    LbrJoint("A5", (0.0, -0.0105, 0.2075), (0, 0, 1), 170, 110),
+    LbrJoint("A6", (0.0, -0.0707, 0.1925), (0, 1, 0), 120, 40),
+    LbrJoint("A7", (0.0, 0.0707, 0.091), (0, 0, 1), 175, 40),
 )
 FLANGE_FROM_A7_M = (0.0, 0.0, 0.035)
 
@@ -57,12 +57,11 @@ LINKS: tuple[LbrLink, ...] = (
     LbrLink(0.259474, (0.000003, -0.000002, 0.013782), (0.000171, 0.000171, 0.000299, 0.0, 0.0, 0.0)),
 )
 
-MAX_SPEED_RAD_S: tuple[float, ...] = tuple(math.radians(j.max_speed_deg_s) for j in JOINTS)
 LIMIT_RAD: tuple[float, ...] = tuple(math.radians(j.limit_deg) for j in JOINTS)
 
 # A parallel gripper on the flange (mass of a typical 2-finger pHRI gripper); its grasp frame (the
 # TCP that dummyarm.robot.kinematics streams by default) sits on the tool axis with the flange's
-# orientation, so its +x runs along the forearm from the elbow towards the hand (dummyarm.timeline.sagittal).
+# orientation, so its +x runs along the forearm from the elbow towards the hand (dummyarm.arm.frame).
 GRIPPER_MASS_KG = 0.9
 GRIPPER_COM_M = (0.0, 0.0, 0.05)
 TOOL_LENGTH_M = 0.15  # flange to the grasp centre along the tool axis

@@ -17,7 +17,7 @@ no-slip grasp the paper assumes, made stiff (time constant 2 ms, impedance 0.99-
 even a 0.3 deg rotational give under the forearm's weight biases the estimators. The ring site
 is turned 180 deg about the forearm axis so that the grasp frame welded to it has +x along the
 forearm towards the hand and +z down into the forearm (the tool pointing down), the frame
-dummyarm.timeline.sagittal reads the sagittal plane from.
+dummyarm.arm.frame reads the sagittal plane from.
 """
 
 from __future__ import annotations

@@ -17,31 +17,10 @@ from functools import cached_property
 import mujoco
 import numpy as np
 
-from dummyarm.errors import DummyarmError
-from dummyarm.robot import lbr_application
-from dummyarm.twin import lbr
+from dummyarm.robot.lbr_application import L_H0_M, MAX_SPEED_RAD_S, Q_HF_RAD, SPEED_FRACTION, x_r_offset_m
 from dummyarm.twin.controller import Setpoint
 
-L_H0_M = 0.300  # eq. 3
-Q_HF_RAD = math.pi / 4  # eq. 3
-SPEED_FRACTION = lbr_application.SPEED_FRACTION  # 2.5 % of the maximum speed
 MIN_JERK_PEAK = 1.875  # peak of ds/dt for the minimum-jerk profile over unit time
-
-
-def check_speed_fraction(speed_fraction: float) -> float:
-    """The joint speed limit as a fraction of the maximum: in (0, 1], else a clear error."""
-    if not 0.0 < speed_fraction <= 1.0:  # also refuses NaN
-        raise DummyarmError(f"--speed-fraction must be in (0, 1]; got {speed_fraction:g}")
-    return speed_fraction
-
-
-def x_r_offset_m(l_h0_m: float = L_H0_M, q_hf_rad: float = Q_HF_RAD) -> tuple[float, float, float]:
-    """Eq. 3 relative to x_G: (dx, dz, dpsi) in S."""
-    return (
-        l_h0_m * (math.cos(q_hf_rad) + 1.0),
-        l_h0_m * (math.sin(q_hf_rad) + 1.0),
-        math.pi / 2,
-    )
 
 
 def rot_y(angle_rad: float) -> np.ndarray:
@@ -135,7 +114,7 @@ def plan(
     delta = np.array([dx, 0.0, dz])
     twist = np.concatenate([delta, [0.0, dpsi, 0.0]])
     qd_per_unit_s = np.linalg.pinv(jacobian) @ twist
-    limits = speed_fraction * np.asarray(lbr.MAX_SPEED_RAD_S)
+    limits = speed_fraction * np.asarray(MAX_SPEED_RAD_S)
     duration = MIN_JERK_PEAK * float(np.max(np.abs(qd_per_unit_s) / limits))
     return IdentificationPath(
         np.asarray(start_m, float), np.asarray(start_rotation, float), delta, dpsi, duration

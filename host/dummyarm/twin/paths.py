@@ -20,9 +20,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dummyarm import params as hw
-from dummyarm.estimate.path import GraspPath
-from dummyarm.estimate.result import Truth
-from dummyarm.timeline import sagittal
+from dummyarm.arm import frame as sagittal
+from dummyarm.arm.path import GraspPath
+from dummyarm.arm.truth import Truth
 
 CACHE_DIR = Path(__file__).resolve().parents[3] / "build" / "twin_paths"
 _SOURCES = ("mjcf.py", "controller.py", "sim.py", "motion.py", "lbr.py")
@@ -68,7 +68,7 @@ def _simulate(spec: TwinPathSpec) -> dict[str, np.ndarray]:
             if spec.joint_damping_nms is not None:
                 twin.model.dof_damping[dof] = spec.joint_damping_nms
         twin.reset()  # settle and grasp again with the new joints
-    traj = twin.identify()
+    traj = twin.scripted_lift()
     quat = Rotation.from_matrix(traj.grasp_rotation).as_quat(scalar_first=True)
     frame = sagittal.frame_at_grasp(traj.grasp_m[0], quat[0])
     x, z, psi = sagittal.grasp_path(frame, traj.grasp_m, quat)

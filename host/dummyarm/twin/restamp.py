@@ -6,16 +6,16 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
+from dummyarm import clock
 from dummyarm.robot.stream import RobotSample, RobotStream
-from dummyarm.timeline import clock
-from dummyarm.timeline.streams import RawRecord
+from dummyarm.stream import RawRecord
 
 
 class SimClockStamped(RobotStream):
     """A robot stream whose records carry simulation-clock receive times (lock-step benches only).
 
     The robot streams stamp receive times with the monotonic clock rather than through
-    `dummyarm.timeline.clock`; on a simulated bench that puts robot and dummy on different timelines. Raw
+    `dummyarm.clock`; on a simulated bench that puts robot and dummy on different timelines. Raw
     units are re-stamped with the installed clock as they are tapped, decoded samples with
     `stamp(sample)`. Everything else (stats, info, close) is the wrapped stream's.
     """

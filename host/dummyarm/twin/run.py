@@ -4,7 +4,7 @@ The twin runs the identification in a worker thread, its devices stepped in lock
 real wire paths; the calling thread records them with `dummyarm.capture.record`, the code a lab
 uses, so the output is a normal session directory. truth.json is added from the twin: the built
 lengths, the shoulder in the session's own sagittal frame (read back from the session, computed
-with `dummyarm.timeline.sagittal`) and the true joint trajectories on the session's host clock.
+with `dummyarm.arm.frame`) and the true joint trajectories on the session's host clock.
 """
 
 from __future__ import annotations
@@ -18,15 +18,16 @@ from pathlib import Path
 from typing import Any
 
 from dummyarm import params as hw
-from dummyarm.capture import session as session_io
-from dummyarm.capture.record import TRUTH_NAME, CaptureConfig, CaptureResult, prepare_out_dir, record
+from dummyarm.arm.frame import points_in_plane
+from dummyarm.capture.record import CaptureConfig, CaptureResult, prepare_out_dir, record
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.kinematics import TcpTransform
-from dummyarm.timeline.sagittal import points_in_plane
+from dummyarm.robot.lbr_application import SPEED_FRACTION
+from dummyarm.session import reader as session_io
+from dummyarm.session.layout import TRUTH_NAME
 from dummyarm.twin import lbr
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
 from dummyarm.twin.controller import ImpedanceConfig
-from dummyarm.twin.motion import SPEED_FRACTION
 from dummyarm.twin.sensors import PotentiometerModel
 from dummyarm.twin.sim import Trajectories, Twin
 
@@ -82,7 +83,7 @@ def run(
         def worker() -> None:
             try:
                 _wait_for_capture(bench)
-                result["trajectories"] = twin.identify(each_step, clock_ns=bench.now_ns)
+                result["trajectories"] = twin.scripted_lift(each_step, clock_ns=bench.now_ns)
             except BaseException as e:  # reported in the calling thread
                 result["error"] = e
             finally:

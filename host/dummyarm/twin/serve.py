@@ -116,7 +116,7 @@ def serve(
                 app.append(HoldApplication(bench, twin.speed_fraction, grasp_force_limit_n, patient))
                 reason = _hold(app[0], each, hold_s)
             else:
-                twin.identify(each)
+                twin.scripted_lift(each)
                 reason = "the motion ended"
         except _Stopped:
             pass

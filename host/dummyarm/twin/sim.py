@@ -2,7 +2,7 @@
 
 `Twin` owns the MuJoCo scene and the robot's controller. `reset()` lays the dummy on the table,
 places the gripper on the ring (inverse kinematics) and closes the grasp weld; `start_motion()`
-begins the eq. 3 path; `step()` advances one controller cycle. `identify()` runs the whole
+begins the eq. 3 path; `step()` advances one controller cycle. `scripted_lift()` runs the whole
 experiment (settle, lift, hold) and returns the true trajectories at the streams' 100 Hz.
 """
 
@@ -16,9 +16,10 @@ import numpy as np
 
 from dummyarm.errors import DummyarmError
 from dummyarm.params import HardwareParams
+from dummyarm.robot.lbr_application import SPEED_FRACTION, check_speed_fraction
 from dummyarm.twin import lbr, mjcf
 from dummyarm.twin.controller import SEGMENT_CYCLES, CartesianImpedance, ImpedanceConfig, Setpoint
-from dummyarm.twin.motion import SPEED_FRACTION, IdentificationPath, check_speed_fraction, plan
+from dummyarm.twin.motion import IdentificationPath, plan
 
 N_ROBOT = len(lbr.JOINTS)
 REST_SETTLE_S = 1.0  # the released dummy comes to rest on the table before the grasp
@@ -272,10 +273,10 @@ class Twin:
         jac = np.vstack([jp, jr])[:, :N_ROBOT]
         return SETTLE_S + plan(pos, rot, jac, speed_fraction=self.speed_fraction).duration_s
 
-    def identify(
+    def scripted_lift(
         self, each_step: Callable[[Twin], None] | None = None, clock_ns: Callable[[], int] | None = None
     ) -> Trajectories:
-        """Settle, run the identification line, hold; the true trajectories at 100 Hz.
+        """The scripted lift: settle, run the eq. 3 line open-loop, hold; the true trajectories at 100 Hz.
 
         `each_step` runs after every physics step (the bench's devices); `clock_ns` stamps the
         samples on the host's clock (default: simulation time in ns).

@@ -101,7 +101,6 @@ def test_ping_round_trip(emu, link):
     r = link.ping()
     assert r.t_host_send_ns < r.t_host_recv_ns
     assert 0 <= r.t_device_us - last.t_device_us < 1_000_000
-    assert link.sync.quality().round_trips == 1
 
 
 def test_calibration_table_device_id_and_stats(emu, link):

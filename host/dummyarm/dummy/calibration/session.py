@@ -14,11 +14,11 @@ from typing import TextIO
 
 import numpy as np
 
+from dummyarm import clock
 from dummyarm import params as hw
 from dummyarm.dummy.calibration.model import Calibration, JointCalibration, fit_joint
 from dummyarm.dummy.link import DummyLink
 from dummyarm.errors import DummyarmError
-from dummyarm.timeline import clock
 
 # A still dummy reads within about one count; more than this while holding means it moved.
 NOISY_COUNTS = 3.0

@@ -11,12 +11,12 @@ from collections import deque
 from collections.abc import Iterator
 from pathlib import Path
 
+from dummyarm import clock
 from dummyarm.dummy.link import DummyLink, DummySample
 from dummyarm.dummy.links.samples import SampleAssembler
 from dummyarm.dummy.protocol import Accepted, Deframer, Info, Sample
 from dummyarm.errors import DummyarmError
-from dummyarm.timeline import clock
-from dummyarm.timeline.streams import RawRecord
+from dummyarm.stream import RawRecord
 
 CHUNK_BYTES = 1 << 16
 

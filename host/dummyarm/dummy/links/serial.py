@@ -21,6 +21,7 @@ from typing import TypeVar
 
 import serial
 
+from dummyarm import clock
 from dummyarm.dummy.link import DummyLink, DummySample, PingResult
 from dummyarm.dummy.links.commands import DummyCommands
 from dummyarm.dummy.links.port import BAUD, open_port
@@ -45,9 +46,7 @@ from dummyarm.dummy.protocol import (
     type_name,
 )
 from dummyarm.errors import DummyarmError
-from dummyarm.timeline import clock
-from dummyarm.timeline.streams import RawRecord
-from dummyarm.timeline.sync import ClockSync
+from dummyarm.stream import RawRecord
 
 F = TypeVar("F", bound=Frame)
 
@@ -63,8 +62,7 @@ class SerialDummyLink(DummyCommands, DummyLink):
     After a reconnect, seq is the truth about loss only if the device kept running: its boot
     INFO is sent while the port is closed and lost. So the link PINGs it and holds the samples
     back until the PONG shows whether its clock ran on (`SampleAssembler.continues_run`).
-    `state` is "connected" or "disconnected" (then "closed"). `sync` maps device time to host
-    time, fed by every sample and every ping.
+    `state` is "connected" or "disconnected" (then "closed").
     """
 
     supports_ping = True
@@ -87,7 +85,6 @@ class SerialDummyLink(DummyCommands, DummyLink):
         self.reconnect_interval_s = reconnect_interval_s
         self.info: Info | None = None
         self._renaming = False  # SET_DEVICE_ID in flight: a new id is expected
-        self.sync: ClockSync = ClockSync()
         self._deframer = Deframer(mid_stream=True)
         self._assembler = SampleAssembler(self.stats)
         self._samples: queue.SimpleQueue[DummySample] = queue.SimpleQueue()
@@ -174,7 +171,6 @@ class SerialDummyLink(DummyCommands, DummyLink):
 
     def _deliver(self, seq: int, frame: Sample, t_host_ns: int) -> None:
         sample = self._assembler.sample(seq, frame, t_host_ns)
-        self.sync.observe(sample.t_device_us * 1e-6, t_host_ns * 1e-9)
         self._samples.put(sample)
 
     def _reply(self, seq: int, frame: Frame, t_host_ns: int) -> None:
@@ -319,13 +315,12 @@ class SerialDummyLink(DummyCommands, DummyLink):
             self._assembler.pause()
 
     def ping(self, token: int | None = None) -> PingResult:
-        """One round trip; the result also feeds `sync`."""
+        """One round trip: the host times it was sent and answered, and the device time between."""
         tok = (clock.now_ns() // 1000) & 0xFFFFFFFF if token is None else token
         pong, t_send, t_recv = self.request(Ping(tok), Pong)
         if pong.host_token != tok:
             raise DummyarmError(f"PONG carried token {pong.host_token}, sent {tok}")
         result = PingResult(t_send, self._assembler.unwrap_near(pong.t_us), t_recv)
-        self.sync.observe_round_trip(t_send * 1e-9, result.t_device_us * 1e-6, t_recv * 1e-9)
         return result
 
     def close(self) -> None:

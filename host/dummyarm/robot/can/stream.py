@@ -22,7 +22,7 @@ import can
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.can.frames import CanPoseDecoder, pack_can_frame
 from dummyarm.robot.stream import RobotSample, RobotStream
-from dummyarm.timeline.streams import RawRecord
+from dummyarm.stream import RawRecord
 
 log = logging.getLogger(__name__)
 

@@ -56,7 +56,7 @@ from dummyarm.robot.fri.responder import (
 )
 from dummyarm.robot.kinematics import N_JOINTS, TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
-from dummyarm.timeline.streams import RawRecord
+from dummyarm.stream import RawRecord
 
 log = logging.getLogger(__name__)
 

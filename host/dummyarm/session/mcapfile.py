@@ -26,8 +26,8 @@ from mcap.writer import CompressionType
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as Ros2Writer
 
-from dummyarm.capture import msgs
 from dummyarm.errors import DummyarmError
+from dummyarm.session import msgs
 
 # A chunk is closed by the periodic flush long before it reaches this size at bench rates.
 _CHUNK_BYTES = 4 * 1024 * 1024

@@ -28,10 +28,10 @@ from __future__ import annotations
 
 from typing import Generic, TypeVar
 
-from dummyarm.timeline.sync.timeline.bounds import BoundTally
-from dummyarm.timeline.sync.timeline.envelope import Envelope
-from dummyarm.timeline.sync.timeline.opening import OpeningHold
-from dummyarm.timeline.sync.timeline.samples import (
+from dummyarm.timeline.bounds import BoundTally
+from dummyarm.timeline.envelope import Envelope
+from dummyarm.timeline.opening import OpeningHold
+from dummyarm.timeline.samples import (
     BACKLOG,
     LATE,
     OK,

@@ -1,9 +1,10 @@
 """Reading a session directory back: the decoded streams as arrays, the grasp path, the truth.
 
 Times: every `t_ns` array is the sample instant on the host clock (the device clock mapped by
-`dummyarm.timeline.sync` during capture, as written in each message's header stamp); `t_host_ns` is when
-the host received it. The grasp path's time base is the dummy's sample times within the robot's
-span (the robot pose interpolated there, `capture.align`), so the path and the dummy's own joint
+its `dummyarm.timeline.DeviceTimeline` during capture, as written in each message's header
+stamp); `t_host_ns` is when the host received it. The grasp path's time base is the dummy's
+sample times within the robot's
+span (the robot pose interpolated there, `session.align`), so the path and the dummy's own joint
 angles (the ground truth) share one index; a session without the dummy uses the robot's times.
 Its t_s counts from the grasp time that set S.
 """
@@ -18,17 +19,17 @@ from typing import Any
 
 import numpy as np
 
-from dummyarm.capture import applied_calibration as capture_calibration
-from dummyarm.capture import meta as metafile
-from dummyarm.capture import msgs
-from dummyarm.capture.align import poses_at, values_at
-from dummyarm.capture.mcapfile import McapContents, read
-from dummyarm.capture.record import MCAP_NAME, META_NAME, TRUTH_NAME
+from dummyarm.arm.frame import SagittalFrame, frame_at_grasp, grasp_path
+from dummyarm.arm.path import GraspPath
+from dummyarm.arm.truth import Truth
 from dummyarm.dummy.calibration import Calibration
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.path import GraspPath
-from dummyarm.estimate.result import Truth
-from dummyarm.timeline.sagittal import SagittalFrame, frame_at_grasp, grasp_path
+from dummyarm.session import calibration as capture_calibration
+from dummyarm.session import meta as metafile
+from dummyarm.session import msgs
+from dummyarm.session.align import poses_at, values_at
+from dummyarm.session.layout import MCAP_NAME, META_NAME, TRUTH_NAME
+from dummyarm.session.mcapfile import McapContents, read
 
 Q1_JOINT = "shoulder_flexion"  # q_h1 of the paper
 Q2_JOINT = "elbow_flexion"  # q_h2

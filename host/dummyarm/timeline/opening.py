@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import Generic, TypeVar
 
-from dummyarm.timeline.sync.timeline.envelope import window_minimum
-from dummyarm.timeline.sync.timeline.samples import Obs
+from dummyarm.timeline.envelope import window_minimum
+from dummyarm.timeline.samples import Obs
 
 T = TypeVar("T")
 

@@ -1,6 +1,7 @@
 """Streams on one timeline: a pose stream sampled at another stream's times.
 
-Both streams are already on the host clock (each device clock mapped by `dummyarm.timeline.sync`).
+Both streams are already on the host clock (each device clock mapped by its
+`dummyarm.timeline.DeviceTimeline`).
 Positions are interpolated linearly, orientations by spherical linear interpolation (slerp);
 query times outside the pose stream's span get no value (NaN and `valid` False), so an
 alignment never extrapolates.

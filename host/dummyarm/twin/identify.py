@@ -1,5 +1,8 @@
 """`dummyarm identify --twin`: the identification against the twin, in one command, on the real wires.
 
+The twin runs `dummyarm.identify` (identify knows nothing of the twin): `dummyarm.twin.cli` hands
+`run_from_cli` to the identify command as its --twin runner.
+
 The twin plays the Sunrise application identify expects (docs/identify.md), with the same
 `dummyarm.twin.hold.HoldApplication` `twin serve --motion hold` runs: the grasp held in Cartesian
 impedance under the client's joint-position overlay, the commanded joints' pose FK(q) as the set
@@ -22,20 +25,23 @@ with the line cut there the elbow never lifts.
 from __future__ import annotations
 
 import contextlib
+import json
+import sys
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from dummyarm import params as hw
-from dummyarm.capture import session as session_io
+from dummyarm.arm.frame import points_in_plane
 from dummyarm.capture.record import CaptureConfig, prepare_out_dir
 from dummyarm.errors import DummyarmError
 from dummyarm.identify.loop import IdentifyConfig, identify
 from dummyarm.identify.result import Outcome
 from dummyarm.robot.lbr_application import SPEED_FRACTION
-from dummyarm.timeline.sagittal import points_in_plane
+from dummyarm.session import reader as session_io
 from dummyarm.twin.bench import BenchOptions, EmulatedBench, _wait_until
 from dummyarm.twin.hold import HoldApplication
 from dummyarm.twin.patient import ActivePatient
@@ -44,6 +50,9 @@ from dummyarm.twin.sim import SETTLE_S, Twin
 SHOULDER_XY_M = (0.05, -0.60)
 READY_TIMEOUT_S = 30.0  # simulated time the application waits for the client to answer well
 MAX_SESSION_S = 900.0  # simulated time after which the application ends the session anyway
+# The lock-step twin hands every FRI message through four threads; at Python's default 5 ms
+# switch interval each hand-over can wait that long for the GIL.
+TWIN_SWITCH_INTERVAL_S = 2e-4
 HOST_TIMEOUT_S = 30.0  # wall time the simulation waits for the host's loop (planning, a full fit)
 
 
@@ -182,3 +191,25 @@ def _shoulder_in_session(out: Path, twin: Twin) -> dict[str, Any]:
         "shoulder_y_mm": float(shoulder_s[1]),
         "frame": "the session's sagittal frame (meta.json 'sagittal'), mm",
     }
+
+
+def run_from_cli(args: Any, icfg: IdentifyConfig, stop: threading.Event) -> Outcome:
+    """`dummyarm identify --twin`'s run: the twin's options checked, the run, truth.json beside it."""
+    patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
+    cfg = TwinConfig(
+        l1_mm=args.l1,
+        l2_mm=args.l2,
+        bench=BenchOptions(fri_send_period_ms=args.fri_period_ms, seed=args.seed),
+        speed_fraction=max(args.speed_fraction, SPEED_FRACTION),
+        patient=patient,
+        record_dummy=not args.no_dummy,
+    )
+    cfg.bench.validate()
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(TWIN_SWITCH_INTERVAL_S)
+    try:
+        outcome, truth = run_twin(cfg, args.out, icfg, stop, force=args.force)
+    finally:
+        sys.setswitchinterval(previous)
+    (args.out / "truth.json").write_text(json.dumps(truth), encoding="utf-8")
+    return outcome

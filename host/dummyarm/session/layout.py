@@ -1,0 +1,6 @@
+"""The files of a session directory, by name."""
+
+MCAP_NAME = "session.mcap"  # the record: every raw unit and decoded channel (`mcapfile`)
+META_NAME = "meta.json"  # the devices, configuration, calibration and counters (`meta`)
+RRD_NAME = "session.rrd"  # the rerun recording, for viewing only
+TRUTH_NAME = "truth.json"  # the twin's true arm, when a twin made the session

@@ -97,7 +97,7 @@ def test_information_grows_with_the_elbow_arc_and_not_with_a_forearm_turn():
 @pytest.fixture(scope="module")
 def line():
     from dummyarm import params as hw
-    from dummyarm.identify.twin import SHOULDER_XY_M
+    from dummyarm.twin.identify import SHOULDER_XY_M
     from dummyarm.twin.sim import Twin
 
     return plan(

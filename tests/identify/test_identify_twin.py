@@ -7,6 +7,7 @@ The motion is quasi-static (docs/twin.md), so the suite runs it at 10 % of joint
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -53,25 +54,46 @@ def test_identify_stops_once_determined_with_the_accuracy_and_less_than_the_whol
     doc = _check_session(out)
     truth = json.loads((out / "truth.json").read_text())
     stop, est = doc["stop"], doc["estimate"]
+    assert doc["motion"]["kind"] == "active" and doc["motion"]["phase_a_s"] is not None
     assert stop["reason"] == "determined", stop
     assert abs(est["l1_mm"] - l1) <= 3.0 and abs(est["l2_mm"] - l2) <= 1.0, est
+    shoulder_error = math.hypot(
+        est["shoulder_x_mm"] - truth["shoulder_x_mm"], est["shoulder_z_mm"] - truth["shoulder_z_mm"]
+    )
+    assert shoulder_error <= 3.0, (est, truth)
+    assert doc["snapshot_at_stop"]["shoulder_halfwidth_mm"] <= 5.0
+    # the forearm turns only as far as lifting the humerus needs, not the line's 90 deg
+    assert stop["measured_forearm_turn_deg"] < 80.0
     assert stop["commanded_lift_deg"] < doc["full_line"]["lift_deg"]
     assert stop["time_s"] < doc["full_line"]["time_s"]
     # The force limit holds in every phase (lifting, the stop, lowering), with no excursion: the
     # dummy's wrist damper (params.toml [friction]) keeps the hand from falling across its wrist
     # range onto a stop as the forearm passes vertical, which knocked the grasp with 60-90 N.
     assert doc["force_excursions"] == [], doc["force_excursions"]
-    assert doc["peak_force_n"] <= doc["rules"]["max_force_n"] == 40.0
+    assert doc["peak_force_n"] <= 30.0 and doc["rules"]["max_force_n"] == 40.0
     assert doc["stop"]["force_n"] <= doc["peak_force_n"]
     _within_limits(doc, truth)
     assert "stopped: determined" in run.stdout and "lowered to rest" in run.stdout
 
 
-def test_a_resisting_patient_stops_the_lift_on_force(tmp_path):
+def test_a_resisting_patient_stops_the_active_lift_on_force_within_its_budget(tmp_path):
+    """The active motion's spring never pulls more than its budget: a person holding the arm down
+    is seen as an arm that does not follow, and the stop says so."""
     out = tmp_path / "s"
     run = _identify(out, "--active-patient", "resist:15")
     assert run.returncode == 0, run.stderr[-2000:]
     doc = _check_session(out)
+    assert doc["stop"]["reason"] == "force" and "does not follow" in doc["stop"]["detail"], doc["stop"]
+    assert doc["peak_force_n"] <= 30.0 and doc["lowered"] and doc["force_excursions"] == []
+    assert "stopped: force" in run.stdout and "resists" in run.stdout
+
+
+def test_the_paper_line_stops_a_resisting_patient_on_the_force_limit(tmp_path):
+    out = tmp_path / "s"
+    run = _identify(out, "--motion", "paper", "--active-patient", "resist:15")
+    assert run.returncode == 0, run.stderr[-2000:]
+    doc = _check_session(out)
+    assert doc["motion"]["kind"] == "paper" and doc["motion"]["joint_travel_deg"] > 0.0
     assert doc["stop"]["reason"] == "force", doc["stop"]
     assert doc["stop"]["force_n"] > 40.0 and doc["lowered"]
     assert "stopped: force" in run.stdout

@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from dummyarm.arm.frame import grasp_path
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
 from dummyarm.identify import ik, planner
@@ -36,7 +37,6 @@ from dummyarm.identify.path import LiftPath
 from dummyarm.robot import kinematics, lbr_application
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample
-from dummyarm.timeline.sagittal import grasp_path
 from scipy.spatial.transform import Rotation
 
 PHASE_A, PHASE_B = "A", "B"

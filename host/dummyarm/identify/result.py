@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from dummyarm.capture.record import CaptureResult
 from dummyarm.identify import limits
 from dummyarm.identify.commander import RAMP_S
@@ -50,7 +51,7 @@ class Outcome:
                 "elbow_arc_deg": None if est is None else est.diagnostics.get("elbow_arc_deg"),
                 "force_n": loop.force_at_stop_n,
             },
-            "motion": cmd.summary() if hasattr(cmd, "summary") else {"kind": "paper"},
+            "motion": cmd.summary() if hasattr(cmd, "summary") else _line_summary(cmd, path),
             "full_line": {
                 "lift_deg": None if path is None else path.lift_deg(1.0),
                 "time_s": line_s,
@@ -133,6 +134,15 @@ class Outcome:
             else f"NOT lowered: {d['problem']}"
         )
         return "\n".join(lines)
+
+
+def _line_summary(cmd: Any, path: Any) -> dict[str, Any]:
+    """The eq. 3 line's share of identify.json's `motion`: its commanded joints' travel, up and back."""
+    if cmd is None or path is None:
+        return {"kind": "paper", "joint_travel_deg": None}
+    k = min(math.ceil(cmd.s_max * (len(path.s) - 1)), len(path.s) - 1)
+    travel = 2.0 * float(np.sum(np.abs(np.diff(path.joints_rad[: k + 1], axis=0))))
+    return {"kind": "paper", "joint_travel_deg": math.degrees(travel)}
 
 
 def _num(v: float | None) -> str:

@@ -47,10 +47,11 @@ REF_SHARE = 0.6  # the reference alone uses this share; the lead's growth takes 
 FORCE_BUDGET_N = 26.0  # the most the set point's spring may pull (the done criterion's 30 N less dynamics)
 STALL_S = 3.0  # budget spent and the arm moved less than STALL_MM in this time: it is held down
 STALL_MM = 4.0
+STALL_SHARE = 0.9  # a pull this near the budget, or a set point out of reach, counts as pulling
 STRETCH_S = 1.0  # the planner chooses the direction again after this much motion
 ELBOW_UP_MM = 8.0  # the elbow counts as off the table (for the gravity fit and the shoulder)
 L2_PRIOR_MM = 200.0
-UNREACHABLE_S = 1.0  # the set point out of the robot's reach this long: a stop on workspace
+UNREACHABLE_S = 4.0  # the set point out of the robot's reach this long: a stop on workspace
 SPEED_EVERY = 10
 IK_ACCEPT = 1e-3  # m, rad: a target left this close is reached; the next cycle solves on from it
 
@@ -121,6 +122,8 @@ class ActiveMotion:
         self.unreachable_s = 0.0
         self.steps = 0
         self.jac_pinv: np.ndarray | None = None
+        self.joints_measured: np.ndarray | None = None
+        self.measured_pinv: np.ndarray | None = None
         self.plan_log: list[str] = []
 
     # --- inputs ----------------------------------------------------------------------------------
@@ -132,6 +135,7 @@ class ActiveMotion:
         )
         lift = -np.array([force_base_n @ self.frame.x_hat, force_base_n @ self.frame.z_hat])
         self.meas = Measured(np.array([x, z]), psi, lift)
+        self.joints_measured = np.asarray(sample.joints_rad, float)
         self.snap = snap
 
     # --- the interface of Commander -------------------------------------------------------------
@@ -240,19 +244,22 @@ class ActiveMotion:
         lead[:2] += LEAD_GAIN_PER_S * (ref[:2] - here[:2]) * dt_s
         target = ref + lead
         target[2] = ref[2]
-        reach = self.limits.force_budget_n / self.k_n_m * 1e3  # mm of spring
+        reach_n = self.limits.force_budget_n
+        reach = reach_n / self.k_n_m * 1e3  # mm of spring
         pull = target[:2] - here[:2]
         saturated = bool(np.linalg.norm(pull) > reach)
         if saturated:
             target[:2] = here[:2] + pull * reach / np.linalg.norm(pull)
-        self._stall(here[:2], saturated)
+        force_n = float(np.linalg.norm(meas.lift_force_n))
+        self._stall(here[:2], saturated or self.unreachable_s > 0.0 or force_n >= STALL_SHARE * reach_n)
         if self._command(target, dt_s):
             self.ref = ref
             self.s = max(0.0, (ref[2] - self.psi_start) / self.path.turn_rad)
             self.s_max = max(self.s_max, self.s)
 
-    def _stall(self, here: np.ndarray, saturated: bool) -> None:
-        if not saturated:
+    def _stall(self, here: np.ndarray, pulling: bool) -> None:
+        """A stop on force once the arm has not followed a pull near the budget for STALL_S."""
+        if not pulling:
             self.progress.clear()
             return
         self.progress.append((self.t_s, here.copy()))
@@ -279,14 +286,28 @@ class ActiveMotion:
         self.steps += 1
         if self.jac_pinv is None or self.steps % SPEED_EVERY == 0:
             self.jac_pinv = np.linalg.pinv(kinematics.jacobian(self.cmd, self.tcp))
+            if self.joints_measured is not None:
+                self.measured_pinv = np.linalg.pinv(kinematics.jacobian(self.joints_measured, self.tcp))
         twist = np.concatenate(
             [
                 (tangent[0] * self.frame.x_hat + tangent[1] * self.frame.z_hat) * 1e-3,
                 psi_per_mm * self.turn_axis,
             ]
         )
-        dq = self.jac_pinv @ twist
-        return float(np.min(RATE_SHARE * self.limit / np.maximum(np.abs(dq), 1e-12)))
+        return float(np.min(RATE_SHARE * self.limit / np.maximum(self._joint_rates(twist), 1e-12)))
+
+    def _joint_rates(self, twist: np.ndarray) -> np.ndarray:
+        """|dq| a set-point twist needs, in the commanded posture and in the robot's measured one:
+        the robot follows the Cartesian set point with its own null space, which may differ."""
+        dq = np.abs(self.jac_pinv @ twist)
+        if self.measured_pinv is not None:
+            dq = np.maximum(dq, np.abs(self.measured_pinv @ twist))
+        return dq
+
+    def _twist(self, delta: np.ndarray) -> np.ndarray:
+        """The base-frame twist (m, rad) of a set-point change (x mm, z mm, psi rad) in S."""
+        linear = (delta[0] * self.frame.x_hat + delta[1] * self.frame.z_hat) * 1e-3
+        return np.concatenate([linear, delta[2] * self.turn_axis])
 
     def _pose(self, xz_psi: np.ndarray) -> np.ndarray:
         pose = self.start_pose.copy()
@@ -309,7 +330,12 @@ class ActiveMotion:
             return False
         self.unreachable_s = 0.0
         step = q - self.cmd
-        share = float(np.max(np.abs(step) / np.maximum(self.limit * dt_s * RATE_SHARE, 1e-12)))
+        allowed = np.maximum(self.limit * dt_s * RATE_SHARE, 1e-12)
+        share = float(np.max(np.abs(step) / allowed))
+        if self.jac_pinv is not None:  # the same step in the robot's measured posture
+            share = max(
+                share, float(np.max(self._joint_rates(self._twist(target - self.setpoint)) / allowed))
+            )
         f = 1.0 if share <= 1.0 else 1.0 / share
         self.setpoint = self.setpoint + f * (target - self.setpoint)  # what was commanded (lead anti-windup)
         self._advance(self.cmd + f * step, dt_s)

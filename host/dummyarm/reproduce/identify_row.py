@@ -1,8 +1,10 @@
 """`reproduce`'s "identify" rows: `dummyarm identify --twin` on the paper's sizes, beside Table 1.
 
-The paper lifts along the whole eq. 3 line and estimates afterwards; identify stops the lift once
-l_h1's interval is within +-5 mm. Each row gives its estimate at the stop, the stop's reason,
-the lift and time it used and what the whole line takes, and the paper's HT estimate for that size.
+The paper lifts along the whole eq. 3 line and estimates afterwards; identify (its default, the
+active motion) stops the lift once l_h1's interval and the shoulder's are within +-5 mm. Each row
+gives its estimate at the stop, the stop's reason, the forearm's commanded turn and the time it
+used against what the whole eq. 3 line takes at the same speed, and the paper's HT estimate for
+that size. It runs at the paper's 2.5 % of joint speed, as the paper's robot did.
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ from typing import Any
 
 from dummyarm.reproduce.experiments import EXPERIMENTS
 from dummyarm.reproduce.table import paper_rows
+from dummyarm.robot.lbr_application import SPEED_FRACTION
 
-# The motion is quasi-static; 10 % of joint speed keeps `make demo` within minutes (docs/identify.md).
-IDENTIFY_SPEED_FRACTION = 0.1
+IDENTIFY_SPEED_FRACTION = SPEED_FRACTION  # the paper's 2.5 %, as the robot application runs it
 DEFAULT_EXPERIMENTS = (3,)  # 300/200 mm; `--identify all` runs the six
 
 
@@ -24,7 +26,9 @@ def run(
     out_dir: Path, experiments: tuple[int, ...], speed_fraction: float = IDENTIFY_SPEED_FRACTION
 ) -> list[dict[str, Any]]:
     """Run identify on the twin for `experiments` (numbers 1..6); the rows, also in identify.json."""
+    from dummyarm import params as hw
     from dummyarm.capture.record import CaptureConfig
+    from dummyarm.identify.limits import StopRules
     from dummyarm.identify.loop import IdentifyConfig
     from dummyarm.twin.identify import TwinConfig, run_twin
 
@@ -34,7 +38,10 @@ def run(
     for exp in experiments:
         l1, l2 = lengths[exp]
         icfg = IdentifyConfig(
-            speed_fraction=speed_fraction, capture=CaptureConfig(write_rrd=False), view_rrd=False
+            rules=StopRules.for_arm(hw.load()),
+            speed_fraction=speed_fraction,
+            capture=CaptureConfig(write_rrd=False),
+            view_rrd=False,
         )
         outcome, _ = run_twin(
             TwinConfig(l1, l2, speed_fraction=speed_fraction),
@@ -74,7 +81,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
     lines = [
         "| exp | l_h1 | l_h2 | identify l_h1 | identify l_h2 | (paper HT, whole line) | stop "
-        "| lift used / line (deg) | time / line (s) |",
+        "| forearm turn commanded / line (deg) | time / line at the same speed (s) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:

@@ -15,6 +15,14 @@ from dummyarm.identify.path import plan
 G = 9.81
 
 
+def test_the_force_budget_stays_below_the_robot_applications_spring_limit():
+    from dummyarm.identify.active import FORCE_BUDGET_N
+    from dummyarm.robot.lbr_application import MAX_FORCE_N
+
+    assert min(MAX_FORCE_N[0], MAX_FORCE_N[2]) > FORCE_BUDGET_N  # x and z: the sagittal plane
+    assert ActiveMotion.force_budget(StopRules(max_force_n=20.0)) == 18.0
+
+
 def test_the_resting_elbow_fit_finds_l2_and_waits_for_ten_degrees_of_turn():
     rng = np.random.default_rng(1)
     elbow, l2 = np.array([-200.0, 3.0]), 187.0

@@ -26,6 +26,9 @@ LIFTED = Snapshot(
     shoulder_xz_mm=(-500.0, -50.0),
     elbow_xz_mm=(-210.0, 30.0),
     grasp_xz_mm=(-250.0, 220.0),
+    l2_flagged=True,
+    shoulder_halfwidth_mm=4.0,
+    shoulder_flagged=True,
 )
 
 
@@ -40,6 +43,7 @@ def test_determined_needs_the_interval_the_moved_elbow_and_human_lengths():
     assert limits.determined(LIFTED, RULES)
     assert not limits.determined(dataclasses.replace(LIFTED, l1_halfwidth_mm=5.5), RULES)
     assert not limits.determined(dataclasses.replace(LIFTED, l2_halfwidth_mm=6.0), RULES)
+    assert not limits.determined(dataclasses.replace(LIFTED, shoulder_halfwidth_mm=5.5), RULES)
     # a tight interval about a nonsense length before the elbow moved is not a determined arm
     early = dataclasses.replace(LIFTED, l1_mm=1100.0, l1_halfwidth_mm=0.01, elbow_travel_mm=0.2)
     assert not limits.determined(early, RULES)

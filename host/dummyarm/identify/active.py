@@ -89,7 +89,7 @@ class ActiveMotion:
             rules.q2_range_deg,
             (min(0.0, ox) - m, max(0.0, ox) + m),
             (min(0.0, oz) - m, max(0.0, oz) + m),
-            min(FORCE_BUDGET_N, rules.max_force_n * 0.9),
+            self.force_budget(rules),
         )
         self.phase, self.stage = LIFTING, PHASE_A
         self.stopped: StopRecord | None = None
@@ -125,6 +125,11 @@ class ActiveMotion:
         self.joints_measured: np.ndarray | None = None
         self.measured_pinv: np.ndarray | None = None
         self.plan_log: list[str] = []
+
+    @staticmethod
+    def force_budget(rules: StopRules) -> float:
+        """The most the set point's spring may pull: FORCE_BUDGET_N, or 90 % of a lower force limit."""
+        return min(FORCE_BUDGET_N, rules.max_force_n * 0.9)
 
     # --- inputs ----------------------------------------------------------------------------------
 

@@ -112,8 +112,7 @@ def _run(args: argparse.Namespace) -> int:
         id_rows = identify_row.run(out / "sessions", identify_exps)
         md += (
             "\n## identify (the active motion, at the paper's 2.5 % of joint speed): the host lifts and "
-            "stops once l_h1 and the shoulder are within +-5 mm\n\n"
-            + identify_row.markdown(id_rows)
+            "stops once l_h1 and the shoulder are within +-5 mm\n\n" + identify_row.markdown(id_rows)
         )
         (out / "table1.md").write_text(md, encoding="utf-8")
         (out / "identify.json").write_text((out / "sessions" / "identify.json").read_text(), encoding="utf-8")

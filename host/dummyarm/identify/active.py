@@ -42,8 +42,10 @@ from scipy.spatial.transform import Rotation
 PHASE_A, PHASE_B = "A", "B"
 REF_AHEAD_MM = 15.0  # the reference waits for the arm beyond this
 LEAD_GAIN_PER_S = 2.5  # integral gain of the lead (the spring's time constant is ~0.35 s)
+LEAD_DAMPING_S = 0.3  # the measured grasp speed, times this, is taken off the lead's error
+VELOCITY_S = 0.1
 RATE_SHARE = 0.9  # joint increments stay within this share of the speed limit
-REF_SHARE = 0.6  # the reference alone uses this share; the lead's growth takes the rest
+REF_SHARE = 0.75  # the reference alone uses this share; the lead's growth takes the rest
 FORCE_BUDGET_N = 26.0  # the most the set point's spring may pull (the done criterion's 30 N less dynamics)
 STALL_S = 3.0  # budget spent and the arm moved less than STALL_MM in this time: it is held down
 STALL_MM = 4.0
@@ -123,6 +125,8 @@ class ActiveMotion:
         self.steps = 0
         self.jac_pinv: np.ndarray | None = None
         self.joints_measured: np.ndarray | None = None
+        self.here_prev: np.ndarray | None = None
+        self.velocity_xz = np.zeros(2)
         self.measured_pinv: np.ndarray | None = None
         self.plan_log: list[str] = []
 
@@ -246,7 +250,10 @@ class ActiveMotion:
             speed = self._speed(tangent, psi_per_mm) * REF_SHARE * min(1.0, self.t_s / RAMP_S)
             ref += speed * dt_s * np.array([*tangent, psi_per_mm])
         lead = self.setpoint - self.ref
-        lead[:2] += LEAD_GAIN_PER_S * (ref[:2] - here[:2]) * dt_s
+        # the arm's own speed damps the lead's growth: an arm that breaks free and runs towards
+        # the reference stops the spring from stretching further (no lurch after it)
+        velocity = self._grasp_velocity(here[:2], dt_s)
+        lead[:2] += LEAD_GAIN_PER_S * (ref[:2] - here[:2] - LEAD_DAMPING_S * velocity) * dt_s
         target = ref + lead
         target[2] = ref[2]
         reach_n = self.limits.force_budget_n
@@ -261,6 +268,14 @@ class ActiveMotion:
             self.ref = ref
             self.s = max(0.0, (ref[2] - self.psi_start) / self.path.turn_rad)
             self.s_max = max(self.s_max, self.s)
+
+    def _grasp_velocity(self, here: np.ndarray, dt_s: float) -> np.ndarray:
+        """The measured grasp's velocity in S (mm/s), low-passed over VELOCITY_S."""
+        if self.here_prev is not None and dt_s > 0.0:
+            raw = (here - self.here_prev) / dt_s
+            self.velocity_xz += min(dt_s / VELOCITY_S, 1.0) * (raw - self.velocity_xz)
+        self.here_prev = here.copy()
+        return self.velocity_xz
 
     def _stall(self, here: np.ndarray, pulling: bool) -> None:
         """A stop on force once the arm has not followed a pull near the budget for STALL_S."""

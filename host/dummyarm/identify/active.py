@@ -223,6 +223,9 @@ class ActiveMotion:
         meas = self.meas
         if meas is None:
             return  # no sample yet: hold the grasp pose
+        if self.t_s >= self.path.line_duration_s(RAMP_S):
+            self.stop("line_end", "the active motion ran as long as the whole eq. 3 line without a stop")
+            return
         model = self._model()
         q1, _ = model.joints(meas.xz_mm, meas.psi_rad)
         elbow = meas.xz_mm - model.l2_mm * planner._u(meas.psi_rad)

@@ -2,8 +2,8 @@
 
 In the spirit of python-can's Bus: a source implements one receive hook,
 `_recv_internal(timeout)`, and the base class owns the timeout loop, the counters, the raw-byte
-tap that capture records, and closing on `with`. Sources are registered by name (`serial`,
-`twin`, `file` for the dummy; `fri`, `can`, `file` for the robot) and imported only when asked.
+tap that capture records, and closing on `with`. Sources are registered by name (`serial` for
+the dummy; `fri`, `can` for the robot) and imported only when asked.
 """
 
 from __future__ import annotations

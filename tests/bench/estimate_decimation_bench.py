@@ -15,8 +15,9 @@ import numpy as np
 from dummyarm.arm.path import GraspPath, gap_mask
 from dummyarm.estimate import estimate
 from dummyarm.estimate.path import MAX_ESTIMATION_SAMPLES, reduce_path
-from dummyarm.estimate.perturb import add_noise, record_slowly
 from dummyarm.twin.paths import TwinPathSpec, twin_path
+
+from tests.support.perturb import add_noise, record_slowly
 
 REST_S = 60.0
 SPECS = (

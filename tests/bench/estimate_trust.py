@@ -3,7 +3,7 @@
 The family (`dummyarm.twin.paths.family_specs`: l_h1 270..330 x l_h2 180..200 mm x three robot
 stiffnesses, elbow rises of ~22, 36 and 44 deg) is made once by the twin's physics and cached
 under build/twin_paths/ (about 2 s a path the first time). Each clean path is perturbed as a bench
-would (`dummyarm.estimate.perturb`): measurement noise, lifts cut short at 5-20 deg, outliers, a
+would (`tests.support.perturb`): measurement noise, lifts cut short at 5-20 deg, outliers, a
 lost stretch of samples, a grasp slipping 0.5, 1 or 2 mm, play in the grasp. Per method and quantity it prints
 the mean |error|, the share flagged determined, the false-determined rate (determined but off by
 more than the tolerance; target <= 1 %) and the 95 % intervals' coverage, then the disagreement
@@ -22,8 +22,9 @@ import numpy as np
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate import estimate
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
-from dummyarm.estimate.perturb import add_noise, add_outliers, backlash, drop_gap, slip, truncate_to_lift
 from dummyarm.twin.paths import family_specs, twin_path
+
+from tests.support.perturb import add_noise, add_outliers, backlash, drop_gap, slip, truncate_to_lift
 
 METHODS = ("ht", "ls", "fit")
 

@@ -6,7 +6,6 @@ import pytest
 from dummyarm import params as hw
 from dummyarm.capture.decoders import describe_robot, robot_decoder
 from dummyarm.dummy.link import DummyLink
-from dummyarm.dummy.links.file import FileDummyLink
 from dummyarm.dummy.links.serial import SerialDummyLink
 from dummyarm.dummy.protocol import Sample, encode
 from dummyarm.errors import DummyarmError
@@ -15,6 +14,8 @@ from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.session import calibration as applied_calibration
+
+from tests.support.file_dummy_link import FileDummyLink
 
 
 @pytest.fixture

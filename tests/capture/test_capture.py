@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pyarrow.parquet as pq
 from dummyarm import params as hw
+from dummyarm.arm.frame import grasp_path
 from dummyarm.arm.path import read_csv
 from dummyarm.capture.export import export
 from dummyarm.capture.replay import replay
@@ -126,7 +127,7 @@ def test_replay_re_decodes_to_exactly_the_recorded_channels(fri_session, tmp_pat
 def test_export_csv_and_parquet_read_back_exactly(fri_session, tmp_path):
     out, _ = fri_session
     session = load(out)
-    grasp, _, _ = grasp_path_of(session)
+    grasp = grasp_path_of(session)
     export(out, "csv", tmp_path / "csv")
     again = read_csv(tmp_path / "csv" / "grasp_path.csv")  # the estimators' own reader
     for attr in ("t_s", "x_mm", "z_mm", "psi_rad"):
@@ -144,25 +145,37 @@ def test_export_csv_and_parquet_read_back_exactly(fri_session, tmp_path):
     )
 
 
-def test_grasp_path_is_on_the_dummys_times_and_matches_the_live_channel(fri_session):
+def test_the_grasp_path_is_the_recorded_grasp_pose_series(fri_session, tmp_path):
+    """/grasp/pose, the exported grasp path and what estimate fits: one series, the same numbers."""
     out, _ = fri_session
     session = load(out)
-    grasp, t_ns, index = grasp_path_of(session)
-    assert grasp.t_s[0] >= 0 and np.all(np.diff(grasp.t_s) > 0)
-    np.testing.assert_array_equal(t_ns, session.dummy.t_ns[index])
-    assert len(grasp) >= 0.6 * len(session.dummy.t_ns)  # the robot's span, less on a loaded machine
+    grasp = grasp_path_of(session)
+    assert grasp.t_s[0] == 0.0 and np.all(np.diff(grasp.t_s) > 0)  # from the pose that set S
     assert np.ptp(grasp.z_mm) > 5.0  # the emulated arm lifts
-    # The live /grasp/pose channel, at the robot's own times, agrees with the offline path.
     from dummyarm.session.mcapfile import read
 
     live = read(out / "session.mcap").topics[msgs.GRASP_TOPIC]
+    assert len(live) == len(grasp)
     x_live = np.array([m.pose.position.x for _, m in live]) * 1e3
+    z_live = np.array([m.pose.position.z for _, m in live]) * 1e3
     t_live = (
         np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in live])
         - session.host_to_unix_ns
     )
-    np.testing.assert_allclose(np.interp(t_ns, t_live, x_live), grasp.x_mm, atol=0.05)
-    assert load_grasp_path(out).t_s.size == grasp.t_s.size
+    np.testing.assert_array_equal(t_live, session.grasp.t_ns)
+    np.testing.assert_allclose(grasp.x_mm, x_live, atol=0.01)
+    np.testing.assert_allclose(grasp.z_mm, z_live, atol=0.01)
+    # psi from the recorded orientations equals psi from the robot's own poses at those times
+    at_pose = np.isin(session.robot.t_ns, session.grasp.t_ns)
+    _, _, psi_robot = grasp_path(
+        session.frame, session.robot.position_m[at_pose], session.robot.quaternion_wxyz[at_pose]
+    )
+    np.testing.assert_allclose(grasp.psi_rad, psi_robot, atol=1e-9)
+    export(out, "csv", tmp_path / "csv")
+    exported = read_csv(tmp_path / "csv" / "grasp_path.csv")
+    assert len(exported) == len(grasp) == len(load_grasp_path(out))
+    np.testing.assert_allclose(exported.x_mm, x_live, atol=0.01)
+    np.testing.assert_allclose(exported.z_mm, z_live, atol=0.01)
 
 
 def test_truth_pairs_truth_json_with_the_dummys_sensor_angles(fri_session, tmp_path):
@@ -176,15 +189,21 @@ def test_truth_pairs_truth_json_with_the_dummys_sensor_angles(fri_session, tmp_p
     (copy / "truth.json").write_text(json.dumps(doc))
     truth = load_truth(copy)
     session = load(copy)
-    _, _, index = grasp_path_of(session)
+    t_ns = session.grasp.t_ns
     assert (truth.l1_mm, truth.l2_mm, truth.shoulder_x_mm, truth.shoulder_z_mm) == (
         300.0,
         200.0,
         -480.0,
         15.0,
     )
-    np.testing.assert_array_equal(truth.q1_rad, session.dummy.joint("shoulder_flexion")[index])
-    np.testing.assert_array_equal(truth.q2_rad, session.dummy.joint("elbow_flexion")[index])
+    assert truth.q1_rad.size == len(grasp_path_of(session))  # the truth follows the path sample by sample
+    angles, valid = session.dummy_at(t_ns)
+    assert valid.mean() > 0.95
+    names = session.dummy.names
+    np.testing.assert_allclose(
+        truth.q1_rad[valid], angles[valid, names.index("shoulder_flexion")], atol=1e-12
+    )
+    np.testing.assert_allclose(truth.q2_rad[valid], angles[valid, names.index("elbow_flexion")], atol=1e-12)
 
 
 def test_can_session_replays_exactly(tmp_path):

@@ -49,6 +49,15 @@ NUMBERS = {  # every numeric option of every command: finite and in range, refus
         ["capture", "--serial", "P", "--out", "{out}", "--duration", "0"],
         "--duration",
     ),
+    "capture_rate_below_firmware": (
+        ["capture", "--serial", "P", "--out", "{out}", "--rate-hz", "9"],
+        "--rate-hz",
+    ),
+    "capture_rate_above_firmware": (
+        ["capture", "--serial", "P", "--out", "{out}", "--rate-hz", "1001"],
+        "--rate-hz",
+    ),
+    "twin_rate_fraction": (["twin", "run", "--out", "{out}", "--rate-hz", "99.5"], "--rate-hz"),
     "twin_l1_nan": (["twin", "run", "--out", "{out}", "--l1", "nan"], "--l1"),
     "twin_period_zero": (["twin", "run", "--out", "{out}", "--fri-period-ms", "0"], "--fri-period-ms"),
     "twin_backlash_negative": (["twin", "run", "--out", "{out}", "--backlash-deg", "-1"], "--backlash-deg"),

@@ -6,9 +6,10 @@ from dummyarm.arm.path import GraspPath
 from dummyarm.estimate import estimate
 from dummyarm.estimate.decimate import CHUNK_ROWS, _block_sums, unwrap_chunked, unwrapped_span
 from dummyarm.estimate.path import MAX_ESTIMATION_SAMPLES, reduce_path
-from dummyarm.estimate.perturb import add_noise, record_slowly
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path
 from dummyarm.twin.paths import TwinPathSpec, twin_path
+
+from tests.support.perturb import add_noise, record_slowly
 
 REST_S = 60.0
 

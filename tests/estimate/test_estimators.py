@@ -7,8 +7,9 @@ from dummyarm.arm.pose import forward, joint_angles
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate import estimate, estimate_fit, estimate_ht, estimate_ls
 from dummyarm.estimate.flags import MARGIN_FIT_WITH_FAULTS
-from dummyarm.estimate.perturb import backlash
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path
+
+from tests.support.perturb import backlash
 
 PAPER_ARMS = [(330, 200), (330, 180), (300, 200), (300, 180), (270, 200), (270, 180)]
 

@@ -6,8 +6,9 @@ from dummyarm.estimate import estimate_fit
 from dummyarm.estimate.joint import fit_joint_model
 from dummyarm.estimate.online import OnlineEstimator
 from dummyarm.estimate.online_solve import STEP_WORK, solve
-from dummyarm.estimate.perturb import add_noise, add_outliers
 from dummyarm.twin.paths import TwinPathSpec, twin_path
+
+from tests.support.perturb import add_noise, add_outliers
 
 POINTS_PER_STEP_BOUND = 3500  # a profile block (3000 points) or a step on <= 1500 samples
 

@@ -16,8 +16,9 @@ from dummyarm.cli import main
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate import estimate
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
-from dummyarm.estimate.perturb import add_noise, slip
 from dummyarm.twin.paths import TwinPathSpec, twin_path
+
+from tests.support.perturb import add_noise, slip
 
 SPECS = [
     TwinPathSpec(270.0, 190.0, 100.0),

@@ -11,8 +11,9 @@ faults entered the covariance it was 89, 89 and 84 % on the 450 paths without th
 import numpy as np
 import pytest
 from dummyarm.estimate import estimate
-from dummyarm.estimate.perturb import add_noise, add_outliers, backlash, drop_gap, slip
 from dummyarm.twin.paths import TwinPathSpec, twin_path
+
+from tests.support.perturb import add_noise, add_outliers, backlash, drop_gap, slip
 
 SPECS = [
     TwinPathSpec(270.0, 180.0, 100.0),

@@ -7,8 +7,9 @@ the bench (tests/bench/estimate_trust.py) runs the whole family of 450.
 import numpy as np
 import pytest
 from dummyarm.estimate import estimate
-from dummyarm.estimate.perturb import add_noise, add_outliers, drop_gap, truncate_to_lift
 from dummyarm.twin.paths import TwinPathSpec, twin_path
+
+from tests.support.perturb import add_noise, add_outliers, drop_gap, truncate_to_lift
 
 SPECS = [
     TwinPathSpec(300.0, 200.0, 100.0),

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from dummyarm.robot import lbr_application as app
 from dummyarm.twin import lbr
-from dummyarm.twin.controller import ImpedanceConfig
+from dummyarm.twin.setpoint import ImpedanceConfig
 
 SUNRISE = Path(__file__).resolve().parents[2] / "robot" / "sunrise"
 JAVA = SUNRISE / "src" / "dummyarm" / "DummyarmIdentification.java"

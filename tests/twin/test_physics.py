@@ -8,8 +8,10 @@ import pytest
 import scipy.linalg
 from dummyarm import params as hw
 from dummyarm.robot.lbr_application import MAX_SPEED_RAD_S, SPEED_FRACTION
-from dummyarm.twin.controller import CartesianImpedance, ImpedanceConfig, Setpoint, robot_only_mjcf
+from dummyarm.twin.controller import CartesianImpedance
+from dummyarm.twin.lbr import robot_only_mjcf
 from dummyarm.twin.motion import plan
+from dummyarm.twin.setpoint import ImpedanceConfig, Setpoint
 from dummyarm.twin.sim import N_ROBOT, Twin
 
 

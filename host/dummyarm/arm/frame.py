@@ -113,21 +113,27 @@ def orientations_in_plane(frame: SagittalFrame, quaternion_wxyz: np.ndarray) -> 
     return r.as_quat(scalar_first=True)
 
 
+def psi_in_plane(forearm_axis: tuple[float, float, float], quaternion_s_wxyz: np.ndarray) -> np.ndarray:
+    """TCP orientations (N, 4) expressed in S -> psi (N,), rad, unwrapped along the series.
+
+    psi = atan2(ẑ·a, x̂·a) with a the TCP's forearm axis: the angle of eq. 30, psi = q_h1 + q_h2.
+    """
+    axis_s = _rotations(np.atleast_2d(quaternion_s_wxyz)).apply(_unit_axis(forearm_axis))
+    return np.unwrap(np.arctan2(axis_s[:, 2], axis_s[:, 0]))
+
+
+def grasp_poses(
+    frame: SagittalFrame, position_m: np.ndarray, quaternion_wxyz: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """TCP poses (N, 3) and (N, 4) in the base frame -> the grasp path in S: x_mm, z_mm, psi_rad
+    (each (N,)) and the orientations in S (N, 4), which a session records as /grasp/pose."""
+    xyz_mm = points_in_plane(frame, position_m)
+    quaternion_s = orientations_in_plane(frame, quaternion_wxyz)
+    return xyz_mm[:, 0], xyz_mm[:, 2], psi_in_plane(frame.forearm_axis, quaternion_s), quaternion_s
+
+
 def grasp_path(
     frame: SagittalFrame, position_m: np.ndarray, quaternion_wxyz: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """TCP poses (N, 3) and (N, 4) in the base frame -> (x_mm, z_mm, psi_rad), each (N,).
-
-    psi = atan2(ẑ·a, x̂·a) with a the forearm axis in the base frame, unwrapped along the path.
-    """
-    xyz_mm = points_in_plane(frame, position_m)
-    axis_base = _rotations(np.atleast_2d(quaternion_wxyz)).apply(np.asarray(frame.forearm_axis))
-    psi_rad = np.unwrap(np.arctan2(axis_base @ frame.z_hat, axis_base @ frame.x_hat))
-    return xyz_mm[:, 0], xyz_mm[:, 2], psi_rad
-
-
-def elbow_from_grasp(
-    x_mm: np.ndarray, z_mm: np.ndarray, psi_rad: np.ndarray, l2_mm: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """The elbow's (x, z) in S, in mm: the grasp point minus l_h2 (cos psi, sin psi) (eq. 30)."""
-    return x_mm - l2_mm * np.cos(psi_rad), z_mm - l2_mm * np.sin(psi_rad)
+    """TCP poses (N, 3) and (N, 4) in the base frame -> (x_mm, z_mm, psi_rad), each (N,)."""
+    return grasp_poses(frame, position_m, quaternion_wxyz)[:3]

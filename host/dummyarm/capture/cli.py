@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from dummyarm.cli_numbers import number, parse_forearm_axis, parse_fri_address, parse_vector
+from dummyarm.dummy.sampling import RATE_RANGE_HZ
 from dummyarm.errors import DummyarmError
 
 
@@ -70,6 +71,8 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
     with contextlib.ExitStack() as stack:
         dummy = stack.enter_context(open_dummy("serial", port=args.serial))
+        if args.rate_hz is not None:
+            dummy.set_rate(int(args.rate_hz))  # the firmware's SET_RATE, checked at its oversampling
         robot, robot_config = _open_robot(args)
         if robot is not None:
             stack.enter_context(robot)
@@ -145,6 +148,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--can", metavar="INTERFACE:CHANNEL", help="a CAN arm's pose frames, e.g. slcan:/dev/ttyUSB0"
     )
     p.add_argument("--out", required=True, metavar="DIR", help="session directory to create")
+    p.add_argument(
+        "--rate-hz",
+        type=number(*RATE_RANGE_HZ, integer=True, unit="Hz"),
+        metavar="HZ",
+        help="set the dummy's sample rate (the firmware's SET_RATE, "
+        f"{RATE_RANGE_HZ[0]}..{RATE_RANGE_HZ[1]} Hz, "
+        "lower with oversampling; default: keep the device's, 100 as shipped)",
+    )
     p.add_argument(
         "--duration",
         type=number(0.0, above=True, unit="s"),

@@ -35,7 +35,7 @@ def tables(session: Session) -> dict[str, dict[str, np.ndarray]]:
         cols.update({f"{a}_m": r.position_m[:, i] for i, a in enumerate("xyz")})
         cols.update({f"q{a}": r.quaternion_wxyz[:, i] for i, a in enumerate("wxyz")})
         out["robot"] = cols
-        grasp, _, _ = grasp_path_of(session)
+        grasp = grasp_path_of(session)  # /grasp/pose as recorded: what estimate fits
         out["grasp_path"] = {"t": grasp.t_s, "x": grasp.x_mm, "z": grasp.z_mm, "psi": grasp.psi_rad}
     return out
 

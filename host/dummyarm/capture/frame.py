@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from dummyarm.arm.frame import SagittalFrame, frame_at_grasp, grasp_path, orientations_in_plane
+from dummyarm.arm.frame import SagittalFrame, frame_at_grasp, grasp_poses
 from dummyarm.capture.writer import SessionWriter
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.stream import RobotSample
@@ -52,8 +52,7 @@ class FrameOfS:
             return
         position = np.array([p[2] for p in pending])
         quat = np.array([p[3] for p in pending])
-        x_mm, z_mm, psi_rad = grasp_path(self.frame, position, quat)
-        q_s = orientations_in_plane(self.frame, quat)
+        x_mm, z_mm, psi_rad, q_s = grasp_poses(self.frame, position, quat)
         self.writer.grasp([p[0] for p in pending], [p[1] for p in pending], x_mm, z_mm, psi_rad, q_s)
 
     def to_json(self) -> dict | None:

@@ -16,12 +16,11 @@ import numpy as np
 
 from dummyarm.capture.decoders import robot_decoder
 from dummyarm.capture.view import SessionView
-from dummyarm.dummy.protocol import FrameError, Sample, decode_wire
+from dummyarm.dummy.calibration.model import counts10
+from dummyarm.dummy.protocol import FrameError, Sample, Unwrapper, decode_wire
 from dummyarm.errors import DummyarmError
 from dummyarm.params import load as load_params
 from dummyarm.session.reader import Session, grasp_path_of, load
-
-_WRAP_US = 1 << 32
 
 
 @dataclass
@@ -68,8 +67,8 @@ def decode_serial(
     frames: list[tuple[int, bytes]], counts: Counter[str]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Recorded serial frames -> SAMPLE receive times, unwrapped device times (µs), 10-bit counts."""
-    t_host, t_device, counts10 = [], [], []
-    wraps, last = 0, None
+    t_host, t_device, adc10 = [], [], []
+    unwrap = Unwrapper()  # the link's own unwrapping of the device's micros()
     for t, data in frames:
         try:
             decoded = decode_wire(data[:-1] if data.endswith(b"\x00") else data)
@@ -80,13 +79,10 @@ def decode_serial(
         frame = decoded.frame
         if not isinstance(frame, Sample):
             continue
-        if last is not None and frame.t_us < last - (1 << 31):
-            wraps += 1
-        last = frame.t_us
         t_host.append(t)
-        t_device.append(frame.t_us + wraps * _WRAP_US)
-        counts10.append(np.asarray(frame.adc, float) / (1 << (frame.adc_bits - 10)))
-    return np.array(t_host, np.int64), np.array(t_device, np.int64), np.array(counts10).reshape(-1, 6)
+        t_device.append(unwrap(frame.t_us))
+        adc10.append(counts10(frame.adc, frame.adc_bits))
+    return np.array(t_host, np.int64), np.array(t_device, np.int64), np.array(adc10).reshape(-1, 6)
 
 
 def replay(path: str | Path, out_rrd: str | Path | None = None) -> ReplayReport:
@@ -105,8 +101,8 @@ def replay(path: str | Path, out_rrd: str | Path | None = None) -> ReplayReport:
     _replay_robot(session, report, view)
     if session.robot is not None and session.frame is not None:
         try:
-            grasp, t_ns, _ = grasp_path_of(session)
-            view.grasp(t_ns.tolist(), grasp.x_mm, grasp.z_mm, grasp.psi_rad)
+            grasp = grasp_path_of(session)  # /grasp/pose as recorded
+            view.grasp(session.grasp.t_ns.tolist(), grasp.x_mm, grasp.z_mm, grasp.psi_rad)
         except DummyarmError as e:
             report.mismatches.append(f"no grasp path: {e}")
         view.sagittal(session.frame)

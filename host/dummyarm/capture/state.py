@@ -1,6 +1,6 @@
 """What one capture knows while it runs: its timeline, the frame of S, counters, silence, status.
 
-The capture loop (`record`) hands every typed event from the receivers to `Session`; `Session`
+The capture loop (`record`) hands every typed event from the receivers to `CaptureState`; it
 places samples on the timeline and gives the writer what to write. meta.json is built here.
 """
 
@@ -14,8 +14,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from dummyarm import __version__, clock
 from dummyarm import params as hw
 from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS
@@ -24,6 +22,7 @@ from dummyarm.capture.frame import FrameOfS
 from dummyarm.capture.session_timeline import SessionTimeline
 from dummyarm.capture.writer import SessionWriter
 from dummyarm.dummy.calibration import Calibration
+from dummyarm.dummy.calibration.model import counts10
 from dummyarm.dummy.link import DummyLink, DummySample
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.session import calibration as capture_calibration
@@ -92,8 +91,9 @@ def _describe(stream: Stream) -> dict[str, Any]:
     return {"source": stream.source, "info": stream.info, "stats": dict(stream.stats)}
 
 
-class Session:
-    """The writer's state between events."""
+class CaptureState:
+    """The writer's state between events (the session being recorded; `dummyarm.session.reader.Session`
+    is one read back)."""
 
     def __init__(
         self, out_dir: Path, dummy: DummyLink | None, robot: RobotStream | None, config: CaptureConfig
@@ -181,9 +181,9 @@ class Session:
     def _write_dummy(self, placed: Any) -> None:
         for s, t_ns in placed:
             self._recorded("dummy", s.t_host_ns)
-            counts10 = np.asarray(s.adc, float) / (1 << (s.adc_bits - 10))
-            angles = self.calibration.angles_rad(counts10)  # the same arithmetic replay repeats
-            self.writer.joints(t_ns, s.t_host_ns, self.joint_names, angles, counts10)
+            counts = counts10(s.adc, s.adc_bits)
+            angles = self.calibration.angles_rad(counts)  # the same arithmetic replay repeats
+            self.writer.joints(t_ns, s.t_host_ns, self.joint_names, angles, counts)
         self._timeline_events()
 
     def _write_robot(self, placed: Any) -> None:

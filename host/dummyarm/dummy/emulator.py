@@ -50,14 +50,13 @@ from dummyarm.dummy.protocol import (
     WriteCal,
     encode,
 )
+from dummyarm.dummy.sampling import sampling_allowed
 from dummyarm.errors import DummyarmError
 
 # Timing and limits from the firmware's own definitions (dalink.h through the generated
 # firmware_constants, explained in docs/firmware.md): Timer1 ticks at 250 kHz; six channels x
 # oversampling conversions must fit in a period.
 TICK_HZ = fw.DA_TICK_HZ
-MAX_RATE_HZ = {1: fw.DA_MAX_RATE_X1_HZ, 4: fw.DA_MAX_RATE_X4_HZ, 16: fw.DA_MAX_RATE_X16_HZ}
-RATE_RANGE_HZ = (fw.DA_RATE_MIN_HZ, fw.DA_RATE_MAX_HZ)
 OVERSAMPLING_BITS = {1: fw.DA_ADC_BITS_X1, 4: fw.DA_ADC_BITS_X4, 16: fw.DA_ADC_BITS_X16}
 CHANNELS = fw.DA_JOINTS
 BAUD = fw.BOARD_BAUD
@@ -72,11 +71,6 @@ EMPTY_TABLE = ((0.0, 0.0),) * CHANNELS
 def period_us_for(rate_hz: int) -> int:
     """The exact timer period a rate gives: whole ticks, rounded half up as the firmware does."""
     return (TICK_HZ + rate_hz // 2) // rate_hz * (1_000_000 // TICK_HZ)
-
-
-def sampling_allowed(rate_hz: int, oversampling: int) -> bool:
-    lo, hi = RATE_RANGE_HZ
-    return lo <= rate_hz <= hi and rate_hz <= MAX_RATE_HZ.get(oversampling, 0)
 
 
 CountsAt = Callable[[float], Sequence[float]]

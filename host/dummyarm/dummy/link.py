@@ -1,6 +1,6 @@
 """The dummy's link: the stream of samples it delivers and the commands it takes (docs/protocol.md).
 
-Sources are registered by name (`serial`, `file`; the twin adds its own) and imported only when
+Sources are registered by name (`serial`; a test replays raw bytes with its own) and imported only when
 asked, as python-can does with its interfaces.
 """
 
@@ -70,7 +70,6 @@ class DummyLink(Stream[DummySample]):
 # name -> (module, class); imported only when that source is opened.
 DUMMY_SOURCES: dict[str, tuple[str, str]] = {
     "serial": ("dummyarm.dummy.links.serial", "SerialDummyLink"),
-    "file": ("dummyarm.dummy.links.file", "FileDummyLink"),
 }
 
 

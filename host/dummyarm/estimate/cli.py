@@ -80,11 +80,12 @@ def load_input(
     """The path from a session directory (with its truth, if any) or a CSV file."""
     if path.is_dir():
         from dummyarm.session.layout import TRUTH_NAME
-        from dummyarm.session.reader import load_grasp_path, load_truth, warn_if_inconsistent
+        from dummyarm.session.reader import grasp_path_of, load, truth_of, warn_if_inconsistent
 
-        warn_if_inconsistent(path)  # only sessions need the session reader
-        grasp = load_grasp_path(path)
-        truth = load_truth(path)
+        session = load(path)  # once: the path and its truth come from one read
+        warn_if_inconsistent(session)
+        grasp = grasp_path_of(session)
+        truth = truth_of(session)
         if truth is None and (path / TRUTH_NAME).is_file():
             print(f"note: {path} recorded no dummy: no ground truth to compare with", file=sys.stderr)
         return grasp, truth

@@ -34,7 +34,7 @@ from dummyarm.robot import lbr_application
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.fri.messages import Quality, SessionState, quality_name, state_name
 from dummyarm.robot.kinematics import TcpTransform
-from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.robot.stream import RobotSample, RobotStream, WrappedRobotStream
 from dummyarm.stream import RawRecord
 
 REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends
@@ -59,17 +59,13 @@ class IdentifyConfig:
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM  # the slip the estimate's intervals allow for
 
 
-class _Tee(RobotStream):
+class _Tee(WrappedRobotStream):
     """The robot stream record() reads; every pose also goes to the loop with its FRI message."""
 
     def __init__(self, inner: RobotStream, out: queue.SimpleQueue) -> None:
-        super().__init__()
-        self.inner, self.stats, self._out = inner, inner.stats, out
-        # Declared on the base class, so __getattr__ would never reach the inner stream's: meta.json
-        # needs the real decoder for replay to re-decode the datagrams.
-        self.decoder, self.info = inner.decoder, inner.info
+        super().__init__(inner, owns_inner=False)  # the inner stream belongs to the caller
+        self._out = out
         self._last: bytes | None = None
-        inner.raw_tap = self._raw
 
     def _raw(self, r: RawRecord) -> None:
         self._last = r.data if r.ok else None
@@ -80,16 +76,6 @@ class _Tee(RobotStream):
         if sample is not None and self._last is not None:
             self._out.put((sample, self._last))
         return sample
-
-    @property
-    def source(self) -> str:
-        return self.inner.source
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
-
-    def close(self) -> None:
-        super().close()  # the inner stream belongs to the caller
 
 
 class _Loop:

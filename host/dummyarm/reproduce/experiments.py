@@ -12,9 +12,12 @@ import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dummyarm.twin.bench import BenchOptions
+
+if TYPE_CHECKING:
+    from dummyarm.session.reader import Session
 
 # Table 1: (experiment, l_h1 mm, l_h2 mm), in the paper's order.
 EXPERIMENTS: tuple[tuple[int, float, float], ...] = (
@@ -47,7 +50,7 @@ def run_experiment(
     """One experiment: the twin run over FRI + emulated dummy, then HT, LS and the joint fit."""
     from dummyarm.estimate.api import estimate
     from dummyarm.estimate.metrics import table1_row
-    from dummyarm.session.reader import load_grasp_path, load_truth
+    from dummyarm.session.reader import grasp_path_of, load, truth_of
     from dummyarm.twin.run import RunConfig, run
 
     t0 = time.perf_counter()
@@ -56,8 +59,9 @@ def run_experiment(
         l1_mm, l2_mm, bench=BenchOptions(seed=seed + exp), speed_fraction=speed_fraction, write_rrd=False
     )
     result = run(cfg, session, force=True)
-    path = load_grasp_path(session)
-    truth = load_truth(session)
+    loaded = load(session)  # once: the path, the truth and the figures' off-plane distance
+    path = grasp_path_of(loaded)
+    truth = truth_of(loaded)
     rows, estimates = [], {}
     for method in METHODS:
         est = estimate(path, method)
@@ -80,7 +84,7 @@ def run_experiment(
         "truth_q1_rad": truth.q1_rad.tolist(),
         "truth_q2_rad": truth.q2_rad.tolist(),
         "shoulder_xz_mm": [truth.shoulder_x_mm, truth.shoulder_z_mm],
-        **_off_plane_mm(session),
+        **_off_plane_mm(loaded),
         "estimates": estimates,
     }
     return ExperimentResult(
@@ -88,12 +92,10 @@ def run_experiment(
     )
 
 
-def _off_plane_mm(session: Path) -> dict[str, list[float]]:
+def _off_plane_mm(s: Session) -> dict[str, list[float]]:
     """The grasp's distance from S over time (mm), for Fig. 4's 'deviates a little from S'."""
     from dummyarm.arm.frame import points_in_plane
-    from dummyarm.session.reader import load
 
-    s = load(session)
     return {
         "y_t_s": ((s.robot.t_ns - s.grasp_time_ns) * 1e-9).tolist(),
         "y_mm": points_in_plane(s.frame, s.robot.position_m)[:, 1].tolist(),

@@ -20,6 +20,9 @@ from dummyarm.robot.fri.messages import DEFAULT_PORT
 
 FRI_PORT = DEFAULT_PORT  # the client's port, and the controller's own (KUKA's setPortOnRemote)
 SEND_PERIOD_MS = 10  # FRI send period; the paper's streams are 100 Hz
+# The send periods the host and the twin run: FRI allows 1..100 ms, the paper's 100 Hz streams
+# need at most 10 ms (docs/robot.md).
+SEND_PERIOD_RANGE_MS = (1, 10)
 STIFFNESS_N_M = (100.0, 3000.0, 100.0)  # x, y (normal to S), z
 STIFFNESS_NM_RAD = (150.0, 8.0, 150.0)  # about x, y (normal to S: psi turns freely), z
 # Lehr's damping ratio; KUKA's setDamping accepts 0.1..1.0, so "overdamped" (Section IV-B) is
@@ -56,3 +59,11 @@ def x_r_offset_m(l_h0_m: float = L_H0_M, q_hf_rad: float = Q_HF_RAD) -> tuple[fl
         l_h0_m * (math.sin(q_hf_rad) + 1.0),
         math.pi / 2,
     )
+
+
+def check_send_period_ms(period_ms: int) -> int:
+    """The FRI send period when it is in SEND_PERIOD_RANGE_MS, else a clear error."""
+    lo, hi = SEND_PERIOD_RANGE_MS
+    if not lo <= period_ms <= hi:
+        raise DummyarmError(f"FRI send period must be {lo}..{hi} ms; got {period_ms}")
+    return period_ms

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from dummyarm.stream import Stream, open_source
+from dummyarm.stream import RawRecord, Stream, open_source
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +43,40 @@ class RobotStream(Stream[RobotSample]):
 
     kind = "robot"
     decoder: PoseDecoder | None = None
+
+
+class WrappedRobotStream(RobotStream):
+    """A robot stream in front of another: the one place a wrapper forwards what it does not change.
+
+    The counters, the decoder and the device's info are the inner stream's (the base declares
+    `decoder` and `info`, so they are copied, not forwarded); every raw unit the inner stream taps
+    goes through `_raw(record)`, which passes it on unchanged unless a wrapper overrides it; any
+    other attribute is the inner stream's. `owns_inner`: closing the wrapper closes the inner one.
+    """
+
+    def __init__(self, inner: RobotStream, owns_inner: bool) -> None:
+        super().__init__()
+        self.inner, self.owns_inner, self.stats = inner, owns_inner, inner.stats
+        self.decoder, self.info = inner.decoder, inner.info
+        inner.raw_tap = self._raw
+
+    def _raw(self, record: RawRecord) -> None:
+        self._tap(record)
+
+    def _recv_internal(self, timeout: float | None) -> RobotSample | None:
+        return self.inner.recv(timeout)
+
+    @property
+    def source(self) -> str:
+        return self.inner.source
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def close(self) -> None:
+        super().close()
+        if self.owns_inner:
+            self.inner.close()
 
 
 # name -> (module, class); imported only when that source is opened.

@@ -1,12 +1,12 @@
-"""Reading a session directory back: the decoded streams as arrays, the grasp path, the truth.
+"""Reading a session directory back, once: the decoded streams as arrays, the grasp path, the truth.
 
 Times: every `t_ns` array is the sample instant on the host clock (the device clock mapped by
 its `dummyarm.timeline.DeviceTimeline` during capture, as written in each message's header
-stamp); `t_host_ns` is when the host received it. The grasp path's time base is the dummy's
-sample times within the robot's
-span (the robot pose interpolated there, `session.align`), so the path and the dummy's own joint
-angles (the ground truth) share one index; a session without the dummy uses the robot's times.
-Its t_s counts from the grasp time that set S.
+stamp); `t_host_ns` is when the host received it. The grasp path is the series capture computed
+and wrote as /grasp/pose (`dummyarm.arm.frame.grasp_poses`, at the robot's pose times from the
+grasp on): what `estimate` fits, `export` writes and Foxglove shows are the same numbers. Its t_s
+counts from the grasp time that set S. The truth's joint angles are the dummy's, interpolated at
+the path's times.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from dummyarm.arm.frame import SagittalFrame, frame_at_grasp, grasp_path
+from dummyarm.arm.frame import SagittalFrame, frame_at_grasp, psi_in_plane
 from dummyarm.arm.path import GraspPath
 from dummyarm.arm.truth import Truth
 from dummyarm.dummy.calibration import Calibration
@@ -60,11 +60,22 @@ class RobotPoses:
 
 
 @dataclass(frozen=True)
+class GraspPoses:
+    """/grasp/pose as recorded: the grasp point in S (mm) and the TCP's orientation in S."""
+
+    t_ns: np.ndarray  # (K,) int64 pose instants, host clock
+    x_mm: np.ndarray  # (K,)
+    z_mm: np.ndarray  # (K,)
+    quaternion_s_wxyz: np.ndarray  # (K, 4)
+
+
+@dataclass(frozen=True)
 class Session:
     path: Path
     meta: dict[str, Any]
     dummy: DummyStream | None
     robot: RobotPoses | None
+    grasp: GraspPoses | None
     raw: dict[str, list[tuple[int, bytes]]]  # source -> (t_host_ns, bytes) in file order
     frame: SagittalFrame | None
     grasp_time_ns: int | None
@@ -137,6 +148,19 @@ def _robot(contents: McapContents, offset_ns: int) -> RobotPoses | None:
     )
 
 
+def _grasp(contents: McapContents, offset_ns: int) -> GraspPoses | None:
+    rows = contents.topics.get(msgs.GRASP_TOPIC)
+    if not rows:
+        return None
+    pose = [m.pose for _, m in rows]
+    return GraspPoses(
+        np.array([_stamp_ns(m.header) - offset_ns for _, m in rows], np.int64),
+        np.array([p.position.x for p in pose], float) * 1e3,
+        np.array([p.position.z for p in pose], float) * 1e3,
+        np.array([(p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z) for p in pose], float),
+    )
+
+
 def load(path: str | Path) -> Session:
     """Read a session directory. A file a crash cut short loads up to its last complete chunk
     when meta.json agrees the session did not end cleanly; otherwise truncation is an error."""
@@ -170,7 +194,8 @@ def load(path: str | Path) -> Session:
         axis = tuple(meta.get("forearm_axis", (1.0, 0.0, 0.0)))
         frame = frame_at_grasp(robot.position_m[0], robot.quaternion_wxyz[0], axis)
         grasp_ns = int(robot.t_ns[0])
-    return Session(p, meta, dummy, robot, raw, frame, grasp_ns, contents.complete, contents.problem)
+    grasp = _grasp(contents, offset_ns)
+    return Session(p, meta, dummy, robot, grasp, raw, frame, grasp_ns, contents.complete, contents.problem)
 
 
 def consistency_warning(meta: dict[str, Any]) -> str | None:
@@ -182,27 +207,16 @@ def consistency_warning(meta: dict[str, Any]) -> str | None:
     return f"warning: this session did not end cleanly: {'; '.join(problems)}"
 
 
-def warn_if_inconsistent(path: str | Path) -> None:
-    """Say on stderr when session `path` is not complete and consistent (for `estimate`)."""
-    warning = consistency_warning(metafile.read(Path(path) / META_NAME))
+def warn_if_inconsistent(session: Session) -> None:
+    """Say on stderr when `session` is not complete and consistent (for `estimate`)."""
+    warning = consistency_warning(session.meta)
     if warning:
         print(warning, file=sys.stderr)
 
 
-def _grasp_times(session: Session) -> tuple[np.ndarray, np.ndarray | None]:
-    """The path's times (host ns) and, when they are the dummy's, the dummy sample indices."""
-    robot, start = session.robot, max(int(session.robot.t_ns[0]), session.grasp_time_ns)
-    if session.dummy is None:
-        index = np.flatnonzero(robot.t_ns >= start)
-        return robot.t_ns[index], None
-    t = session.dummy.t_ns
-    index = np.flatnonzero((t >= start) & (t <= robot.t_ns[-1]))
-    return t[index], index
-
-
-def grasp_path_of(session: Session) -> tuple[GraspPath, np.ndarray, np.ndarray | None]:
-    """The grasp path, its time base (host ns) and the dummy sample index of each point (or None)."""
-    if session.robot is None or session.frame is None:
+def grasp_path_of(session: Session) -> GraspPath:
+    """The grasp path (t s, x mm, z mm, psi rad) in S that capture recorded as /grasp/pose."""
+    if session.grasp is None or session.frame is None:
         link = (session.meta.get("robot") or {}).get("config", {}).get("link")
         hint = (
             f"the {link} link was open but no pose was recorded: check the robot was sending "
@@ -210,24 +224,20 @@ def grasp_path_of(session: Session) -> tuple[GraspPath, np.ndarray, np.ndarray |
             if link
             else "capture with --fri or --can"
         )
-        raise DummyarmError(
-            f"{session.path}: the session has no robot poses ({msgs.TCP_TOPIC}), so no grasp path; {hint}"
-        )
-    t_ns, index = _grasp_times(session)
-    if t_ns.size < 2:
-        raise DummyarmError(f"{session.path}: the robot and the dummy overlap for fewer than two samples")
-    position, quat, _ = session.robot_at(t_ns)
-    x_mm, z_mm, psi_rad = grasp_path(session.frame, position, quat)
-    t_s = (t_ns - session.grasp_time_ns) * 1e-9
+        topic = msgs.TCP_TOPIC if session.robot is None else msgs.GRASP_TOPIC
+        what = f"{'robot' if session.robot is None else 'grasp'} poses ({topic})"
+        raise DummyarmError(f"{session.path}: the session has no {what}, so no grasp path; {hint}")
+    g = session.grasp
+    psi_rad = psi_in_plane(session.frame.forearm_axis, g.quaternion_s_wxyz)
     try:
-        return GraspPath(t_s, x_mm, z_mm, psi_rad), t_ns, index
+        return GraspPath((g.t_ns - session.grasp_time_ns) * 1e-9, g.x_mm, g.z_mm, psi_rad)
     except DummyarmError as e:
         raise DummyarmError(f"{session.path}: {e}") from None
 
 
 def load_grasp_path(path: str | Path) -> GraspPath:
-    """The grasp path (t s, x mm, z mm, psi rad) in S of a session directory, for the estimators."""
-    return grasp_path_of(load(path))[0]
+    """The grasp path of session directory `path` (for a command that needs nothing else of it)."""
+    return grasp_path_of(load(path))
 
 
 def read_truth(path: str | Path) -> dict[str, Any] | None:
@@ -244,25 +254,31 @@ def read_truth(path: str | Path) -> dict[str, Any] | None:
     return doc
 
 
-def load_truth(path: str | Path) -> Truth | None:
+def truth_of(session: Session) -> Truth | None:
     """Ground truth of a session: truth.json's lengths and shoulder, with the dummy's own sensor
-    angles q_h1 (shoulder_flexion) and q_h2 (elbow_flexion) on the grasp path's time base.
+    angles q_h1 (shoulder_flexion) and q_h2 (elbow_flexion) at the grasp path's times.
 
     None without truth.json, and for a session that recorded no dummy (`identify` without
-    `--serial`): the dummy's sensors are the ground truth, so such a session has none.
+    `--serial`): the dummy's sensors are the ground truth, so such a session has none. The
+    angles are interpolated linearly between the dummy's samples; a path time outside the
+    dummy's span (at most a sample period at either end) takes the nearest sample.
     """
-    doc = read_truth(path)
-    if doc is None:
+    doc = read_truth(session.path)
+    if doc is None or session.dummy is None:
         return None
-    session = load(path)
-    if session.dummy is None:
-        return None
-    _, _, index = grasp_path_of(session)
+    grasp_path_of(session)  # a session without a grasp path has no truth on it: say why
+    t_ns = session.grasp.t_ns.astype(float)
+    dummy_t = session.dummy.t_ns.astype(float)
     return Truth(
         float(doc["l1_mm"]),
         float(doc["l2_mm"]),
         float(doc["shoulder_x_mm"]),
         float(doc["shoulder_z_mm"]),
-        session.dummy.joint(Q1_JOINT)[index],
-        session.dummy.joint(Q2_JOINT)[index],
+        np.interp(t_ns, dummy_t, session.dummy.joint(Q1_JOINT)),
+        np.interp(t_ns, dummy_t, session.dummy.joint(Q2_JOINT)),
     )
+
+
+def load_truth(path: str | Path) -> Truth | None:
+    """`truth_of` the session directory `path`."""
+    return truth_of(load(path))

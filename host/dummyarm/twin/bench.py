@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from dummyarm import clock
+from dummyarm.dummy.sampling import check_rate_hz
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
 from dummyarm.twin import wiring
@@ -42,6 +43,7 @@ class BenchOptions:
     can_interface: str = "udp_multicast"
     can_channel: str | None = None  # None: a group/port of our own
     can_rate_hz: float = 100.0
+    dummy_rate_hz: int | None = None  # None: the firmware's own rate; else set by SET_RATE
     adc_noise_counts: float = 0.3
     encoder_noise_rad: float = 2e-5
     seed: int = 0
@@ -55,8 +57,9 @@ class BenchOptions:
             raise DummyarmError(
                 f"--robot-link must be one of {', '.join(ROBOT_LINKS)}; got {self.robot_link!r}"
             )
-        if not 1 <= self.fri_send_period_ms <= 10:
-            raise DummyarmError(f"FRI send period must be 1..10 ms; got {self.fri_send_period_ms}")
+        lbr_application.check_send_period_ms(self.fri_send_period_ms)
+        if self.dummy_rate_hz is not None:
+            check_rate_hz(self.dummy_rate_hz)
         if self.can_interface not in CAN_INTERFACES:
             raise DummyarmError(
                 f"CAN interface must be one of {', '.join(CAN_INTERFACES)}; got {self.can_interface!r}"
@@ -134,6 +137,13 @@ class EmulatedBench:
             self.dummy = self._stack.enter_context(SerialDummyLink(dev.port, handshake=handshake))
             if opt.dummy_link == "firmware" and self.lockstep:
                 self.dummy.latency_floor_s = wiring.LOCKSTEP_LATENCY_FLOOR_S
+            if opt.dummy_rate_hz is not None:
+                if opt.dummy_link == "firmware" and self.lockstep:
+                    raise DummyarmError(
+                        "--rate-hz needs --dummy-link emulated here: the firmware in lock-step "
+                        "answers commands only once the run has started"
+                    )
+                self.dummy.set_rate(opt.dummy_rate_hz)  # the firmware's own command, over the pty
         if opt.robot_link == "fri":
             self._open_fri(fri_client, open_host_links)
         else:

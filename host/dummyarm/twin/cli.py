@@ -13,6 +13,7 @@ import threading
 from pathlib import Path
 
 from dummyarm.cli_numbers import number
+from dummyarm.dummy.sampling import RATE_RANGE_HZ
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
 from dummyarm.robot.lbr_application import SPEED_FRACTION, check_speed_fraction
@@ -94,14 +95,21 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dummy-link", choices=DUMMY_LINKS, default="emulated")
     p.add_argument(
         "--fri-period-ms",
-        type=number(1, 10, integer=True, unit="ms"),
+        type=number(*lbr_application.SEND_PERIOD_RANGE_MS, integer=True, unit="ms"),
         default=lbr_application.SEND_PERIOD_MS,
-        help="FRI send period, 1..10 ms",
+        help="FRI send period, {}..{} ms".format(*lbr_application.SEND_PERIOD_RANGE_MS),
     )
     p.add_argument(
         "--can", choices=CAN_INTERFACES, default="udp_multicast", help="CAN path for --robot-link can"
     )
     p.add_argument("--seed", type=number(0, integer=True), default=0, help="noise seed")
+    p.add_argument(
+        "--rate-hz",
+        type=number(*RATE_RANGE_HZ, integer=True, unit="Hz"),
+        metavar="HZ",
+        help="the dummy's sample rate, set through the firmware's SET_RATE "
+        f"({RATE_RANGE_HZ[0]}..{RATE_RANGE_HZ[1]} Hz; default: the firmware's 100)",
+    )
     p.add_argument(
         "--speed-fraction",
         type=float,  # checked (0, 1] by check_speed_fraction before anything starts
@@ -118,6 +126,7 @@ def _options(args: argparse.Namespace) -> BenchOptions:
         fri_send_period_ms=args.fri_period_ms,
         can_interface=args.can,
         seed=args.seed,
+        dummy_rate_hz=None if args.rate_hz is None else int(args.rate_hz),
     )
 
 

@@ -7,7 +7,7 @@ bodies carry MuJoCo's `gravcomp`, applied through the motors within their torque
 the Coriolis term from recursive Newton-Euler (mj_rne). The LBR is its own kinematic tree, so
 these robot rows equal those of a robot-only model: the controller knows the robot and its
 gripper, never the dummy (`tests/twin/test_physics.py` checks M, J and g against
-`robot_only_mjcf()`). From them: the operational-space inertia of eq. 7, the Cartesian Coriolis
+`lbr.robot_only_mjcf()`). From them: the operational-space inertia of eq. 7, the Cartesian Coriolis
 term of eq. 8 applied to the desired velocity, the pose-dependent damping of the
 double-diagonalisation design (Albu-Schaeffer et al. 2003, ref. [47]), and the torque of eq. 12:
 
@@ -18,69 +18,26 @@ posture spring projected into the dynamically consistent null space so the redun
 put. The wrench is expressed in the world frame, whose XZ plane is the sagittal plane S. The
 feedback terms - the spring, the damper and the posture spring - are the robot's MuJoCo
 actuators, evaluated by the physics every 1 ms step (`CartesianImpedance`).
+
+The controller's inputs are `setpoint.py`'s, the actuators' layout, gains and damping design
+`feedback.py`'s. What remains here (about 360 lines) is one class on purpose: the 1 kHz cycle,
+the 100 Hz and 20 Hz refreshes and the set point's chord share some forty preallocated views
+into MjData, and splitting them across modules would hand those views around every cycle.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 from scipy.linalg import lapack
 
-from dummyarm.robot import lbr_application as app
-from dummyarm.twin import lbr
+from dummyarm.twin import feedback, lbr
+from dummyarm.twin.setpoint import ImpedanceConfig, Setpoint
 
 N_JOINTS = len(lbr.JOINTS)
 MODEL_REFRESH_CYCLES = 10  # J, M^-1, Lambda and the gains at 100 Hz; the feedback at 1 kHz
 SEGMENT_CYCLES = 50  # a known motion's set point is given every 50 cycles; MuJoCo interpolates
 SLOW_REFRESH_CYCLES = 50  # D and the small Coriolis feed-forward mu xd_d at 20 Hz
-
-
-@dataclass(frozen=True)
-class ImpedanceConfig:
-    """Stiffness, damping and safety limits of the impedance controller (world frame, SI).
-
-    Defaults are the robot application's (`dummyarm.robot.lbr_application`, docs/twin.md explains
-    the choice): compliant in the sagittal plane (x, z and rotation about y), stiff out of it.
-    """
-
-    stiffness: tuple[float, ...] = app.STIFFNESS_N_M + app.STIFFNESS_NM_RAD  # x y z, rx ry rz
-    damping_ratio: float = app.DAMPING_RATIO
-    max_force_n: tuple[float, float, float] = app.MAX_FORCE_N  # spring force limit per axis
-    max_torque_nm: tuple[float, float, float] = app.MAX_TORQUE_NM
-    null_stiffness_nm_rad: float = app.NULL_SPACE_STIFFNESS_NM_RAD
-    null_damping_nms_rad: float = 2.0
-    workspace_min_m: tuple[float, float, float] = (-0.6, -0.9, 0.02)  # bounds for the commanded pose
-    workspace_max_m: tuple[float, float, float] = (0.9, 0.3, 1.0)
-
-
-def robot_only_mjcf() -> str:
-    """The LBR iiwa 7 with its gripper and motors, nothing else: what the controller may know."""
-    return f"""<mujoco model="lbr_iiwa7_controller">
-  <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.001"/>
-  <default>{lbr.DEFAULT_CLASS}</default>
-  <worldbody>{lbr.mjcf_body((0.0, 0.0, 0.0))}</worldbody>
-  <actuator>{lbr.actuators()}</actuator>
-</mujoco>"""
-
-
-@dataclass
-class Setpoint:
-    """The virtual equilibrium pose x_d and its first two derivatives (world frame).
-
-    `conj_quat` is conj(quat(rotation)), filled by whoever knows it cheaply (the path, in the same
-    product as the pose) or else by the controller on first use: the pose error's rotation is then
-    one quaternion product per cycle. A set point is a value: make a new one rather than change
-    the arrays of one the controller has seen.
-    """
-
-    position_m: np.ndarray
-    rotation: np.ndarray  # 3x3
-    velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))  # v (m/s), omega (rad/s)
-    acceleration: np.ndarray = field(default_factory=lambda: np.zeros(6))
-    conj_quat: np.ndarray | None = None  # (w, x, y, z) of rotation^T
 
 
 class CartesianImpedance:
@@ -124,7 +81,7 @@ class CartesianImpedance:
     ) -> None:
         self.config = cfg = config or ImpedanceConfig()
         self.model, self.data = model, data
-        _check_robot_first(model)
+        feedback.check_robot_first(model)
         self.site = model.site("grasp").id
         self._body = int(model.site_bodyid[self.site])
         if not np.array_equal(model.site_quat[self.site], (1.0, 0.0, 0.0, 0.0)):
@@ -133,8 +90,10 @@ class CartesianImpedance:
         self._ws_min = tuple(float(v) for v in cfg.workspace_min_m)
         self._ws_max = tuple(float(v) for v in cfg.workspace_max_m)
         n = N_JOINTS
-        posture, springs, dampers = (_actuator_ids(model, f"{kind}_{{}}", names) for kind, names in _FEEDBACK)
-        self._configure(posture, springs, dampers)
+        posture, springs, dampers = (
+            feedback.actuator_ids(model, f"{kind}_{{}}", names) for kind, names in feedback.FEEDBACK
+        )
+        feedback.configure(model, cfg, posture, springs, dampers)
         self._damper_gear = model.actuator_gear[dampers[0] : dampers[-1] + 1]
         self._damper_gain = model.actuator_gainprm[dampers[0] : dampers[-1] + 1, 0]
         self._damper_bias = model.actuator_biasprm[dampers[0] : dampers[-1] + 1, 2]
@@ -184,21 +143,6 @@ class CartesianImpedance:
         self.posture_rad = np.zeros(n) if posture_rad is None else posture_rad
         self._fk: tuple[mujoco.MjModel, mujoco.MjData] | None = None
 
-    def _configure(self, posture: list[int], springs: list[int], dampers: list[int]) -> None:
-        """The actuators' constant gains from the configuration; the dampers start at zero."""
-        m, cfg = self.model, self.config
-        k_n, d_n = cfg.null_stiffness_nm_rad, cfg.null_damping_nms_rad
-        m.actuator_gainprm[posture, 0] = k_n
-        m.actuator_biasprm[posture, :3] = (0.0, -k_n, -d_n)
-        limit = np.asarray(cfg.max_force_n + cfg.max_torque_nm, float)
-        m.actuator_gainprm[springs, 0] = self.k_diag
-        m.actuator_biasprm[springs, :3] = 0.0
-        m.actuator_biasprm[springs, 1] = -self.k_diag
-        m.actuator_forcelimited[springs] = 1
-        m.actuator_forcerange[springs] = np.stack([-limit, limit], axis=1)
-        m.actuator_gainprm[dampers, 0] = 0.0
-        m.actuator_biasprm[dampers, :3] = 0.0
-
     @property
     def posture_rad(self) -> np.ndarray:
         """The posture q_0 the null-space spring keeps; setting it refreshes the model terms next cycle."""
@@ -222,14 +166,8 @@ class CartesianImpedance:
         chol, info = lapack.dpotrf(lam_inv, lower=1, clean=1)
         if info:
             raise ValueError("Lambda^-1 is not positive definite")
-        q, s = self._damping_from(chol)
+        q, s = feedback.damping_from(chol, self.k_diag, self.config.damping_ratio)
         return (q * s) @ q.T
-
-    def _damping_from(self, chol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Q and S of `damping` from Lambda^-1's lower Cholesky factor L (upper triangle zero)."""
-        w, psi, _ = lapack.dsyevd((chol.T * self.k_diag) @ chol)
-        q, _ = lapack.dpotrs(chol, chol @ psi, lower=1)  # (L L^T)^-1 L Psi = L^-T Psi
-        return q, 2.0 * self.config.damping_ratio * np.sqrt(np.maximum(w, 0.0))
 
     def step(self, sp: Setpoint | None, ahead: Setpoint | None = None) -> None:
         """One 1 ms cycle towards the set point `sp`: the physics step with the controller in it.
@@ -268,7 +206,7 @@ class CartesianImpedance:
         self._setpoint = sp
         conj = sp.conj_quat
         if conj is None:
-            conj = sp.conj_quat = _conj_quat(sp.rotation)
+            conj = sp.conj_quat = feedback.conj_quat(sp.rotation)
         self._ref_pos[:] = sp.position_m
         self._err_quat[:] = conj
         self._advance[:] = 0.0
@@ -280,8 +218,10 @@ class CartesianImpedance:
             np.subtract(ahead.position_m, sp.position_m, out=rate[:3])
             rate[:3] /= span_s
             turn = np.empty(4)  # R_ahead R_d^T
-            ahead_conj = ahead.conj_quat if ahead.conj_quat is not None else _conj_quat(ahead.rotation)
-            mujoco.mju_mulQuat(turn, ahead_conj * _CONJ, conj)
+            ahead_conj = (
+                ahead.conj_quat if ahead.conj_quat is not None else feedback.conj_quat(ahead.rotation)
+            )
+            mujoco.mju_mulQuat(turn, ahead_conj * feedback.CONJ, conj)
             mujoco.mju_quat2Vel(rate[3:], turn, span_s)
             self._accel = (ahead.velocity - sp.velocity) / span_s
             self._rates = True
@@ -342,7 +282,7 @@ class CartesianImpedance:
         j, jminv_r = self._j, self._jminv_r
         chol, _ = lapack.dpotrf(lam_inv, lower=1, clean=1)  # Lambda^-1 = L L^T
         if slow:
-            q, s = self._damping_from(chol)
+            q, s = feedback.damping_from(chol, self.k_diag, self.config.damping_ratio)
             self._damping = (q * s) @ q.T
             self._q_t = q.T.copy()
             self._damper_gear[:] = self._q_t
@@ -395,7 +335,7 @@ class CartesianImpedance:
         set point is the commanded joints' pose (an FRI joint overlay in CartesianImpedanceControlMode).
         """
         if self._fk is None:
-            model = mujoco.MjModel.from_xml_string(robot_only_mjcf())
+            model = mujoco.MjModel.from_xml_string(lbr.robot_only_mjcf())
             self._fk = (model, mujoco.MjData(model))
         model, data = self._fk
         data.qpos[:] = q_rad
@@ -428,40 +368,3 @@ class CartesianImpedance:
         if lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]:
             return position_m
         return np.clip(position_m, lo, hi)
-
-
-_FEEDBACK = (
-    ("posture", [j.name for j in lbr.JOINTS]),
-    ("spring", list(lbr.CARTESIAN_AXES)),
-    ("damper", [str(i) for i in range(6)]),
-)
-
-
-def _actuator_ids(model: mujoco.MjModel, pattern: str, names: list[str]) -> list[int]:
-    """The ids of the named feedback actuators, which `lbr.actuators()` lays out consecutively."""
-    ids = [model.actuator(pattern.format(name)).id for name in names]
-    if ids != list(range(ids[0], ids[0] + len(ids))):
-        raise ValueError(f"the actuators {pattern.format('*')} must be consecutive")
-    return ids
-
-
-def _check_robot_first(model: mujoco.MjModel) -> None:
-    """The controller's views assume the LBR's joints are dofs 0..6 of their own kinematic tree."""
-    for i, joint in enumerate(lbr.JOINTS):
-        jid = model.joint(f"lbr_{joint.name}").id
-        if model.jnt_dofadr[jid] != i:
-            raise ValueError(f"the LBR's joint {joint.name} must be dof {i} of the model")
-    robot_root = model.body_rootid[model.dof_bodyid[0]]
-    if np.any(model.body_rootid[model.dof_bodyid[N_JOINTS:]] == robot_root):
-        raise ValueError("the LBR must be a kinematic tree of its own, separate from the dummy")
-
-
-_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def _conj_quat(rotation: np.ndarray) -> np.ndarray:
-    """conj(quat(R)) = quat(R^T), (w, x, y, z)."""
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation).ravel())
-    quat[1:] *= -1.0
-    return quat

@@ -27,8 +27,8 @@ import numpy as np
 
 from dummyarm.robot import lbr_application
 from dummyarm.twin import lbr
-from dummyarm.twin.controller import Setpoint
 from dummyarm.twin.patient import ActivePatient
+from dummyarm.twin.setpoint import Setpoint
 from dummyarm.twin.sim import Twin
 
 

@@ -35,13 +35,12 @@ from typing import Any
 import numpy as np
 
 from dummyarm import params as hw
-from dummyarm.arm.frame import points_in_plane
+from dummyarm.arm.frame import SagittalFrame, points_in_plane
 from dummyarm.capture.record import CaptureConfig, prepare_out_dir
 from dummyarm.errors import DummyarmError
 from dummyarm.identify.loop import IdentifyConfig, identify
 from dummyarm.identify.result import Outcome
 from dummyarm.robot.lbr_application import SPEED_FRACTION
-from dummyarm.session import reader as session_io
 from dummyarm.twin.bench import BenchOptions, EmulatedBench, _wait_until
 from dummyarm.twin.hold import HoldApplication
 from dummyarm.twin.patient import ActivePatient
@@ -168,22 +167,22 @@ def run_twin(
             app.join(timeout=30.0)
         if errors:
             raise errors[0]
-        truth.update(_shoulder_in_session(out, twin))
+        truth.update(_shoulder_in_session(outcome.capture.meta, twin))
         truth["shoulder_flexion_max_deg"] = peak["q1"]
         truth["elbow_flexion_max_deg"] = peak["q2"]
         truth["robot_rest_error_rad"] = float(np.max(np.abs(twin.robot_q - hold.hold_q)))
     return outcome, truth
 
 
-def _shoulder_in_session(out: Path, twin: Twin) -> dict[str, Any]:
+def _shoulder_in_session(meta: dict[str, Any], twin: Twin) -> dict[str, Any]:
     """The shoulder in the session's sagittal frame, as `twin run`'s truth.json gives it.
 
     `dummyarm estimate` compares an estimate with these keys; without them an identify session's
     truth.json could not be read there.
     """
-    frame = session_io.load(out).frame
-    if frame is None:  # no robot pose was recorded: nothing to place the shoulder in
+    if not meta.get("sagittal"):  # no robot pose was recorded: nothing to place the shoulder in
         return {}
+    frame = SagittalFrame.from_json(meta["sagittal"])  # the frame the capture set, as meta.json has it
     shoulder_s = points_in_plane(frame, np.array(twin.layout.shoulder_pos_m)[None, :])[0]
     return {
         "shoulder_x_mm": float(shoulder_s[0]),

@@ -147,3 +147,14 @@ def actuators() -> str:
     ]
     dampers = [f'<general name="damper_{i}" {site} gear="{g}"/>' for i, g in enumerate(unit)]
     return "\n".join(motors + posture + springs + dampers)
+
+
+def robot_only_mjcf() -> str:
+    """The LBR iiwa 7 with its gripper and motors, nothing else: what the controller may know."""
+    return f"""<mujoco model="lbr_iiwa7_controller">
+  <compiler angle="degree" autolimits="true"/>
+  <option timestep="0.001"/>
+  <default>{DEFAULT_CLASS}</default>
+  <worldbody>{mjcf_body((0.0, 0.0, 0.0))}</worldbody>
+  <actuator>{actuators()}</actuator>
+</mujoco>"""

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from dummyarm.robot.lbr_application import L_H0_M, MAX_SPEED_RAD_S, Q_HF_RAD, SPEED_FRACTION, x_r_offset_m
-from dummyarm.twin.controller import Setpoint
+from dummyarm.twin.setpoint import Setpoint
 
 MIN_JERK_PEAK = 1.875  # peak of ds/dt for the minimum-jerk profile over unit time
 

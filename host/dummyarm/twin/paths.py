@@ -25,7 +25,7 @@ from dummyarm.arm.path import GraspPath
 from dummyarm.arm.truth import Truth
 
 CACHE_DIR = Path(__file__).resolve().parents[3] / "build" / "twin_paths"
-_SOURCES = ("mjcf.py", "controller.py", "sim.py", "motion.py", "lbr.py")
+_SOURCES = ("mjcf.py", "controller.py", "feedback.py", "setpoint.py", "sim.py", "motion.py", "lbr.py")
 Q1_INDEX, Q2_INDEX = 2, 3  # shoulder_flexion, elbow_flexion in params.toml order
 
 
@@ -52,7 +52,7 @@ class TwinPathSpec:
 
 
 def _simulate(spec: TwinPathSpec) -> dict[str, np.ndarray]:
-    from dummyarm.twin.controller import ImpedanceConfig  # mujoco only when a path is made
+    from dummyarm.twin.setpoint import ImpedanceConfig
     from dummyarm.twin.sim import Twin
 
     params = hw.load().with_lengths(spec.l1_mm, spec.l2_mm)

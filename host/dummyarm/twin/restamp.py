@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any
 
 from dummyarm import clock
-from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.robot.stream import RobotSample, RobotStream, WrappedRobotStream
 from dummyarm.stream import RawRecord
 
 
-class SimClockStamped(RobotStream):
+class SimClockStamped(WrappedRobotStream):
     """A robot stream whose records carry simulation-clock receive times (lock-step benches only).
 
     The robot streams stamp receive times with the monotonic clock rather than through
@@ -23,16 +22,11 @@ class SimClockStamped(RobotStream):
     def __init__(
         self, inner: RobotStream, stamp: Callable[[RobotSample], int], same_clock: bool = False
     ) -> None:
-        super().__init__()
-        self.inner = inner
+        super().__init__(inner, owns_inner=True)
         self.stamp = stamp
         self.same_clock = same_clock
-        self.stats = inner.stats
-        # Declared on the base, so __getattr__ would never reach the inner stream's.
-        self.decoder, self.info = inner.decoder, inner.info
-        inner.raw_tap = self._restamp_raw
 
-    def _restamp_raw(self, record: RawRecord) -> None:
+    def _raw(self, record: RawRecord) -> None:
         self._tap(dataclasses.replace(record, t_host_ns=clock.now_ns()))
 
     def _recv_internal(self, timeout: float | None) -> RobotSample | None:
@@ -43,14 +37,3 @@ class SimClockStamped(RobotStream):
         if self.same_clock:  # CAN has no robot clock: its robot time is the receive time
             return dataclasses.replace(sample, t_host_ns=t_ns, t_robot_ns=t_ns)
         return dataclasses.replace(sample, t_host_ns=t_ns)
-
-    @property
-    def source(self) -> str:
-        return self.inner.source
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
-
-    def close(self) -> None:
-        super().close()
-        self.inner.close()

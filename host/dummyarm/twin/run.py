@@ -18,17 +18,16 @@ from pathlib import Path
 from typing import Any
 
 from dummyarm import params as hw
-from dummyarm.arm.frame import points_in_plane
+from dummyarm.arm.frame import SagittalFrame, points_in_plane
 from dummyarm.capture.record import CaptureConfig, CaptureResult, prepare_out_dir, record
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.lbr_application import SPEED_FRACTION
-from dummyarm.session import reader as session_io
 from dummyarm.session.layout import TRUTH_NAME
 from dummyarm.twin import lbr
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
-from dummyarm.twin.controller import ImpedanceConfig
 from dummyarm.twin.sensors import PotentiometerModel
+from dummyarm.twin.setpoint import ImpedanceConfig
 from dummyarm.twin.sim import Trajectories, Twin
 
 DRAIN_S = 0.3  # wall time for the last units to reach the writer after the twin stops
@@ -105,7 +104,7 @@ def run(
     if "error" in result:
         raise result["error"]
     traj: Trajectories = result["trajectories"]
-    truth = _truth(out, params, traj)
+    truth = _truth(out, capture.meta, params, traj)
     (out / TRUTH_NAME).write_text(json.dumps(truth), encoding="utf-8")
     return RunResult(out, capture, traj, truth)
 
@@ -144,14 +143,14 @@ def _twin_meta(cfg: RunConfig) -> dict[str, Any]:
     }
 
 
-def _truth(out: Path, params: hw.HardwareParams, traj: Trajectories) -> dict[str, Any]:
+def _truth(out: Path, meta: dict[str, Any], params: hw.HardwareParams, traj: Trajectories) -> dict[str, Any]:
     """truth.json: lengths, the shoulder in the session's sagittal frame, the true trajectories."""
-    session = session_io.load(out)
-    if session.frame is None:
+    if not meta.get("sagittal"):
         raise DummyarmError(f"{out}: the twin's session has no sagittal frame (no robot poses were recorded)")
-    shoulder_s = points_in_plane(session.frame, traj.shoulder_m[None, :])[0]
-    elbow_s = points_in_plane(session.frame, traj.elbow_m)
-    ring_s = points_in_plane(session.frame, traj.ring_m)
+    frame = SagittalFrame.from_json(meta["sagittal"])  # the frame the capture set, as meta.json has it
+    shoulder_s = points_in_plane(frame, traj.shoulder_m[None, :])[0]
+    elbow_s = points_in_plane(frame, traj.elbow_m)
+    ring_s = points_in_plane(frame, traj.ring_m)
     return {
         "l1_mm": params.l1_mm,
         "l2_mm": params.l2_mm,

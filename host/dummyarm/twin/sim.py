@@ -18,8 +18,9 @@ from dummyarm.errors import DummyarmError
 from dummyarm.params import HardwareParams
 from dummyarm.robot.lbr_application import SPEED_FRACTION, check_speed_fraction
 from dummyarm.twin import lbr, mjcf
-from dummyarm.twin.controller import SEGMENT_CYCLES, CartesianImpedance, ImpedanceConfig, Setpoint
+from dummyarm.twin.controller import SEGMENT_CYCLES, CartesianImpedance
 from dummyarm.twin.motion import IdentificationPath, plan
+from dummyarm.twin.setpoint import ImpedanceConfig, Setpoint
 
 N_ROBOT = len(lbr.JOINTS)
 REST_SETTLE_S = 1.0  # the released dummy comes to rest on the table before the grasp

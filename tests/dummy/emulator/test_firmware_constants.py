@@ -6,7 +6,7 @@ import importlib.util
 import re
 from pathlib import Path
 
-from dummyarm.dummy import emulator
+from dummyarm.dummy import emulator, sampling
 from dummyarm.dummy import firmware_constants as fw
 from dummyarm.dummy import protocol as p
 
@@ -33,7 +33,7 @@ def test_the_generated_module_is_what_the_headers_say():
 
 def test_the_emulator_limits_are_the_firmwares():
     assert emulator.TICK_HZ == fw.DA_TICK_HZ == 250_000
-    assert emulator.MAX_RATE_HZ == {1: 1000, 4: 500, 16: 125}
+    assert sampling.MAX_RATE_HZ == {1: 1000, 4: 500, 16: 125}
     assert emulator.OVERSAMPLING_BITS == {1: 10, 4: 11, 16: 12}
     assert emulator.BAUD == fw.BOARD_BAUD and emulator.CHANNELS == fw.DA_JOINTS
     device = emulator.DummyDevice(lambda t_s: (0,) * 6)

@@ -15,6 +15,7 @@ from dummyarm.dummy.link import open_dummy
 from dummyarm.dummy.links.serial import SerialDummyLink
 from dummyarm.errors import DummyarmError
 
+from tests.support.file_dummy_link import FileDummyLink
 from tests.support.link_helpers import COUNTS, drain, take, wait_for
 
 
@@ -64,8 +65,10 @@ def test_rate_oversampling_stop_start(emu, link):
     assert {b.t_device_us - a.t_device_us for a, b in itertools.pairwise(got)} == {1000}
     with pytest.raises(DummyarmError, match="OUT_OF_RANGE"):
         link.set_oversampling(16)  # 6 x 16 conversions do not fit in 1 ms
+    with pytest.raises(DummyarmError, match=r"10\.\.1000 Hz; 5 Hz is out of range"):
+        link.set_rate(5)  # the host checks the firmware's limits before it sends
     with pytest.raises(DummyarmError, match="OUT_OF_RANGE"):
-        link.set_rate(5)
+        link.request(p.SetRate(5), p.Ack)  # and the firmware refuses it all the same
     link.set_rate(100)
     link.set_oversampling(16)
     drain(link)
@@ -283,7 +286,7 @@ def test_file_source_replays_a_capture(emu, link, tmp_path):
     time.sleep(0.02)
     capture = tmp_path / "capture.bin"
     capture.write_bytes(b"".join(r.data for r in raw))
-    replayed = list(open_dummy("file", path=capture))
+    replayed = list(FileDummyLink(capture))
     common = {s.seq: s for s in replayed}
     for s in got:
         assert common[s.seq].adc == s.adc and common[s.seq].t_device_us == s.t_device_us

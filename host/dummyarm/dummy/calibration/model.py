@@ -27,6 +27,11 @@ FORMAT = 1
 UNSET_DEVICE_ID = 0xFFFFFFFF
 
 
+def counts10(adc: Sequence[int] | np.ndarray, adc_bits: int) -> np.ndarray:
+    """An ADC value of `adc_bits` (10, 12 or 14 with oversampling) as 10-bit counts, the table's unit."""
+    return np.asarray(adc, dtype=float) / (1 << (adc_bits - 10))
+
+
 @dataclass(frozen=True)
 class JointCalibration:
     name: str
@@ -69,8 +74,7 @@ class Calibration:
 
     def angles_rad(self, adc: Sequence[int] | np.ndarray, adc_bits: int = 10) -> np.ndarray:
         """Joint angles (rad) of one sample's counts, or of an (N, 6) array of them."""
-        counts10 = np.asarray(adc, dtype=float) / (1 << (adc_bits - 10))
-        return counts10 * self.gains + self.offsets
+        return counts10(adc, adc_bits) * self.gains + self.offsets
 
     def table(self) -> tuple[tuple[float, float], ...]:
         """The (gain, offset) pairs WRITE_CAL stores in the EEPROM."""

@@ -1,5 +1,5 @@
-"""The dummy's links: `serial` (a real or emulated device on a serial port) and `file` (a capture).
+"""The dummy's link: `serial` (a real or emulated device on a serial port).
 
-Both decode through dummyarm.dummy.protocol and deliver dummy.link.DummySample; open them by name
-with dummyarm.dummy.link.open_dummy("serial", port=...) or open_dummy("file", path=...).
+It decodes through dummyarm.dummy.protocol and delivers dummy.link.DummySample; open it by name
+with dummyarm.dummy.link.open_dummy("serial", port=...).
 """

@@ -25,6 +25,7 @@ from dummyarm.dummy.protocol import (
     Stats,
     WriteCal,
 )
+from dummyarm.dummy.sampling import check_rate_hz
 from dummyarm.errors import DummyarmError
 
 F = TypeVar("F", bound=Frame)
@@ -34,6 +35,7 @@ class DummyCommands:
     """SET_RATE, SET_OVERSAMPLING, GET_INFO, READ/WRITE_CAL, GET/RESET_STATS, SET_DEVICE_ID."""
 
     _renaming = False  # SET_DEVICE_ID in flight: the link then expects a new id in INFO
+    info: Info | None  # the device's INFO once it sent one (declared by DummyLink)
 
     @abstractmethod
     def request(
@@ -49,6 +51,8 @@ class DummyCommands:
         self.request(frame, Ack)
 
     def set_rate(self, rate_hz: int) -> None:
+        """Sample at `rate_hz`, checked first against the firmware's limits at its oversampling."""
+        check_rate_hz(int(rate_hz), self.info.oversampling if self.info is not None else 1)
         self._ack(SetRate(int(rate_hz)))
         self.get_info()
 

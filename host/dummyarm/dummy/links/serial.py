@@ -17,7 +17,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Literal, TypeVar
 
 import serial
 
@@ -51,6 +51,9 @@ from dummyarm.stream import RawRecord
 F = TypeVar("F", bound=Frame)
 
 
+LinkState = Literal["connected", "disconnected", "closed"]
+
+
 class SerialDummyLink(DummyCommands, DummyLink):
     """Samples from the dummy on `port`, commands to it, and reconnection after unplugging.
 
@@ -62,7 +65,8 @@ class SerialDummyLink(DummyCommands, DummyLink):
     After a reconnect, seq is the truth about loss only if the device kept running: its boot
     INFO is sent while the port is closed and lost. So the link PINGs it and holds the samples
     back until the PONG shows whether its clock ran on (`SampleAssembler.continues_run`).
-    `state` is "connected" or "disconnected" (then "closed").
+    `state` (`LinkState`) says whether the port is open now: "connected", "disconnected" while it
+    waits for the device to come back, "closed" after `close()`.
     """
 
     supports_ping = True
@@ -94,7 +98,7 @@ class SerialDummyLink(DummyCommands, DummyLink):
         self._check: ReconnectCheck | None = None  # owned by the reader thread
         self._port: serial.Serial | None = open_port(port, baudrate)
         self._port.reset_input_buffer()  # stale bytes would carry stale receive times
-        self.state = "connected"
+        self.state: LinkState = "connected"
         self._reader = threading.Thread(target=self._read_loop, daemon=True, name=f"dummy-link {port}")
         self._reader.start()
         if handshake:

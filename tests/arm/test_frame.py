@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from dummyarm.arm.frame import (
     SagittalFrame,
-    elbow_from_grasp,
     frame_at_grasp,
     grasp_path,
     orientations_in_plane,
     points_in_plane,
 )
+from dummyarm.arm.pose import elbow_from_grasp
 from dummyarm.errors import DummyarmError
 from scipy.spatial.transform import Rotation
 
@@ -49,7 +49,7 @@ def test_path_in_plane_gives_psi_and_elbow_of_eq30(yaw_deg, roll_deg):
     assert x_mm[0] == pytest.approx(0.0, abs=1e-9) and z_mm[0] == pytest.approx(0.0, abs=1e-9)
     np.testing.assert_allclose(psi, q1 + q2, atol=1e-12)
     # The elbow by eq. 30 from the grasp path: shoulder + l1 (cos q1, sin q1), in S.
-    ex, ez = elbow_from_grasp(x_mm, z_mm, psi, L2_M * 1e3)
+    ex, ez = elbow_from_grasp(np.column_stack((x_mm, z_mm)), psi, L2_M * 1e3).T
     s = points_in_plane(frame, shoulder)[0]
     np.testing.assert_allclose(ex, s[0] + L1_M * 1e3 * np.cos(q1), atol=1e-9)
     np.testing.assert_allclose(ez, s[2] + L1_M * 1e3 * np.sin(q1), atol=1e-9)

@@ -8,7 +8,6 @@ the faults a lab sees. Lengths in mm, angles in rad unless the name says otherwi
 from __future__ import annotations
 
 import numpy as np
-
 from dummyarm.arm.path import GraspPath
 from dummyarm.arm.truth import Truth
 

@@ -1,4 +1,4 @@
-"""The `file` dummy source: a raw serial capture played through the same decoder as the port.
+"""A raw serial capture played through the same decoder as the port (for tests: no CLI opens it).
 
 A raw capture holds bytes only, no receive times, so `t_host_ns` is when this reader decoded the
 frame; a recording with receive times (session.mcap) is replayed by the capture tools instead.

@@ -1,0 +1,48 @@
+"""The impedance controller's inputs: its configuration and the set point it follows.
+
+Kept apart from the controller (`dummyarm.twin.controller`) so that the motion, the hold and the
+run can describe what to command without loading MuJoCo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dummyarm.robot import lbr_application as app
+
+
+@dataclass(frozen=True)
+class ImpedanceConfig:
+    """Stiffness, damping and safety limits of the impedance controller (world frame, SI).
+
+    Defaults are the robot application's (`dummyarm.robot.lbr_application`, docs/twin.md explains
+    the choice): compliant in the sagittal plane (x, z and rotation about y), stiff out of it.
+    """
+
+    stiffness: tuple[float, ...] = app.STIFFNESS_N_M + app.STIFFNESS_NM_RAD  # x y z, rx ry rz
+    damping_ratio: float = app.DAMPING_RATIO
+    max_force_n: tuple[float, float, float] = app.MAX_FORCE_N  # spring force limit per axis
+    max_torque_nm: tuple[float, float, float] = app.MAX_TORQUE_NM
+    null_stiffness_nm_rad: float = app.NULL_SPACE_STIFFNESS_NM_RAD
+    null_damping_nms_rad: float = 2.0
+    workspace_min_m: tuple[float, float, float] = (-0.6, -0.9, 0.02)  # bounds for the commanded pose
+    workspace_max_m: tuple[float, float, float] = (0.9, 0.3, 1.0)
+
+
+@dataclass
+class Setpoint:
+    """The virtual equilibrium pose x_d and its first two derivatives (world frame).
+
+    `conj_quat` is conj(quat(rotation)), filled by whoever knows it cheaply (the path, in the same
+    product as the pose) or else by the controller on first use: the pose error's rotation is then
+    one quaternion product per cycle. A set point is a value: make a new one rather than change
+    the arrays of one the controller has seen.
+    """
+
+    position_m: np.ndarray
+    rotation: np.ndarray  # 3x3
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))  # v (m/s), omega (rad/s)
+    acceleration: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    conj_quat: np.ndarray | None = None  # (w, x, y, z) of rotation^T

@@ -4,6 +4,9 @@
 places the gripper on the ring (inverse kinematics) and closes the grasp weld; `start_motion()`
 begins the eq. 3 path; `step()` advances one controller cycle. `scripted_lift()` runs the whole
 experiment (settle, lift, hold) and returns the true trajectories at the streams' 100 Hz.
+
+A little over 300 lines: `Twin` is one object on purpose, the scene, its controller and the
+scripted lift stepped on one MjData; the bench, the hold application and the runs drive it.
 """
 
 from __future__ import annotations

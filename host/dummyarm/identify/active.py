@@ -55,6 +55,7 @@ ELBOW_UP_MM = 8.0  # the elbow counts as off the table (for the gravity fit and 
 L2_PRIOR_MM = 200.0
 UNREACHABLE_S = 4.0  # the set point out of the robot's reach this long: a stop on workspace
 SPEED_EVERY = 10
+STARVED_MM_S = 1.0
 IK_ACCEPT = 1e-3  # m, rad: a target left this close is reached; the next cycle solves on from it
 
 
@@ -122,6 +123,7 @@ class ActiveMotion:
         self.phase_a_s: float | None = None
         self.joint_travel_rad = 0.0
         self.unreachable_s = 0.0
+        self.starved_s = 0.0
         self.steps = 0
         self.jac_pinv: np.ndarray | None = None
         self.joints_measured: np.ndarray | None = None
@@ -360,6 +362,17 @@ class ActiveMotion:
                 share, float(np.max(self._joint_rates(self._twist(target - self.setpoint)) / allowed))
             )
         f = 1.0 if share <= 1.0 else 1.0 / share
+        # a set point that wants to move on but is held to under STARVED_MM_S for long: the robot's
+        # posture (near a singular one) cannot carry the motion within the speed limit
+        wanted = float(np.linalg.norm(target[:2] - self.setpoint[:2]))
+        held = wanted > REF_AHEAD_MM / 3 and f * wanted < STARVED_MM_S * dt_s
+        self.starved_s = self.starved_s + dt_s if held else 0.0
+        if self.starved_s >= UNREACHABLE_S:
+            self.stop(
+                "workspace",
+                "the robot's posture cannot move the grasp on within its joint speed limits "
+                "(near a singular posture): grasp with another robot posture",
+            )
         self.setpoint = self.setpoint + f * (target - self.setpoint)  # what was commanded (lead anti-windup)
         self._advance(self.cmd + f * step, dt_s)
         return True

@@ -153,7 +153,7 @@ def test_grasp_path_is_on_the_dummys_times_and_matches_the_live_channel(fri_sess
     assert len(grasp) >= 0.6 * len(session.dummy.t_ns)  # the robot's span, less on a loaded machine
     assert np.ptp(grasp.z_mm) > 5.0  # the emulated arm lifts
     # The live /grasp/pose channel, at the robot's own times, agrees with the offline path.
-    from dummyarm.capture.mcapfile import read
+    from dummyarm.capture.mcapread import read
 
     live = read(out / "session.mcap").topics[msgs.GRASP_TOPIC]
     x_live = np.array([m.pose.position.x for _, m in live]) * 1e3

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from dummyarm.capture import msgs
-from dummyarm.capture.mcapfile import read
+from dummyarm.capture.mcapread import read
 from dummyarm.capture.replay import replay
 from dummyarm.capture.session import load, load_grasp_path, load_truth
 from dummyarm.errors import DummyarmError

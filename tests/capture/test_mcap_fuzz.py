@@ -2,7 +2,8 @@
 
 import pytest
 from dummyarm.capture import msgs
-from dummyarm.capture.mcapfile import McapSessionWriter, read
+from dummyarm.capture.mcapfile import McapSessionWriter
+from dummyarm.capture.mcapread import read
 from dummyarm.errors import DummyarmError
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st

@@ -33,12 +33,19 @@ def to_json(cal: calibration.Calibration) -> dict[str, Any]:
         "names": [j.name for j in cal.joints],
         "gain_rad_per_count": cal.gains.tolist(),
         "offset_rad": cal.offsets.tolist(),
+        "refused": list(cal.refused),
     }
 
 
 def from_json(doc: dict[str, Any]) -> calibration.Calibration:
-    joints = tuple(
-        calibration.JointCalibration(n, g, o)
-        for n, g, o in zip(doc["names"], doc["gain_rad_per_count"], doc["offset_rad"], strict=True)
-    )
-    return calibration.Calibration(joints, doc["source"], doc.get("device_id"))
+    """The table meta.json keeps; DummyarmError naming what is wrong with it."""
+    try:
+        joints = tuple(
+            calibration.JointCalibration(n, g, o)
+            for n, g, o in zip(doc["names"], doc["gain_rad_per_count"], doc["offset_rad"], strict=True)
+        )
+        return calibration.Calibration(joints, str(doc["source"]), doc.get("device_id"))
+    except DummyarmError as e:
+        raise DummyarmError(f"meta.json's dummy.calibration cannot be applied: {e}") from None
+    except (KeyError, TypeError, ValueError) as e:
+        raise DummyarmError(f"meta.json's dummy.calibration is malformed ({type(e).__name__}: {e})") from None

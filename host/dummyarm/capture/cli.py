@@ -143,12 +143,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
         f"max angle difference {report.max_angle_diff_rad:g} rad, position {report.max_position_diff_m:g} m"
     )
     print(f"recording: {report.rrd}")
+    for d in report.damage:
+        print(f"DAMAGED: {d}", file=sys.stderr)
     if not report.ok:
         for m in report.mismatches:
             print(f"MISMATCH: {m}", file=sys.stderr)
         return 1
-    print("replay matches the recorded channels")
-    return 0
+    print("replay matches the recorded channels" + (" that survive" if report.damage else ""))
+    return 1 if report.damage else 0
 
 
 def cmd_export(args: argparse.Namespace) -> int:

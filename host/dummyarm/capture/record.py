@@ -214,7 +214,7 @@ def record(
     problems = ([write_error] if write_error else []) + session.problems()
     doc = session.meta(not problems, problems)
     try:
-        session.writer.meta(doc)
+        session.writer.meta(doc, last=True)
     except OSError as e:
         problems.append(f"meta.json could not be written ({e.strerror}); the last periodic one stays")
     if write_error is not None:

@@ -8,7 +8,7 @@ code on the same bytes), so any difference means the file or the decoders change
 
 from __future__ import annotations
 
-from collections import Counter, defaultdict
+from collections import Counter, defaultdict, deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -17,7 +17,7 @@ import numpy as np
 from dummyarm.capture.decoders import robot_decoder
 from dummyarm.capture.session import Session, grasp_path_of, load
 from dummyarm.capture.view import SessionView
-from dummyarm.dummy.protocol import FrameError, Sample, decode_wire
+from dummyarm.dummy.protocol import FrameError, Sample, decode_wire, plausible
 from dummyarm.errors import DummyarmError
 from dummyarm.params import load as load_params
 
@@ -30,6 +30,7 @@ class ReplayReport:
     max_angle_diff_rad: float = 0.0
     max_position_diff_m: float = 0.0
     mismatches: list[str] = field(default_factory=list)
+    damage: tuple[str, ...] = ()  # what of session.mcap was lost or ignored (not a decoder mismatch)
     rrd: Path | None = None
 
     @property
@@ -57,11 +58,17 @@ def _pair_by_time(
 
 def _first_common(decoded: np.ndarray, recorded: np.ndarray, search: int = 20) -> tuple[int, int] | None:
     """The earliest (k, i) with decoded[k] == recorded[i] exactly, both within `search`."""
-    pairs = [(k, i) for k in range(min(search, len(decoded))) for i in range(min(search, len(recorded)))]
-    for k, i in sorted(pairs, key=sum):
-        if np.array_equal(decoded[k], recorded[i]):
-            return k, i
-    return None
+    first: dict[bytes, int] = {}
+    for k in range(min(search, len(decoded))):
+        first.setdefault(_key(decoded[k]), k)
+    found = [
+        (first[key], i) for i in range(min(search, len(recorded))) if (key := _key(recorded[i])) in first
+    ]
+    return min(found, key=sum, default=None)
+
+
+def _key(row: np.ndarray) -> bytes:
+    return (row + 0.0).tobytes()  # + 0.0: -0.0 equals 0.0, as it does for np.array_equal
 
 
 def decode_serial(
@@ -80,12 +87,16 @@ def decode_serial(
         frame = decoded.frame
         if not isinstance(frame, Sample):
             continue
+        reason = plausible.impossible(frame)
+        if reason is not None:  # refused by the capture as it is here: raw only
+            counts[f"serial_{reason}"] += 1
+            continue
         if last is not None and frame.t_us < last - (1 << 31):
             wraps += 1
         last = frame.t_us
         t_host.append(t)
         t_device.append(frame.t_us + wraps * _WRAP_US)
-        counts10.append(np.asarray(frame.adc, float) / (1 << (frame.adc_bits - 10)))
+        counts10.append(plausible.counts10(frame.adc, frame.adc_bits))
     return np.array(t_host, np.int64), np.array(t_device, np.int64), np.array(counts10).reshape(-1, 6)
 
 
@@ -93,7 +104,7 @@ def replay(path: str | Path, out_rrd: str | Path | None = None) -> ReplayReport:
     """Re-decode session `path`, check it against its decoded channels, write `out_rrd`
     (default DIR/replay.rrd)."""
     session = load(path)
-    report = ReplayReport()
+    report = ReplayReport(damage=session.damage)
     out = Path(out_rrd) if out_rrd is not None else session.path / "replay.rrd"
     params = load_params(session.meta.get("params_file"))
     try:
@@ -125,16 +136,19 @@ def _replay_dummy(session: Session, report: ReplayReport, view: SessionView) -> 
         if t_host.size:
             report.mismatches.append(f"{t_host.size} SAMPLE frames but no decoded joint states")
         return
-    # Paired by value within a read: a sample the timeline kept raw only has no joint state.
+    # Paired by value within a read: a sample the timeline kept raw only has no joint state, nor
+    # has one whose joint state was in a lost chunk.
     not_placed = _not_placed(session.meta.get("dummy"))
-    values = (angles, dummy.angles_rad) if not_placed else (None, None)
+    values = (angles, dummy.angles_rad) if not_placed or session.damage else (None, None)
     ia, ib = _pair_by_time(t_host, dummy.t_host_ns, *values)
     report.counts["dummy_matched"] = ia.size
     unmatched = max(t_host.size, dummy.t_host_ns.size) - ia.size
     # A crash may split a frame and its joint state across the last chunk boundary; the
     # timeline's backlog and quarantined samples are recorded raw only.
     allowed = (0 if session.complete else 2) + not_placed
-    if unmatched > allowed:
+    # A lost chunk takes raw units and decoded channels, not always the same ones: counts then
+    # say nothing, the values of what pairs still do.
+    if unmatched > allowed and not session.damage:
         report.mismatches.append(
             f"{t_host.size} SAMPLE frames re-decoded but {dummy.t_host_ns.size} joint states recorded"
         )
@@ -156,14 +170,21 @@ def _not_placed(stream_meta: dict | None) -> int:
 
 
 def _in_order(decoded: np.ndarray, recorded: np.ndarray, k: int, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs in wire order from (k, i); a decoded pose with no recorded twin (quarantined) is skipped."""
-    ia, ib = [], []
-    while k < len(decoded) and i < len(recorded):
-        if np.array_equal(decoded[k], recorded[i]):
-            ia.append(k)
-            ib.append(i)
-            i += 1
-        k += 1
+    """Pairs in wire order from (k, i): each recorded pose with the first equal decoded one after
+    the last pair. A decoded pose with no recorded twin (quarantined) is skipped, and so is a
+    recorded one whose raw unit was in a lost chunk."""
+    later: dict[bytes, deque[int]] = defaultdict(deque)
+    for j in range(k, len(decoded)):
+        later[_key(decoded[j])].append(j)
+    ia, ib, last = [], [], k - 1
+    for r in range(i, len(recorded)):
+        candidates = later.get(_key(recorded[r]))
+        while candidates and candidates[0] <= last:
+            candidates.popleft()
+        if candidates:
+            last = candidates.popleft()
+            ia.append(last)
+            ib.append(r)
     return np.array(ia, dtype=int), np.array(ib, dtype=int)
 
 
@@ -189,7 +210,9 @@ def _replay_robot(session: Session, report: ReplayReport, view: SessionView) -> 
     # pose differently (the twin's simulated clock does). Both lists keep the wire's order; the
     # start is found by the first pose recorded both ways.
     decoded = np.array(position).reshape(-1, 3)
-    start = _first_common(decoded, robot.position_m)
+    # A lost chunk may hold the first poses of either kind: then the start is searched for whole.
+    search = max(len(decoded), len(robot.position_m)) if session.damage else 20
+    start = _first_common(decoded, robot.position_m, search)
     if start is None:
         report.mismatches.append("no re-decoded robot pose equals any of the first recorded ones")
         return
@@ -200,7 +223,7 @@ def _replay_robot(session: Session, report: ReplayReport, view: SessionView) -> 
     # The first unit can fall either side of the session start; a crash can split the last ones;
     # the timeline's quarantined samples are recorded raw only.
     allowed = (1 if session.complete else 3) + k0 + i0 + _not_placed(robot_meta)
-    if max(decoded.shape[0], robot.t_host_ns.size) - n > allowed:
+    if max(decoded.shape[0], robot.t_host_ns.size) - n > allowed and not session.damage:
         report.mismatches.append(
             f"{decoded.shape[0]} robot poses re-decoded but {robot.t_host_ns.size} recorded"
         )

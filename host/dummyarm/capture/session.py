@@ -22,7 +22,7 @@ from dummyarm.capture import applied_calibration as capture_calibration
 from dummyarm.capture import meta as metafile
 from dummyarm.capture import msgs
 from dummyarm.capture.align import poses_at, values_at
-from dummyarm.capture.mcapfile import McapContents, read
+from dummyarm.capture.mcapread import McapContents, read
 from dummyarm.capture.record import MCAP_NAME, META_NAME, TRUTH_NAME
 from dummyarm.dummy.calibration import Calibration
 from dummyarm.errors import DummyarmError
@@ -69,6 +69,7 @@ class Session:
     grasp_time_ns: int | None
     complete: bool  # the MCAP has its footer
     problem: str | None  # why reading stopped early (a crash cut the last chunk)
+    damage: tuple[str, ...] = ()  # what of the MCAP was lost or ignored (`McapContents.damage`)
 
     @property
     def host_to_unix_ns(self) -> int:
@@ -138,16 +139,13 @@ def _robot(contents: McapContents, offset_ns: int) -> RobotPoses | None:
 
 def load(path: str | Path) -> Session:
     """Read a session directory. A file a crash cut short loads up to its last complete chunk
-    when meta.json agrees the session did not end cleanly; otherwise truncation is an error."""
+    when meta.json agrees the session did not end cleanly; otherwise truncation is an error.
+    A damaged chunk inside the file costs that chunk only, and bytes after its end are ignored:
+    both are listed in `Session.damage`."""
     p = Path(path)
     _check_dir(p)
     meta = metafile.read(p / META_NAME)
-    try:
-        offset_ns = int(meta["host_to_unix_ns"])
-    except (KeyError, TypeError, ValueError):
-        raise DummyarmError(
-            f"{p / META_NAME} has no host_to_unix_ns; not a session this version wrote"
-        ) from None
+    offset_ns = meta["host_to_unix_ns"]  # checked by metafile.read, as every field used here
     contents = read(p / MCAP_NAME)
     if not contents.complete and meta.get("ended_cleanly"):
         raise DummyarmError(
@@ -169,7 +167,18 @@ def load(path: str | Path) -> Session:
         axis = tuple(meta.get("forearm_axis", (1.0, 0.0, 0.0)))
         frame = frame_at_grasp(robot.position_m[0], robot.quaternion_wxyz[0], axis)
         grasp_ns = int(robot.t_ns[0])
-    return Session(p, meta, dummy, robot, raw, frame, grasp_ns, contents.complete, contents.problem)
+    return Session(
+        p,
+        meta,
+        dummy,
+        robot,
+        raw,
+        frame,
+        grasp_ns,
+        contents.complete,
+        contents.problem,
+        tuple(contents.damage()),
+    )
 
 
 def consistency_warning(meta: dict[str, Any]) -> str | None:

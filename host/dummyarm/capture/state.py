@@ -14,11 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from dummyarm import __version__
 from dummyarm import params as hw
 from dummyarm.capture import applied_calibration as capture_calibration
+from dummyarm.capture import endings
 from dummyarm.capture import meta as metafile
 from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.frame import FrameOfS
@@ -26,6 +25,7 @@ from dummyarm.capture.session_timeline import SessionTimeline
 from dummyarm.capture.writer import MCAP_NAME, RRD_NAME, SessionWriter
 from dummyarm.dummy.calibration import Calibration
 from dummyarm.dummy.link import DummyLink, DummySample
+from dummyarm.dummy.protocol import plausible
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.timeline import clock
 from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS
@@ -125,6 +125,7 @@ class Session:
         self.counts: Counter[str] = Counter()
         self.window: Counter[str] = Counter()
         self.last_seen_ns: dict[str, int] = {}
+        self.last_received_ns: dict[str, int] = {}  # the latest sample's receive time, per stream
         self.silent: set[str] = set()
         self.events: collections.deque[str] = collections.deque(maxlen=200)  # counts keep the totals
         self.first_ns: dict[str, int] = {}
@@ -154,6 +155,7 @@ class Session:
 
     def _seen(self, kind: str, t_host_ns: int) -> None:
         self.last_seen_ns[kind] = clock.now_ns()
+        self.last_received_ns[kind] = max(t_host_ns, self.last_received_ns.get(kind, t_host_ns))
         if kind in self.silent:
             self.silent.discard(kind)
             self.event(kind, "delivering again")
@@ -181,7 +183,7 @@ class Session:
     def _write_dummy(self, placed: Any) -> None:
         for s, t_ns in placed:
             self._recorded("dummy", s.t_host_ns)
-            counts10 = np.asarray(s.adc, float) / (1 << (s.adc_bits - 10))
+            counts10 = plausible.counts10(s.adc, s.adc_bits)
             angles = self.calibration.angles_rad(counts10)  # the same arithmetic replay repeats
             self.writer.joints(t_ns, s.t_host_ns, self.joint_names, angles, counts10)
         self._timeline_events()
@@ -247,8 +249,16 @@ class Session:
         return s
 
     def problems(self) -> list[str]:
-        """Why the session is not consistent end to end (quarantined samples, clock segments)."""
-        return self.timeline.problems()
+        """Why the session is not consistent end to end: quarantined samples, clock segments,
+        the dummy's faults, every device silent (`capture.endings`)."""
+        out = self.timeline.problems()
+        if self.dummy is not None:
+            out += endings.dummy_problems(self.dummy.stats, self.calibration)
+        at_ns = clock.now_ns() if self.end_host_ns is None else self.end_host_ns
+        silence = endings.silence_problem(
+            self.streams, self.last_received_ns, self.started_host_ns, at_ns, self.config.silence_s
+        )
+        return out + ([silence] if silence else [])
 
     def meta(self, ended_cleanly: bool, problems: list[str]) -> dict[str, Any]:
         now = clock.now_ns()

@@ -40,14 +40,23 @@ class SessionWriter:
         view: str | None,
     ) -> None:
         self.out_dir, self.host_to_unix_ns = out_dir, host_to_unix_ns
-        self.mcap = McapSessionWriter(out_dir / MCAP_NAME, host_to_unix_ns)
+        # First: a disk without room for the session's last word refuses it before any file exists.
+        self.metafile = metafile.ReservedMeta(out_dir / META_NAME)
+        try:
+            self.mcap = McapSessionWriter(out_dir / MCAP_NAME, host_to_unix_ns)
+        except BaseException:
+            self.metafile.release()
+            raise
         self.view: SessionView | None = None
         if write_rrd or view:
             try:
                 self.view = SessionView(out_dir / RRD_NAME if write_rrd else None, params, session_id, view)
             except Exception as e:  # rerun's own errors (no viewer to spawn, a port in use)
                 self.mcap.abandon()
-                raise DummyarmError(f"cannot start the rerun recording or viewer ({view}): {e}") from e
+                self.mcap.path.unlink(missing_ok=True)  # nothing recorded yet: leave no empty file
+                self.metafile.release()
+                what = "recording" if view is None else f"recording or the {view} viewer"
+                raise DummyarmError(f"cannot start the rerun {what}: {e}") from e
             self.view.start_at(started_host_ns)
 
     def raw(self, source: str, data: bytes, t_recv_ns: int) -> None:
@@ -99,8 +108,9 @@ class SessionWriter:
         if self.view is not None:
             self.view.flush()
 
-    def meta(self, doc: dict[str, Any]) -> None:
-        metafile.write(self.out_dir / META_NAME, doc)
+    def meta(self, doc: dict[str, Any], *, last: bool = False) -> None:
+        """Write meta.json; the `last` write may use the room kept for it (`meta.ReservedMeta`)."""
+        self.metafile.write(doc, last=last)
 
     def close(self, session_id: str) -> None:
         self.mcap.close({"session_id": session_id, "host_to_unix_ns": str(self.host_to_unix_ns)})

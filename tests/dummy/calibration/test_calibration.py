@@ -76,12 +76,33 @@ def test_bad_files_are_clear_errors(tmp_path, text, message):
         cal.load(p)
 
 
-def test_non_finite_gains_are_refused(tmp_path):
+@pytest.mark.parametrize(
+    ("gain", "message"),
+    [
+        ("nan", "both must be finite"),
+        ("1e30", r"gain of 1e\+30 rad/count: 0..1023 counts would span 5.861e\+34 deg"),
+        ("0.2564", "would span 1.503e\\+04 deg"),  # degrees per count stored as radians
+        ("1e-9", "would span 5.861e-05 deg"),  # a joint whose counts never move
+    ],
+)
+def test_gains_no_pot_can_have_are_refused(tmp_path, gain, message):
     n = cal.nominal()
     p = cal.save(n, tmp_path / "c.toml")
-    p.write_text(p.read_text().replace(str(n.joints[0].gain_rad_per_count), "nan", 1))
-    with pytest.raises(DummyarmError, match="unusable"):
+    p.write_text(p.read_text().replace(str(n.joints[0].gain_rad_per_count), gain, 1))
+    with pytest.raises(DummyarmError, match=f"joint shoulder_abduction has .*{message}"):
         cal.load(p)
+
+
+def test_an_eeprom_table_outside_physical_bounds_falls_back_to_nominal_and_says_why():
+    table = list(cal.nominal().table())
+    table[3] = (0.0045, 40.0)  # elbow_flexion's offset: 2292 deg
+    chosen = cal.resolve(eeprom=Cal(1, 1, tuple(table)))
+    assert chosen.source == "nominal"
+    assert chosen.refused == (
+        "the dummy's EEPROM table is outside physical bounds: joint elbow_flexion has an offset of 40 rad: "
+        "its counts would read up to 2556 deg, more than a turn; the nominal constants were applied",
+    )
+    assert cal.resolve(eeprom=Cal(1, 1, cal.nominal().table())).source == "eeprom"
 
 
 # ---- a whole session, the CLI driven through its stdin, the dummy emulated behind a pty ----

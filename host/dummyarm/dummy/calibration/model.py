@@ -8,6 +8,7 @@ params.toml (the original dummy's, docs/sources.md).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tomllib
@@ -21,10 +22,20 @@ import tomli_w
 
 from dummyarm import params as hw
 from dummyarm.dummy.protocol import Cal
+from dummyarm.dummy.protocol.plausible import counts10
 from dummyarm.errors import DummyarmError
 
 FORMAT = 1
 UNSET_DEVICE_ID = 0xFFFFFFFF
+# What a joint's line can be. Its pot is read straight through the 10-bit converter, so the full
+# scale (1023 counts) spans the pot's electrical travel: 300 deg (hardware/params.toml); the
+# nominal table's joints span 254-290 deg. A pot of another travel, or a joint geared 2:1 either
+# way, stays inside these bounds; a table outside them describes no dummy (a damaged or foreign
+# EEPROM table, degrees stored as radians: a full scale of 260 rad).
+FULL_SCALE_COUNTS10 = 1023
+MIN_FULL_SCALE_RAD = math.radians(90.0)
+MAX_FULL_SCALE_RAD = math.radians(720.0)
+MAX_ANGLE_RAD = math.radians(360.0)  # of any count 0..1023: a joint turns less than a turn either way
 
 
 @dataclass(frozen=True)
@@ -48,16 +59,16 @@ class Calibration:
     device_id: int | None = None
     created: str | None = None
     notes: dict[str, str] = field(default_factory=dict)
+    # Sources passed over on the way to this one, and why (an EEPROM table outside the bounds).
+    refused: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.joints) != 6:
             raise DummyarmError(f"a calibration has 6 joints, {self.source} has {len(self.joints)}")
         for j in self.joints:
-            if (
-                not (math.isfinite(j.gain_rad_per_count) and math.isfinite(j.offset_rad))
-                or j.gain_rad_per_count == 0
-            ):
-                raise DummyarmError(f"{self.source}: joint {j.name} has an unusable gain/offset")
+            problem = physical_problem(j.gain_rad_per_count, j.offset_rad)
+            if problem is not None:
+                raise DummyarmError(f"{self.source}: joint {j.name} {problem}")
 
     @property
     def gains(self) -> np.ndarray:
@@ -69,8 +80,7 @@ class Calibration:
 
     def angles_rad(self, adc: Sequence[int] | np.ndarray, adc_bits: int = 10) -> np.ndarray:
         """Joint angles (rad) of one sample's counts, or of an (N, 6) array of them."""
-        counts10 = np.asarray(adc, dtype=float) / (1 << (adc_bits - 10))
-        return counts10 * self.gains + self.offsets
+        return counts10(adc, adc_bits) * self.gains + self.offsets
 
     def table(self) -> tuple[tuple[float, float], ...]:
         """The (gain, offset) pairs WRITE_CAL stores in the EEPROM."""
@@ -78,7 +88,32 @@ class Calibration:
 
     def replace_joint(self, joint: JointCalibration) -> Calibration:
         joints = tuple(joint if j.name == joint.name else j for j in self.joints)
-        return Calibration(joints, self.source, self.device_id, self.created, dict(self.notes))
+        return Calibration(joints, self.source, self.device_id, self.created, dict(self.notes), self.refused)
+
+
+def physical_problem(gain_rad_per_count: object, offset_rad: object) -> str | None:
+    """Why a joint's (gain, offset) cannot be a dummy's calibration (the bounds above), or None."""
+    if not all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in (gain_rad_per_count, offset_rad)
+    ):
+        return f"has gain {gain_rad_per_count!r} and offset {offset_rad!r}; both must be numbers"
+    gain, offset = float(gain_rad_per_count), float(offset_rad)  # type: ignore[arg-type]
+    if not (math.isfinite(gain) and math.isfinite(offset)):
+        return f"has a gain of {gain:g} rad/count and an offset of {offset:g} rad; both must be finite"
+    span = abs(gain) * FULL_SCALE_COUNTS10
+    if not MIN_FULL_SCALE_RAD <= span <= MAX_FULL_SCALE_RAD:
+        return (
+            f"has a gain of {gain:.6g} rad/count: 0..{FULL_SCALE_COUNTS10} counts would span "
+            f"{math.degrees(span):.4g} deg, where a pot read straight spans "
+            f"{math.degrees(MIN_FULL_SCALE_RAD):.0f}-{math.degrees(MAX_FULL_SCALE_RAD):.0f} deg"
+        )
+    worst = max(abs(offset), abs(offset + gain * FULL_SCALE_COUNTS10))
+    if worst > MAX_ANGLE_RAD:
+        return (
+            f"has an offset of {offset:.6g} rad: its counts would read up to {math.degrees(worst):.4g} deg, "
+            f"more than a turn"
+        )
+    return None
 
 
 def nominal(params: hw.HardwareParams | None = None) -> Calibration:
@@ -105,6 +140,12 @@ def from_eeprom(
         raise DummyarmError("the dummy's EEPROM holds no valid calibration table")
     names = [j.name for j in (params or hw.load()).joints]
     joints = tuple(JointCalibration(n, g, o) for n, (g, o) in zip(names, cal.table, strict=True))
+    for j in joints:
+        problem = physical_problem(j.gain_rad_per_count, j.offset_rad)
+        if problem is not None:
+            raise DummyarmError(
+                f"the dummy's EEPROM table is outside physical bounds: joint {j.name} {problem}"
+            )
     return Calibration(joints, "eeprom", device_id)
 
 
@@ -208,11 +249,19 @@ def resolve(
     params: hw.HardwareParams | None = None,
 ) -> Calibration:
     """The calibration to use: a file given, else this device's file, else its EEPROM table,
-    else the nominal constants."""
+    else the nominal constants.
+
+    A file that cannot be used is an error (the user named it or wrote it); an EEPROM table that
+    cannot be (another format, outside physical bounds) is passed over for the nominal constants,
+    and the result's `refused` says why.
+    """
     if path is not None:
         return load(path, params)
     if device_id is not None and device_id != UNSET_DEVICE_ID and default_path(device_id).exists():
         return load(default_path(device_id), params)
     if eeprom is not None and eeprom.valid == 1:
-        return from_eeprom(eeprom, device_id, params)
+        try:
+            return from_eeprom(eeprom, device_id, params)
+        except DummyarmError as e:
+            return dataclasses.replace(nominal(params), refused=(f"{e}; the nominal constants were applied",))
     return nominal(params)

@@ -15,8 +15,9 @@ from typing import TextIO
 import numpy as np
 
 from dummyarm import params as hw
-from dummyarm.dummy.calibration.model import Calibration, JointCalibration, fit_joint
+from dummyarm.dummy.calibration.model import Calibration, JointCalibration, fit_joint, physical_problem
 from dummyarm.dummy.link import DummyLink
+from dummyarm.dummy.protocol.plausible import counts10
 from dummyarm.errors import DummyarmError
 from dummyarm.timeline import clock
 
@@ -57,7 +58,7 @@ def average(link: DummyLink, channel: int, seconds: float, progress: TextIO) -> 
             raise DummyarmError("no samples from the dummy for 0.5 s: is it streaming?")
         if s.t_host_ns < since_ns:
             continue
-        values.append(s.adc[channel] / (1 << (s.adc_bits - 10)))
+        values.append(float(counts10(s.adc, s.adc_bits)[channel]))
         if len(values) % 5 == 0:
             bar = "#" * int(20 * elapsed / seconds)
             mean, std = float(np.mean(values)), float(np.std(values))
@@ -127,6 +128,13 @@ def calibrate_joint(
         out.write(f"   residual at {h.angle_deg:7.2f} deg: {r:+.3f} deg\n")
     rms = float(np.sqrt(np.mean(fitted.residuals_deg() ** 2)))
     out.write(f"   rms residual {rms:.3f} deg\n")
+    problem = physical_problem(fitted.gain_rad_per_count, fitted.offset_rad)
+    if problem is not None:  # misread angles, or a joint that did not move with the prompts
+        out.write(
+            f"   fit refused: it {problem}; {joint.name} keeps its previous calibration "
+            f"(repeat it with --joints {joint.name})\n"
+        )
+        return None
     return fitted
 
 

@@ -60,7 +60,9 @@ class FileDummyLink(DummyLink):
                 continue
             seq, frame = item.seq, item.frame
             if isinstance(frame, Sample):
-                self._ready.append(self._assembler.sample(seq, frame, t_host_ns))
+                sample = self._assembler.sample(seq, frame, t_host_ns)
+                if sample is not None:  # None: content the firmware cannot send, counted
+                    self._ready.append(sample)
             elif isinstance(frame, Info):
                 self.info = frame
                 self._assembler.period_us = frame.period_us

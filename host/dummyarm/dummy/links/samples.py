@@ -1,16 +1,24 @@
-"""Turning accepted SAMPLE frames into DummySamples: seq gaps counted, t_us unwrapped."""
+"""Turning accepted SAMPLE frames into DummySamples: seq gaps counted, t_us unwrapped, samples
+the firmware cannot send refused (`dummyarm.dummy.protocol.plausible`)."""
 
 from __future__ import annotations
 
 from collections import Counter
 
+from dummyarm.dummy.firmware_constants import DA_RATE_MAX_HZ
 from dummyarm.dummy.link import DummySample
 from dummyarm.dummy.protocol import Sample, SeqTracker, Unwrapper
+from dummyarm.dummy.protocol.plausible import impossible
 
 # How far a dummy's clock may run slow against the host's: the Mega's ceramic resonator is good
 # to about 0.5 %, doubled for margin. Plus micros()'s 4 us steps and the host clock's rounding.
 CLOCK_TOLERANCE = 0.01
 CLOCK_GRANULARITY_US = 1000
+# A seq gap is loss only if the host time since the last sample could hold it: the firmware
+# samples at most DA_RATE_MAX_HZ. Host time between two receipts falls short of the device time
+# between the samples by as much as the earlier one waited in the bridge's and driver's buffers
+# (a reader stalled on a loaded machine), which this allows for.
+RECEIVE_DELAY_SLACK_S = 2.0
 
 
 class SampleAssembler:
@@ -26,6 +34,8 @@ class SampleAssembler:
         self.last_t_host_ns: int | None = None
         self.last_seq = 0
         self._jumped_run = 0  # consecutive samples whose clock disagreed with their seq
+        self._seq_jump: int | None = None  # the last seq that jumped further than time allows
+        self._jumped_since_run = 0  # such samples since the run's last one: each filled a slot
 
     def _clock_disagrees(self, seq: int, t_us: int) -> bool:
         """Whether seq continues the last sample's run while t_us does not move with it.
@@ -47,7 +57,59 @@ class SampleAssembler:
             > expected_us * CLOCK_TOLERANCE + self.period_us + CLOCK_GRANULARITY_US
         )
 
-    def sample(self, seq: int, frame: Sample, t_host_ns: int) -> DummySample:
+    def _seq_jumped(self, seq: int, t_host_ns: int) -> bool:
+        """Whether seq moved on further than the host time since the last sample allows.
+
+        Such a jump proves no loss (the samples it would skip cannot have been taken), so it is
+        counted as a discontinuity and the run stays where it was, the sample taking the run's
+        next slot (it arrived in it); a second sample continuing from the jumped seq shows the
+        counter itself moved there, and the run follows it.
+        """
+        last = self.seq.last
+        if last is None or self.last_t_host_ns is None:
+            return False
+        step = (seq - last) & 0xFFFF
+        if step == 0 or step > 0x8000:
+            return False
+        allowed = self._loss_time_allows(t_host_ns)
+        if step - 1 <= allowed:
+            # The run goes on; the jumped samples between came in its slots and are not lost.
+            self.seq.last = (last + min(self._jumped_since_run, step - 1)) & 0xFFFF
+            self._seq_jump, self._jumped_since_run = None, 0
+            return False
+        if self._seq_jump is not None and 0 < (seq - self._seq_jump) & 0xFFFF <= allowed + 1:
+            self.seq.last = self.last_seq = self._seq_jump  # the counter did move: follow it
+            self._seq_jump, self._jumped_since_run = None, 0
+            return False
+        self._seq_jump = seq
+        self._jumped_since_run += 1
+        self.stats["seq_discontinuities"] += 1
+        return True
+
+    def _loss_time_allows(self, t_host_ns: int) -> int:
+        """The most samples that can have been lost since the last one, by the host's clock."""
+        assert self.last_t_host_ns is not None
+        elapsed_s = max(0.0, (t_host_ns - self.last_t_host_ns) * 1e-9) + RECEIVE_DELAY_SLACK_S
+        return int(elapsed_s * DA_RATE_MAX_HZ * (1 + CLOCK_TOLERANCE))
+
+    def sample(self, seq: int, frame: Sample, t_host_ns: int) -> DummySample | None:
+        """The sample `frame` carried, or None when its content is one the firmware cannot send
+        (counted in `stats` under its reason; seq and clock still follow it)."""
+        sample = self._assemble(seq, frame, t_host_ns)
+        reason = impossible(frame)
+        if reason is None:
+            return sample
+        self.stats[reason] += 1
+        return None
+
+    def _assemble(self, seq: int, frame: Sample, t_host_ns: int) -> DummySample:
+        if self._seq_jumped(seq, t_host_ns):
+            # Delivered as read, touching no state: the timeline judges its clock, and quarantines
+            # it when its neighbours agree with each other and not with it.
+            self.stats["samples"] += 1
+            return DummySample(
+                seq, self.unwrap_near(frame.t_us), frame.adc, frame.adc_bits, frame.flags, t_host_ns
+            )
         if self._clock_disagrees(seq, frame.t_us) and self._jumped_run < 2:
             self._jumped_run += 1
             self.stats["clock_jumps"] += 1
@@ -71,6 +133,8 @@ class SampleAssembler:
         min_lost = 0
         if self.period_us and self.last_t_device_us is not None:
             min_lost = round((t_device_us - self.last_t_device_us) / self.period_us) - 1
+            if self.last_t_host_ns is not None:  # a wrap of seq is loss only if time allows it too
+                min_lost = min(min_lost, self._loss_time_allows(t_host_ns))
         lost = self.seq.update(seq, min_lost)
         if lost:
             self.stats["gaps"] += 1

@@ -57,8 +57,11 @@ class SerialDummyLink(DummyCommands, DummyLink):
 
     `stats` counts samples, gaps, lost_samples, rx_bytes, rejected frames (and one entry per error code,
     e.g. BAD_CRC), discarded_bytes (a fragment at connect), device_errors (unsolicited ERROR
-    frames), device_resets, device_changed (another id after a reconnect), timeouts,
-    disconnects, reconnects and reconnects_unverified (no PONG to tell a restart from a gap).
+    frames), samples the firmware cannot send (impossible_adc_bits, impossible_counts: refused,
+    `dummyarm.dummy.protocol.plausible`), seq_discontinuities (seq jumps longer than the time
+    since the last sample allows: not counted as loss), device_resets, device_changed (another
+    id after a reconnect), timeouts, disconnects, reconnects and reconnects_unverified (no PONG
+    to tell a restart from a gap).
 
     After a reconnect, seq is the truth about loss only if the device kept running: its boot
     INFO is sent while the port is closed and lost. So the link PINGs it and holds the samples
@@ -174,6 +177,8 @@ class SerialDummyLink(DummyCommands, DummyLink):
 
     def _deliver(self, seq: int, frame: Sample, t_host_ns: int) -> None:
         sample = self._assembler.sample(seq, frame, t_host_ns)
+        if sample is None:  # content the firmware cannot send: counted, kept raw only
+            return
         self.sync.observe(sample.t_device_us * 1e-6, t_host_ns * 1e-9)
         self._samples.put(sample)
 

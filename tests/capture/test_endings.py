@@ -12,13 +12,13 @@ import time
 from collections import Counter
 
 import pytest
-from dummyarm.capture import msgs
-from dummyarm.capture.meta import RESERVE_BYTES
 from dummyarm.capture.record import CaptureConfig, record
 from dummyarm.capture.replay import replay
-from dummyarm.capture.session import load
 from dummyarm.cli import main
 from dummyarm.errors import DummyarmError
+from dummyarm.session import msgs
+from dummyarm.session.meta import RESERVE_BYTES
+from dummyarm.session.reader import load
 from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import StreamReader, breakup_chunk

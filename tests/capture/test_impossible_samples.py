@@ -9,9 +9,9 @@ import time
 
 import numpy as np
 from dummyarm.capture.replay import replay
-from dummyarm.capture.session import load
 from dummyarm.dummy.calibration import nominal
 from dummyarm.dummy.protocol import Sample
+from dummyarm.session.reader import load
 
 from tests.support.capture_helpers import capture
 

@@ -1,10 +1,10 @@
 """A damaged session.mcap is read up to the damage or rejected with DummyarmError, never a traceback."""
 
 import pytest
-from dummyarm.capture import msgs
-from dummyarm.capture.mcapfile import McapSessionWriter
-from dummyarm.capture.mcapread import read
 from dummyarm.errors import DummyarmError
+from dummyarm.session import msgs
+from dummyarm.session.mcapfile import McapSessionWriter
+from dummyarm.session.mcapread import read
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -1,4 +1,4 @@
-"""session.mcap: the ROS 2-profile MCAP a capture writes (read back by `capture.mcapread`).
+"""session.mcap: the ROS 2-profile MCAP a capture writes (read back by `session.mcapread`).
 
 The writer closes a chunk on every `flush()` (the capture calls it at least once a second), so a
 process killed with SIGKILL leaves a file whose complete chunks all read back; only the chunk in
@@ -17,7 +17,7 @@ from pathlib import Path
 from mcap.writer import CompressionType
 from mcap_ros2.writer import Writer as Ros2Writer
 
-from dummyarm.capture import msgs
+from dummyarm.session import msgs
 
 # A chunk is closed by the periodic flush long before it reaches this size at bench rates.
 _CHUNK_BYTES = 4 * 1024 * 1024

@@ -1,6 +1,6 @@
 """meta.json: written atomically (temp file, fsync, rename), so a reader never sees half of it;
 with room kept for its last write (`ReservedMeta`), so a full disk still leaves one that says
-what happened; read back with every field it holds checked (`dummyarm.capture.meta_check`)."""
+what happened; read back with every field it holds checked (`dummyarm.session.meta_check`)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from dummyarm.capture.meta_check import check
 from dummyarm.errors import DummyarmError
+from dummyarm.session.meta_check import check
 
 FORMAT = 1
 

@@ -46,6 +46,20 @@ def test_crc_failures_and_gaps_go_to_stderr_never_stdout(tmp_path, capsys):
     assert "2 seq gaps (4 samples lost)" in err  # seq 2 (the corrupted one) and 4..6
 
 
+def test_samples_the_firmware_cannot_send_are_flagged(tmp_path, capsys):
+    odd = p.encode(p.Sample(10_000, (65535, 2, 3, 4, 5, 6), 10, 0), 1) + p.encode(
+        p.Sample(20_000, (1, 2, 3, 4, 5, 6), 9, 0), 2
+    )
+    path = tmp_path / "capture.bin"
+    path.write_bytes(sample(0) + odd + sample(3))
+    assert main(["decode", str(path)]) == 0
+    out, err = capsys.readouterr()
+    flagged = [json.loads(line).get("impossible") for line in out.splitlines()]
+    assert flagged == [None, "impossible_counts", "impossible_adc_bits", None]
+    assert "frame #2: a SAMPLE the firmware cannot send (a count above" in err
+    assert "2 samples the firmware cannot send" in err
+
+
 def test_missing_file_is_a_clear_message_and_exit_2(tmp_path, capsys):
     assert main(["decode", str(tmp_path / "nope.bin")]) == 2
     _, err = capsys.readouterr()

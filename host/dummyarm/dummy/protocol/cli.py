@@ -1,7 +1,8 @@
 """`dummyarm decode FILE`: raw serial bytes in, one JSON object per frame out.
 
-Samples and the other frames go to stdout; every rejected frame and every seq gap goes to
-stderr, with a summary of the counts at the end. A rejected frame is never printed as a sample.
+Samples and the other frames go to stdout; every rejected frame, every seq gap and every sample
+the firmware cannot send (it then carries "impossible": the reason) goes to stderr, with a summary
+of the counts at the end. A rejected frame is never printed as a sample.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import IO, Any
 
 from dummyarm.dummy.protocol.deframer import Accepted, Deframer
 from dummyarm.dummy.protocol.frames import Decoded, Sample
+from dummyarm.dummy.protocol.plausible import REASONS, impossible
 from dummyarm.dummy.protocol.sequence import SeqTracker
 from dummyarm.errors import DummyarmError
 
@@ -56,6 +58,11 @@ def decode_stream(source: IO[bytes], out: IO[str], err: IO[str]) -> Counter[str]
                 continue
             decoded = item
             counts[decoded.type_name] += 1
+            line = frame_json(decoded)
+            if isinstance(decoded.frame, Sample) and (reason := impossible(decoded.frame)) is not None:
+                counts["impossible"] += 1
+                line["impossible"] = reason
+                print(f"frame #{index}: a SAMPLE the firmware cannot send ({REASONS[reason]})", file=err)
             if isinstance(decoded.frame, Sample):
                 lost = seqs.update(decoded.seq)
                 if lost:
@@ -64,7 +71,7 @@ def decode_stream(source: IO[bytes], out: IO[str], err: IO[str]) -> Counter[str]
                     print(
                         f"frame #{index}: seq gap, {lost} sample(s) lost before seq {decoded.seq}", file=err
                     )
-            lines.append(dumps(frame_json(decoded)))
+            lines.append(dumps(line))
         if lines:
             out.write("\n".join(lines) + "\n")
     if deframer.pending_bytes:
@@ -79,6 +86,8 @@ def summary(counts: Counter[str]) -> str:
     errors = ", ".join(f"{k} {counts[k]}" for k in sorted(_ERROR_NAMES) if counts[k])
     parts.append(f"{counts['rejected']} rejected" + (f" ({errors})" if errors else ""))
     parts.append(f"{counts['gaps']} seq gaps ({counts['lost_samples']} samples lost)")
+    if counts["impossible"]:
+        parts.append(f"{counts['impossible']} samples the firmware cannot send")
     if counts["truncated_bytes"]:
         parts.append(f"{counts['truncated_bytes']} trailing bytes")
     return "decode: " + "; ".join(parts)

@@ -135,3 +135,9 @@ def test_the_link_follows_a_counter_that_really_moved(tmp_path):
     # ...while a real gap that the host's time covers is loss, as before.
     a.sample(30_106, Sample(10_000 * 107, (500,) * 6, 10, 0), t_host + 107 * 10**7)
     assert stats["lost_samples"] == 99 and stats["seq_discontinuities"] == 1
+    # A raw file's frames carry decode times, not arrivals: there seq alone is the evidence.
+    file_stats = Counter()
+    f = SampleAssembler(file_stats, receive_times=False)
+    for i, s in enumerate([1, 2, 30_003]):
+        f.sample(s, Sample(10_000 * i, (500,) * 6, 10, 0), t_host)
+    assert file_stats["lost_samples"] == 30_000 and file_stats["seq_discontinuities"] == 0

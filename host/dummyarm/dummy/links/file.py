@@ -33,7 +33,7 @@ class FileDummyLink(DummyLink):
             raise DummyarmError(f"cannot read the capture {self.path}: {e.strerror}") from None
         self.info: Info | None = None
         self._deframer = Deframer()
-        self._assembler = SampleAssembler(self.stats)
+        self._assembler = SampleAssembler(self.stats, receive_times=False)  # decode times, not arrivals
         self._ready: deque[DummySample] = deque()
         self._eof = False
 

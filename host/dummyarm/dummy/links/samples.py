@@ -24,8 +24,11 @@ RECEIVE_DELAY_SLACK_S = 2.0
 class SampleAssembler:
     """Per-link state between frames. Gaps are counted in `stats`; nothing is invented."""
 
-    def __init__(self, stats: Counter[str]) -> None:
+    def __init__(self, stats: Counter[str], *, receive_times: bool = True) -> None:
+        """`receive_times`: whether t_host_ns is when a frame arrived (a port), and so bounds how
+        many samples a seq gap can hold; a file's decode times say nothing of that."""
         self.stats = stats
+        self.receive_times = receive_times
         self.seq = SeqTracker()
         self._unwrap = Unwrapper()
         self.period_us: int | None = None  # from INFO; lets gaps longer than 2**16 show
@@ -66,7 +69,7 @@ class SampleAssembler:
         counter itself moved there, and the run follows it.
         """
         last = self.seq.last
-        if last is None or self.last_t_host_ns is None:
+        if last is None or self.last_t_host_ns is None or not self.receive_times:
             return False
         step = (seq - last) & 0xFFFF
         if step == 0 or step > 0x8000:
@@ -133,7 +136,7 @@ class SampleAssembler:
         min_lost = 0
         if self.period_us and self.last_t_device_us is not None:
             min_lost = round((t_device_us - self.last_t_device_us) / self.period_us) - 1
-            if self.last_t_host_ns is not None:  # a wrap of seq is loss only if time allows it too
+            if self.receive_times and self.last_t_host_ns is not None:  # a wrap is loss only if time allows
                 min_lost = min(min_lost, self._loss_time_allows(t_host_ns))
         lost = self.seq.update(seq, min_lost)
         if lost:

@@ -228,6 +228,22 @@ def test_a_flipped_bit_inside_one_chunk_loses_that_chunk_not_the_session(session
     assert "DAMAGED: the chunk at byte" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("where", ["length", "opcode"])
+def test_a_chunk_whose_framing_is_damaged_is_skipped_by_the_index(session_copy, fri_session, where):
+    mcap = session_copy / "session.mcap"
+    victim = _chunks(mcap)[1]
+    in_victim = _messages_in(mcap, victim)
+    data = bytearray(mcap.read_bytes())
+    # the length field's top byte (it then claims more than the file), or the opcode itself
+    data[victim.chunk_start_offset + (8 if where == "length" else 0)] ^= 0x40
+    mcap.write_bytes(bytes(data))
+    session = load(session_copy)
+    assert session.complete and len(session.damage) == 1
+    assert f"the chunk at byte {victim.chunk_start_offset} is damaged" in session.damage[0]
+    original = load(fri_session[0])
+    assert original.robot.t_ns.size - session.robot.t_ns.size == in_victim[msgs.TCP_TOPIC]
+
+
 def test_bytes_after_the_mcap_footer_are_reported(session_copy):
     mcap = session_copy / "session.mcap"
     size = mcap.stat().st_size

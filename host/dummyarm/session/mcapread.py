@@ -4,10 +4,12 @@ bytes after its end.
 Records are framed here (opcode, length, body) and parsed by mcap's own record classes, so one
 damaged record costs that record and no more: a chunk whose CRC or compression fails is skipped
 by its length and reading goes on with the next (its messages are lost, and said to be). A
-crash leaves a file without its footer: every complete chunk reads, and the missing end is
-reported. Bytes after the footer's closing magic (a copy that went wrong, a disk image's
-padding) are counted without being read. What stops the read is a record whose framing cannot
-be trusted (a length beyond the file or beyond any record a session writes).
+chunk whose length field itself is damaged (beyond the file, or beyond any record a session
+writes) is skipped to the next chunk the summary section's index names, when the file has its
+footer. A crash leaves a file without its footer: every complete chunk reads, and the missing
+end is reported. Bytes after the footer's closing magic (a copy that went wrong, a disk image's
+padding) are counted without being read. What stops the read is damaged framing with no index
+to resume from.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Footer, Message, Schema
+from mcap.records import Channel, Chunk, ChunkIndex, Footer, Message, Schema
 from mcap.stream_reader import MAGIC_SIZE, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
@@ -84,13 +86,16 @@ def _reason(e: BaseException) -> str:
 
 
 class _Records:
-    """(offset, opcode, body) of each record of a file in turn; `problem` says why it stopped."""
+    """(offset, opcode, body) of each record of a file in turn; `problem` says why it stopped,
+    `skipped` where damaged framing was passed over (offset, why) by the summary's index."""
 
     def __init__(self, f: Any, size: int) -> None:
         self.f, self.size = f, size
         self.offset = MAGIC_SIZE
         self.problem: str | None = None
         self.footer_end: int | None = None
+        self.skipped: list[tuple[int, str]] = []
+        self._resume_at: list[int] | None = None  # chunk offsets from the summary, read on demand
 
     def __iter__(self) -> Iterator[tuple[int, int, bytes]]:
         while self.footer_end is None:
@@ -103,10 +108,16 @@ class _Records:
                 return
             opcode, length = _FRAME.unpack(head)
             if length > min(RECORD_LIMIT_BYTES, self.size - start - _FRAME.size):
-                self.problem = f"the record at byte {start} claims {length} bytes " + (
-                    "(the file ends first)" if length <= RECORD_LIMIT_BYTES else "(damaged)"
-                )
-                return
+                resume = next((o for o in self.resume_offsets() if o > start), None)
+                if resume is None:
+                    self.problem = f"the record at byte {start} claims {length} bytes " + (
+                        "(the file ends first)" if length <= RECORD_LIMIT_BYTES else "(damaged)"
+                    )
+                    return
+                self.skipped.append((start, f"its length field claims {length} bytes"))
+                self.offset = resume
+                self.f.seek(resume)
+                continue
             body = self.f.read(length)
             self.offset = start + _FRAME.size + length
             if opcode == Opcode.FOOTER:
@@ -116,6 +127,43 @@ class _Records:
                     return
                 self.footer_end = self.offset + MAGIC_SIZE
             yield start, opcode, body
+
+    def resume_offsets(self) -> list[int]:
+        """Where the chunks and the summary section start, by the footer's summary (none when
+        the file has no intact footer at its very end: cut short, or with bytes after it)."""
+        if self._resume_at is None:
+            here = self.f.tell()
+            try:
+                self._resume_at = _summary_offsets(self.f, self.size)
+            except _PARSE_ERRORS:
+                self._resume_at = []
+            self.f.seek(here)
+        return self._resume_at
+
+
+def _summary_offsets(f: Any, size: int) -> list[int]:
+    footer_len = _FRAME.size + 20  # summary_start:u64 | summary_offset_start:u64 | summary_crc:u32
+    if size < MAGIC_SIZE * 2 + footer_len:
+        return []
+    f.seek(size - MAGIC_SIZE - footer_len)
+    tail = f.read(footer_len + MAGIC_SIZE)
+    opcode, _ = _FRAME.unpack_from(tail)
+    if opcode != Opcode.FOOTER or tail[-MAGIC_SIZE:] != _MAGIC:
+        return []
+    footer = Footer.read(ReadDataStream(io.BytesIO(tail[_FRAME.size : footer_len])))
+    end = size - MAGIC_SIZE - footer_len
+    if not MAGIC_SIZE < footer.summary_start < end:
+        return []
+    f.seek(footer.summary_start)
+    summary = f.read(end - footer.summary_start)
+    offsets, at = [footer.summary_start], 0
+    while at + _FRAME.size <= len(summary):
+        opcode, length = _FRAME.unpack_from(summary, at)
+        if opcode == Opcode.CHUNK_INDEX:
+            body = summary[at + _FRAME.size : at + _FRAME.size + length]
+            offsets.append(ChunkIndex.read(ReadDataStream(io.BytesIO(body))).chunk_start_offset)
+        at += _FRAME.size + length
+    return sorted(o for o in offsets if MAGIC_SIZE <= o < end)
 
 
 def _parse(opcode: int, body: bytes) -> Any:
@@ -183,7 +231,10 @@ def read(path: str | os.PathLike[str]) -> McapContents:
         if f.read(MAGIC_SIZE) != _MAGIC:
             raise DummyarmError(f"{p} is not a readable MCAP file (it does not start with MCAP's magic)")
         records = _Records(f, size)
+        chunks_seen: set[int] = set()
         for offset, opcode, body in records:
+            if opcode == Opcode.CHUNK:
+                chunks_seen.add(offset)
             try:
                 record = _parse(opcode, body)
                 inner = _unpack_chunk(record) if isinstance(record, Chunk) else [record]
@@ -207,6 +258,16 @@ def read(path: str | os.PathLike[str]) -> McapContents:
                 take(m)
             except _PARSE_ERRORS:
                 contents.damaged_records += 1
+        for offset, why in records.skipped:
+            contents.lost_chunks.append(LostChunk(offset, 0, 0, why))
+            chunks_seen.add(offset)
+        if records.footer_end == size:  # complete, nothing after it: its index says what to expect
+            offsets = records.resume_offsets()
+            indexed = set(offsets[:-1])  # the last is the summary section's own start
+            for offset in sorted(indexed - chunks_seen):
+                contents.lost_chunks.append(
+                    LostChunk(offset, 0, 0, "the index names a chunk here that did not read as one")
+                )
         contents.problem = records.problem
         contents.complete = records.footer_end is not None
         contents.end_offset = records.footer_end or records.offset

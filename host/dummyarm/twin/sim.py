@@ -4,6 +4,9 @@
 places the gripper on the ring (inverse kinematics) and closes the grasp weld; `start_motion()`
 begins the eq. 3 path; `step()` advances one controller cycle. `scripted_lift()` runs the whole
 experiment (settle, lift, hold) and returns the true trajectories at the streams' 100 Hz.
+
+A little over 300 lines: `Twin` is one object on purpose, the scene, its controller and the
+scripted lift stepped on one MjData; the bench, the hold application and the runs drive it.
 """
 
 from __future__ import annotations
@@ -18,8 +21,9 @@ from dummyarm.errors import DummyarmError
 from dummyarm.params import HardwareParams
 from dummyarm.robot.lbr_application import SPEED_FRACTION, check_speed_fraction
 from dummyarm.twin import lbr, mjcf
-from dummyarm.twin.controller import SEGMENT_CYCLES, CartesianImpedance, ImpedanceConfig, Setpoint
+from dummyarm.twin.controller import SEGMENT_CYCLES, CartesianImpedance
 from dummyarm.twin.motion import IdentificationPath, plan
+from dummyarm.twin.setpoint import ImpedanceConfig, Setpoint
 
 N_ROBOT = len(lbr.JOINTS)
 REST_SETTLE_S = 1.0  # the released dummy comes to rest on the table before the grasp

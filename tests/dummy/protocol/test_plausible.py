@@ -3,11 +3,12 @@ traceback, and never a joint angle the dummy cannot have."""
 
 import numpy as np
 from dummyarm.dummy.calibration import nominal
-from dummyarm.dummy.links.file import FileDummyLink
 from dummyarm.dummy.protocol import Info, Sample, encode
 from dummyarm.dummy.protocol.plausible import MAX_COUNTS, impossible
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from tests.support.file_dummy_link import FileDummyLink
 
 u16, u32, u8 = st.integers(0, 0xFFFF), st.integers(0, 0xFFFFFFFF), st.integers(0, 0xFF)
 samples = st.builds(Sample, u32, st.tuples(*[u16] * 6), u8, u8)

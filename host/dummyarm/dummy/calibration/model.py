@@ -22,7 +22,7 @@ import tomli_w
 
 from dummyarm import params as hw
 from dummyarm.dummy.protocol import Cal
-from dummyarm.dummy.protocol.plausible import counts10
+from dummyarm.dummy.protocol.plausible import MAX_COUNTS
 from dummyarm.errors import DummyarmError
 
 FORMAT = 1
@@ -36,6 +36,15 @@ FULL_SCALE_COUNTS10 = 1023
 MIN_FULL_SCALE_RAD = math.radians(90.0)
 MAX_FULL_SCALE_RAD = math.radians(720.0)
 MAX_ANGLE_RAD = math.radians(360.0)  # of any count 0..1023: a joint turns less than a turn either way
+
+
+def counts10(adc: Sequence[int] | np.ndarray, adc_bits: int) -> np.ndarray:
+    """An ADC value of `adc_bits` (10, 11 or 12: x1, x4, x16 oversampling) as 10-bit counts, the
+    table's unit. Other widths are ones the firmware never sends (`dummyarm.dummy.protocol.plausible`:
+    the links refuse such samples before they get here)."""
+    if adc_bits not in MAX_COUNTS:
+        raise ValueError(f"adc_bits {adc_bits} is not one the firmware sends")
+    return np.asarray(adc, dtype=float) / (1 << (adc_bits - 10))
 
 
 @dataclass(frozen=True)

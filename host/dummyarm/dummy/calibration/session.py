@@ -16,9 +16,14 @@ import numpy as np
 
 from dummyarm import clock
 from dummyarm import params as hw
-from dummyarm.dummy.calibration.model import Calibration, JointCalibration, fit_joint, physical_problem
+from dummyarm.dummy.calibration.model import (
+    Calibration,
+    JointCalibration,
+    counts10,
+    fit_joint,
+    physical_problem,
+)
 from dummyarm.dummy.link import DummyLink
-from dummyarm.dummy.protocol.plausible import counts10
 from dummyarm.errors import DummyarmError
 
 # A still dummy reads within about one count; more than this while holding means it moved.

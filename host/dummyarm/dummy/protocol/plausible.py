@@ -11,10 +11,6 @@ the sum of `oversampling` 10-bit conversions shifted right by 0, 1 or 2, so at m
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
-import numpy as np
-
 from dummyarm.dummy.firmware_constants import DA_ADC_BITS_X1, DA_ADC_BITS_X4, DA_ADC_BITS_X16
 from dummyarm.dummy.protocol.frames import Sample
 
@@ -38,13 +34,6 @@ def impossible(frame: Sample) -> str | None:
     if max(frame.adc) > top:
         return "impossible_counts"
     return None
-
-
-def counts10(adc: Sequence[int] | np.ndarray, adc_bits: int) -> np.ndarray:
-    """A sample's counts scaled to 10 bits (docs/calibration.md); `adc_bits` one the firmware sends."""
-    if adc_bits not in MAX_COUNTS:
-        raise ValueError(f"adc_bits {adc_bits} is not one the firmware sends")
-    return np.asarray(adc, float) / (1 << (adc_bits - DA_ADC_BITS_X1))
 
 
 def describe(stats: dict[str, int]) -> str | None:

@@ -206,7 +206,7 @@ def test_measured_cartesian_pose_is_used_only_when_enabled(udp_probe):
 
 
 def test_controller_address_filter_rejects_other_senders(udp_probe):
-    with FriStream(port=0, host="127.0.0.1", controller_host="127.0.0.2") as client:
+    with FriStream(port=0, host="127.0.0.1", controller="127.0.0.2") as client:
         udp_probe.sendto(b"\x00", client.address)
         assert wait_until(lambda: client.stats["foreign_sender"] == 1)
         with pytest.raises(socket.timeout):
@@ -233,26 +233,40 @@ def test_lost_and_reordered_controller_messages_are_counted(fri_client, udp_prob
 
 
 def test_late_replies_degrade_quality_and_abort_commanding(udp_probe):
-    """A hand-driven client that answers each message one period late."""
-    ctl = EmulatedFriController(lambda: JointState(Q0), client=udp_probe.getsockname(), quality_window=20)
+    """A hand-driven client that answers each message one period late.
+
+    The controller judges on a clock this test moves by one send period per message, so what is
+    on time and what is late does not depend on how fast the machine runs the test (a loopback
+    datagram is in the controller's socket as soon as sendto returns).
+    """
+    now_ns = [0]
+    ctl = EmulatedFriController(
+        lambda: JointState(Q0),
+        client=udp_probe.getsockname(),
+        quality_window=20,
+        judge_clock_ns=lambda: now_ns[0],
+    )
+
+    def step():
+        now_ns[0] += 1_000_000
+        ctl.step()
+
     with ctl:
         ctl.open_session()
         previous = None
         for _ in range(40):  # on time: the session becomes ready
-            ctl.step()
+            step()
             mon = fri_pb2.FRIMonitoringMessage.FromString(udp_probe.recvfrom(2048)[0])
             udp_probe.sendto(_reply(mon), ctl.address)
-            time.sleep(0.002)
+        step()
         assert ctl.quality == fri_pb2.EXCELLENT
-        ctl.step()
         ctl.start_commanding()
         for _ in range(60):
-            ctl.step()
+            step()
             mon = fri_pb2.FRIMonitoringMessage.FromString(udp_probe.recvfrom(2048)[0])
             if previous is not None:  # answer the message before this one: late
                 udp_probe.sendto(_reply(previous), ctl.address)
             previous = mon
-            time.sleep(0.002)
         assert ctl.stats["late_replies"] >= 50
         assert ctl.stats["aborts"] == 1
         assert ctl.session_state == SessionState.MONITORING_WAIT

@@ -39,6 +39,28 @@ def _fri_address(text: str) -> tuple[str, int]:
     return host or "0.0.0.0", port
 
 
+CONTROLLER_HELP = (
+    "the FRI controller's address (the Sunrise cabinet's KONI IP, as in its project); only its "
+    "datagrams are answered and used. Default: the first controller that sends, and no other"
+)
+
+
+def _controller_address(text: str | None) -> str | None:
+    """--controller HOST[:PORT], checked; None when not given."""
+    if text is None:
+        return None
+    from dummyarm.robot.fri.senders import parse_address
+
+    try:
+        parse_address(text)
+    except (OSError, ValueError):
+        raise DummyarmError(
+            "--controller takes HOST[:PORT] (an IPv4 address), e.g. 192.170.10.2 or "
+            f"192.170.10.2:30200; got {text!r}"
+        ) from None
+    return text
+
+
 def _forearm_axis(text: str) -> tuple[float, float, float]:
     axis = _vector(text, "--forearm-axis")
     norm = math.hypot(*axis)
@@ -65,10 +87,12 @@ def _open_robot(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         from dummyarm.robot.kinematics import TcpTransform
 
         host, port = _fri_address(args.fri)
-        kwargs: dict[str, Any] = {"port": port, "host": host}
+        controller = _controller_address(args.controller)
+        kwargs: dict[str, Any] = {"port": port, "host": host, "controller": controller}
         if args.tcp:
             kwargs["tcp"] = TcpTransform(tuple(v / 1000.0 for v in _vector(args.tcp, "--tcp")))
-        return open_robot("fri", **kwargs), {"link": "fri", "listen": [host, port], "tcp_mm": args.tcp}
+        config = {"link": "fri", "listen": [host, port], "controller": controller, "tcp_mm": args.tcp}
+        return open_robot("fri", **kwargs), config
     if args.can:
         return open_robot("can", interface=args.can), {"link": "can", "channel": args.can}
     return None, {}
@@ -86,6 +110,9 @@ def cmd_capture(args: argparse.Namespace) -> int:
     # every option is checked before a port is opened: a typo costs no wait for the dummy
     if args.fri:
         _fri_address(args.fri)
+        _controller_address(args.controller)
+    elif args.controller:
+        raise DummyarmError("--controller names the FRI controller: use it with --fri")
     if args.tcp:
         _vector(args.tcp, "--tcp")
     forearm_axis = _forearm_axis(args.forearm_axis)
@@ -173,6 +200,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--fri", metavar="[HOST:]PORT", help="listen for KUKA FRI on this UDP port (default host all)"
     )
+    p.add_argument("--controller", metavar="HOST[:PORT]", help=CONTROLLER_HELP)
     p.add_argument(
         "--can", metavar="INTERFACE:CHANNEL", help="a CAN arm's pose frames, e.g. slcan:/dev/ttyUSB0"
     )

@@ -92,7 +92,13 @@ TF_MESSAGE = (
 )
 
 # Topics and frame ids of a session.
-RAW_TOPICS = {"serial": "/raw/serial", "fri": "/raw/fri", "can": "/raw/can"}
+# fri_foreign: the first datagram of each sender that is not the FRI controller (never decoded)
+RAW_TOPICS = {
+    "serial": "/raw/serial",
+    "fri": "/raw/fri",
+    "can": "/raw/can",
+    "fri_foreign": "/raw/fri_foreign",
+}
 JOINTS_TOPIC = "/dummy/joint_states"
 TCP_TOPIC = "/robot/tcp_pose"
 GRASP_TOPIC = "/grasp/pose"

@@ -21,6 +21,12 @@ from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 TWIN_SWITCH_INTERVAL_S = 2e-4
 
 
+def _controller_help() -> str:
+    from dummyarm.capture.cli import CONTROLLER_HELP
+
+    return CONTROLLER_HELP
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "identify", help="lift the arm over FRI, estimate online, stop once it is determined, lower"
@@ -30,6 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     link.add_argument(
         "--twin", action="store_true", help="run against the twin (FRI over UDP, dummy on a pty)"
     )
+    p.add_argument("--controller", metavar="HOST[:PORT]", help=_controller_help())
     p.add_argument(
         "--serial",
         metavar="PORT",
@@ -110,7 +117,7 @@ def _status_printer() -> Any:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from dummyarm.capture.cli import _forearm_axis, _fri_address, _vector
+    from dummyarm.capture.cli import _controller_address, _forearm_axis, _fri_address, _vector
     from dummyarm.capture.record import CaptureConfig, prepare_out_dir
     from dummyarm.identify.limits import StopRules
     from dummyarm.identify.loop import IdentifyConfig
@@ -135,7 +142,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
         raise DummyarmError("--active-patient is a property of the twin's arm; use it with --twin")
     if not args.twin and args.no_dummy:
         raise DummyarmError("--no-dummy is for --twin; on a bench, leave out --serial")
+    if args.twin and args.controller:
+        raise DummyarmError("--twin runs its own controller: leave out --controller")
     address = None if args.twin else _fri_address(args.fri)
+    _controller_address(args.controller)
     params = load_params(args.params)
     prepare_out_dir(args.out, force=args.force, create=False)  # refused before any port opens
     rules = StopRules.for_arm(params, target_mm=args.target_mm, max_force_n=args.max_force)
@@ -191,10 +201,20 @@ def _run_bench(args: argparse.Namespace, address: tuple[str, int], icfg: Any, st
     host, port = address
     with contextlib.ExitStack() as stack:
         dummy = stack.enter_context(open_dummy("serial", port=args.serial)) if args.serial else None
-        robot = stack.enter_context(FriStream(port=port, host=host, tcp=icfg.tcp, commanding=True))
+        robot = stack.enter_context(
+            FriStream(
+                port=port,
+                host=host,
+                controller=args.controller,
+                tcp=icfg.tcp,
+                commanding=True,
+                speed_fraction=icfg.speed_fraction,
+            )
+        )
         icfg.capture.robot_config = {
             "link": "fri",
             "listen": [host, port],
+            "controller": args.controller,
             "tcp_mm": args.tcp,
             "commanding": True,
         }

@@ -3,13 +3,17 @@
 `identify()` takes an opened commanding FRI stream (`FriStream(commanding=True)`, possibly
 wrapped by the twin) and the dummy's link, and records both with `dummyarm.capture.record`
 exactly as `capture` does. The robot stream is handed to record() through `_Tee`, which passes
-every pose together with its FRI message to this loop as well. Per robot sample the loop tracks
-the session, feeds the grasp pose in S to the online estimator, checks the stop rules
-(`limits`), advances the command (`commander`) and writes it to the reply process.
+every pose together with its FRI message to this loop as well. Per robot sample the loop judges
+the message (`robot.fri.judge`: counter, stamp, session transition; a refused one changes
+nothing), tracks the session, feeds the grasp pose in S to the online estimator, checks the stop
+rules (`limits`), and, on a message it took fresh, advances the motion (`commander`) and writes
+its target, bounded by the speed limit for the time since the last step (`safety`), to the reply
+process. An estimator or motion that fails is a stop: the arm is lowered.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import queue
 import threading
@@ -24,18 +28,22 @@ from dummyarm.capture.record import CaptureConfig, CaptureResult, record
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
 from dummyarm.estimate.result import EstimateResult
-from dummyarm.identify import limits
+from dummyarm.identify import limits, safety
 from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
 from dummyarm.identify.online import OnlineFit, Snapshot
 from dummyarm.identify.path import LiftPath, plan
 from dummyarm.identify.result import Outcome
 from dummyarm.robot import lbr_application
 from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.judge import FriJudge
 from dummyarm.robot.fri.messages import Quality, SessionState, quality_name, state_name
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.timeline import clock
 from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
 from dummyarm.timeline.streams import RawRecord
+
+log = logging.getLogger(__name__)
 
 REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends
 REPLAN_TOLERANCE_RAD = 1e-3  # the robot's held position moved: plan the line again
@@ -106,7 +114,12 @@ class _Loop:
         self.state = SessionState.IDLE
         self.quality = Quality.POOR
         self.t_lift0_ns: int | None = None
-        self.t_last_ns: int | None = None
+        self.t_last_step_ns: int | None = None  # controller time of the motion's last step
+        self.judge = FriJudge()
+        self.bound: safety.SpeedBound | None = None
+        self.stale = 0  # messages taken too late to move the robot on (a backlog)
+        self.fit_failed: str | None = None
+        self.host_stalls: list[safety.HostStall] = []
         self.psi_prev: float | None = None
         self.psi0: float | None = None
         self.psi_at_stop: float | None = None
@@ -121,6 +134,14 @@ class _Loop:
 
     def handle(self, sample: RobotSample, data: bytes) -> None:
         msg = fri_pb2.FRIMonitoringMessage.FromString(data)
+        try:
+            if self.judge.judge(msg, sample.t_host_ns) is None:
+                self._accepted(sample, msg)
+        finally:
+            if self.cfg.on_processed is not None:
+                self.cfg.on_processed(msg.header.sequenceCounter)
+
+    def _accepted(self, sample: RobotSample, msg: fri_pb2.FRIMonitoringMessage) -> None:
         info = msg.connectionInfo
         self.state, self.quality = info.sessionState, info.quality
         ipo = np.array(msg.ipoData.jointPosition.value, float)
@@ -128,8 +149,6 @@ class _Loop:
             self._before_lift(ipo, sample)
         if self.commander is not None:
             self._during_lift(sample, msg)
-        if self.cfg.on_processed is not None:
-            self.cfg.on_processed(msg.header.sequenceCounter)
 
     def _before_lift(self, ipo: np.ndarray, sample: RobotSample) -> None:
         start = ipo if ipo.shape == (7,) else sample.joints_rad
@@ -140,14 +159,14 @@ class _Loop:
         if self.state == SessionState.COMMANDING_ACTIVE:
             self.commander = Commander(self.path)
             self.speed = limits.SpeedWatch(self.path.speed_limit_rad_s, self.rules.speed_factor)
-            self.t_lift0_ns = self.t_last_ns = sample.t_robot_ns
+            self.bound = safety.SpeedBound(self.path.speed_limit_rad_s)
+            self.bound.start(self.path.joints_rad[0])
+            self.t_lift0_ns = self.t_last_step_ns = sample.t_robot_ns
 
     def _during_lift(self, sample: RobotSample, msg: fri_pb2.FRIMonitoringMessage) -> None:
         cmd = self.commander
         assert cmd is not None and self.path is not None and self.speed is not None
         t_ns = sample.t_robot_ns
-        dt_s = (t_ns - self.t_last_ns) * 1e-9
-        self.t_last_ns = t_ns
         t_s = (t_ns - self.t_lift0_ns) * 1e-9
         xyz = points_in_plane(self.path.frame, sample.position_m[None, :])[0]
         x, z, psi = (
@@ -176,7 +195,7 @@ class _Loop:
         if cmd.held:
             self.force_watch.excursions[-1].held = True
         if cmd.phase == LIFTING:
-            new = self.fit.update(t_s, x, z, psi)
+            new = self._fit(t_s, x, z, psi)
             if new is not None:
                 self.snapshot = new
                 if self.cfg.view is not None:
@@ -190,7 +209,12 @@ class _Loop:
             raise _SessionLost(self._session_lost() or "")
         if self.state != SessionState.COMMANDING_ACTIVE:
             return  # the robot no longer listens: nothing to command
-        q = cmd.step(dt_s)
+        if not safety.is_fresh(clock.now_ns(), sample.t_host_ns):
+            self.stale += 1  # a backlog: judged and checked above, but it moves nothing
+            return
+        dt_s = safety.step_dt_s(t_ns, self.t_last_step_ns, self.judge.send_period_ms)
+        self.t_last_step_ns = t_ns
+        q = self.bound.bound(self._step(cmd, dt_s), dt_s)
         if cmd.stopped is not None and self.t_stop_ns is None:  # the line's end stops from within
             self.t_stop_ns, self.psi_at_stop, self.force_at_stop_n = t_ns, psi, force
             self._final_estimate()
@@ -201,6 +225,29 @@ class _Loop:
             self.t_rest_ns, self.lowered = t_ns, True
         if self.cfg.on_status is not None:
             self.cfg.on_status(self.status(t_s, force))
+
+    def _fit(self, t_s: float, x: float, z: float, psi: float) -> Snapshot | None:
+        """The online estimate's update; its failure stops the lift (and the arm is lowered)."""
+        if self.fit_failed is not None:
+            return None
+        try:
+            return self.fit.update(t_s, x, z, psi)
+        except Exception as e:  # any failure of the estimator on a sample: a stop, never an exit
+            self.fit_failed = f"the online estimator failed at {t_s:.2f} s: {e}"
+            log.error("%s; stopping and lowering the arm", self.fit_failed)
+            assert self.commander is not None
+            self.commander.stop("estimator", self.fit_failed)
+            return None
+
+    def _step(self, cmd: Commander, dt_s: float) -> np.ndarray:
+        """The motion's target; a motion that fails holds the last command (the robot stays put)."""
+        try:
+            return cmd.step(dt_s)
+        except Exception as e:
+            log.error("the motion failed (%s); holding the last command", e)
+            cmd.stop("motion", f"the motion failed: {e}")
+            assert self.bound is not None and self.bound.last_rad is not None
+            return self.bound.last_rad
 
     def _session_lost(self) -> str | None:
         if self.state != SessionState.COMMANDING_ACTIVE:
@@ -233,7 +280,11 @@ class _Loop:
         return None
 
     def _final_estimate(self) -> None:
-        self.estimate = self.fit.final()
+        try:
+            self.estimate = self.fit.final()
+        except Exception as e:  # reported in identify.json; the lowering goes on
+            self.fit_failed = self.fit_failed or f"the fit at the stop failed: {e}"
+            log.error("%s", self.fit_failed)
 
     def status(self, t_s: float, force_n: float) -> dict[str, Any]:
         snap, cmd = self.snapshot, self.commander
@@ -289,11 +340,23 @@ def identify(
     problem: str | None = None
     wall0 = time.monotonic()
     last_sample = time.monotonic()
+    stalls = safety.StallWatch()
+    loop.host_stalls = stalls.stalls
     try:
         while True:
             try:
                 sample, data = items.get(timeout=0.1)
             except queue.Empty:
+                sample = None
+            stall = stalls.tick()
+            if stall is not None:  # this process did not run: the robot was not silent meanwhile
+                log.warning(
+                    "the host stalled for %.1f s (identify did not run; the robot held the last "
+                    "command); the motion resumes from there",
+                    stall.duration_s,
+                )
+                last_sample = time.monotonic()
+            if sample is None:
                 if "error" in captured:
                     problem = f"recording failed: {captured['error']}"
                     break

@@ -64,6 +64,7 @@ class Outcome:
             "peak_force_n": loop.peak_force_n,
             "force_excursions": [dataclasses.asdict(e) for e in loop.force_watch.excursions],
             "peak_joint_speed_share": None if loop.speed is None else loop.speed.peak_share,
+            "commanding": _commanding(loop, capture),
             "speed_fraction": cfg.speed_fraction,
             "sagittal": None if path is None else path.frame.to_json(),
             "rules": {k: getattr(cfg.rules, k) for k in cfg.rules.__dataclass_fields__},
@@ -118,6 +119,20 @@ class Outcome:
                     else "; not held: the lowering moved with the force, not into it"
                 )
             )
+        c = d["commanding"]
+        for h in c["host_stalls"]:
+            lines.append(
+                f"the host stalled for {h['duration_s']:.1f} s (identify did not run; the robot held the "
+                "last command and the motion resumed from there)"
+            )
+        for f in c["foreign_senders"]:
+            lines.append(
+                f"{f['count']} FRI datagram(s) from {f['sender']}, not the controller {c['controller']}: "
+                "not answered, not used"
+            )
+        if c["refused"]:
+            counts = ", ".join(f"{v} {k}" for k, v in c["refused"].items())
+            lines.append(f"controller messages refused as implausible ({counts}): not acted on")
         lines.append(
             "lowered to rest"
             + (f" in {d['lowering_time_s']:.1f} s" if d["lowering_time_s"] is not None else "")
@@ -125,6 +140,25 @@ class Outcome:
             else f"NOT lowered: {d['problem']}"
         )
         return "\n".join(lines)
+
+
+def _commanding(loop: Any, capture: CaptureResult) -> dict[str, Any]:
+    """What the loop acted on and what it held back: the controller, the foreign senders, the
+    messages the judge refused, the backlog that moved nothing, the steps the speed bound held back
+    and the host's own stalls."""
+    robot = capture.meta.get("robot") or {}
+    info = robot.get("info") or {}
+    return {
+        "controller": info.get("controller"),
+        "foreign_senders": info.get("foreign_senders", []),
+        "refused": dict(loop.judge.refused),
+        "first_refusals": loop.judge.first_refusals,
+        "stale_messages": loop.stale,
+        "steps_limited": 0 if loop.bound is None else loop.bound.limited,
+        "replies_limited": (robot.get("stats") or {}).get("commands_limited", 0),
+        "host_stalls": [dataclasses.asdict(h) for h in loop.host_stalls],
+        "estimator_failure": loop.fit_failed,
+    }
 
 
 def _num(v: float | None) -> str:

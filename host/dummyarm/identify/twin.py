@@ -38,10 +38,11 @@ from dummyarm.robot.lbr_application import SPEED_FRACTION
 from dummyarm.timeline.sagittal import points_in_plane
 from dummyarm.twin.bench import BenchOptions, EmulatedBench, _wait_until
 from dummyarm.twin.hold import HoldApplication
+from dummyarm.twin.mjcf import IDENTIFY_SHOULDER_XY_M
 from dummyarm.twin.patient import ActivePatient
 from dummyarm.twin.sim import SETTLE_S, Twin
 
-SHOULDER_XY_M = (0.05, -0.60)
+SHOULDER_XY_M = IDENTIFY_SHOULDER_XY_M
 READY_TIMEOUT_S = 30.0  # simulated time the application waits for the client to answer well
 MAX_SESSION_S = 900.0  # simulated time after which the application ends the session anyway
 HOST_TIMEOUT_S = 30.0  # wall time the simulation waits for the host's loop (planning, a full fit)

@@ -12,6 +12,8 @@ Rotations are listed as (about x, about y, about z); KUKA's CartDOF A, B, C are 
 
 from __future__ import annotations
 
+import math
+
 from dummyarm.robot.fri.messages import DEFAULT_PORT
 
 FRI_PORT = DEFAULT_PORT  # the client's port, and the controller's own (KUKA's setPortOnRemote)
@@ -26,3 +28,11 @@ MAX_TORQUE_NM = (20.0, 2.0, 20.0)
 NULL_SPACE_STIFFNESS_NM_RAD = 10.0
 SPEED_FRACTION = 0.025  # 2.5 % of each joint's maximum speed (Section IV-B)
 GRASP_FORCE_LIMIT_N = 40.0  # external force at the grasp that ends the motion
+# The LBR iiwa 7 R800's rated joint speeds, A1..A7 (KUKA's data sheet, docs/sources.md); the
+# application commands at most SPEED_FRACTION of each.
+MAX_JOINT_SPEED_DEG_S = (98.0, 98.0, 100.0, 130.0, 140.0, 180.0, 180.0)
+
+
+def speed_limit_rad_s(fraction: float = SPEED_FRACTION) -> tuple[float, ...]:
+    """Each joint's speed limit at `fraction` of its rated speed (rad/s, A1..A7)."""
+    return tuple(fraction * math.radians(v) for v in MAX_JOINT_SPEED_DEG_S)

@@ -76,7 +76,7 @@ class EmulatedBench:
         lockstep: bool = True,
         fri_client: tuple[str, int] | None = None,
         open_host_links: bool = True,
-        fri_local: tuple[str, int] = ("0.0.0.0", 0),
+        fri_local: tuple[str, int] = ("127.0.0.1", 0),  # the in-process controller needs loopback only
     ) -> None:
         options.validate()
         self.twin, self.options, self.lockstep = twin, options, lockstep

@@ -32,6 +32,10 @@ from dummyarm.twin.inertials import BodyInertial, dummy_inertials
 # Where the dummy's shoulder flexion axis sits on the table (m): to the robot's right (-y), far
 # enough out that the robot reaches the grasp of every paper length and the lifted forearm.
 SHOULDER_XY_M = (0.50, -0.45)
+# Where the dummy sits for `dummyarm identify` (the host's joint-position overlay): the LBR reaches
+# the whole eq. 3 line within its joint limits from here (docs/identify.md, "The twin as the robot
+# application"); at SHOULDER_XY_M the line needs A6 past its range at 60-65 % of its length.
+IDENTIFY_SHOULDER_XY_M = (0.05, -0.60)
 TABLE_FRICTION = 0.6  # PLA on a laminated bench top
 TIMESTEP_S = 0.001  # the controller's 1 kHz
 

@@ -12,8 +12,10 @@ the client's replies by their latency against the send period. It opens the sess
   command matches the interpolator). A client's joints minus the interpolator position it was
   sent are a joint overlay that shifts the impedance set point by J dq; an echoing client (like
   the vendor's default one) changes nothing. The session closes at the motion's end (IDLE).
-- `hold` (robot/sunrise's application, what `dummyarm identify` drives; `twin.hold`): the grasp
-  is held in Cartesian impedance and commanding starts at MONITORING_READY. The interpolator's
+- `hold` (robot/sunrise's application, what `dummyarm identify` drives; `twin.hold`): the dummy
+  sits where `identify --twin` puts it (`mjcf.IDENTIFY_SHOULDER_XY_M`, where the robot reaches
+  eq. 3's whole line), the grasp is held in Cartesian impedance and commanding starts at
+  MONITORING_READY. The interpolator's
   joints are the held pose's; the client's joint command is absolute and the spring's set point
   moves to its pose (FK of the commanded joints) within the speed limit. The hold ends when the
   client stops answering (quality POOR aborts commanding), when the force at the grasp exceeds
@@ -37,6 +39,7 @@ from dummyarm.errors import DummyarmError
 from dummyarm.robot import lbr_application
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
 from dummyarm.twin.hold import HoldApplication
+from dummyarm.twin.mjcf import IDENTIFY_SHOULDER_XY_M
 from dummyarm.twin.patient import ActivePatient
 from dummyarm.twin.sim import SETTLE_S, Twin
 
@@ -75,7 +78,12 @@ def serve(
         raise DummyarmError(f"twin serve: motion must be one of {', '.join(MOTIONS)}; got {motion!r}")
     stop = stop or threading.Event()
     params = hw.load().with_lengths(l1_mm, l2_mm)
-    twin = Twin(params) if speed_fraction is None else Twin(params, speed_fraction=speed_fraction)
+    # The hold is what `dummyarm identify` drives: its dummy sits where identify --twin puts it, so
+    # the host's eq. 3 line fits the robot's joint ranges there too.
+    place = {"shoulder_xy_m": IDENTIFY_SHOULDER_XY_M} if motion == "hold" else {}
+    if speed_fraction is not None:
+        place["speed_fraction"] = speed_fraction
+    twin = Twin(params, **place)
     fri_local = fri_local or default_fri_local(fri_client)
     seen: dict[str, int] = {}
     with (

@@ -13,6 +13,10 @@ unless the host commands: `FriStream(commanding=True)` and `command_joints(q)` h
 positions to the reply process (`fri_responder.CommandSlot`), sent from the next reply on.
 A datagram that is not a valid LBR monitoring message is counted by kind, logged once per kind,
 recorded, and never answered: a real controller then sees one missed reply, not a wrong one.
+Only the controller is answered and listened to: `controller="HOST[:PORT]"`, or the first valid
+sender; datagrams from anyone else are counted per sender (`info["foreign_senders"]`, which
+meta.json keeps), the first of each recorded raw as `fri_foreign`, and never used.
+`SessionTracker` (tracker.py) keeps what the client knows of the session.
 """
 
 from __future__ import annotations
@@ -25,57 +29,43 @@ import socket
 import subprocess
 import sys
 import threading
-import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.command import CommandSlot
 from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.fri.messages import (
     DEFAULT_PORT,
     LBR_MONITORING_MESSAGE_ID,
     REJECT_KINDS,
     FriRejected,
-    SessionState,
     decode,
-    quality_name,
-    state_name,
 )
 from dummyarm.robot.fri.responder import (
     RECORD_HEADER,
     REPLY_FAILED,
+    REPLY_LIMITED,
     REPLY_SENT,
     VERDICT_DROPPED,
     VERDICT_FOREIGN,
+    VERDICT_FOREIGN_COUNT,
     VERDICT_OK,
     VERDICT_READY,
-    CommandSlot,
     unpack_records,
 )
+from dummyarm.robot.fri.senders import FOREIGN_COUNT, parse_address
+from dummyarm.robot.fri.tracker import FriStatus, SessionTracker
 from dummyarm.robot.kinematics import N_JOINTS, TcpTransform
+from dummyarm.robot.lbr_application import SPEED_FRACTION, speed_limit_rad_s
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.timeline.streams import RawRecord
 
 log = logging.getLogger(__name__)
 
-_SEQ_MOD = 1 << 32
 # A minute of datagrams at 1 kHz: enough to ride out a slow consumer without unbounded memory.
 DEFAULT_QUEUE_DATAGRAMS = 60_000
-
-
-@dataclass(frozen=True)
-class FriStatus:
-    """The session as this client last saw it."""
-
-    session_state: str  # FRISessionState name, "NONE" before the first message
-    quality: str  # FRIConnectionQuality name reported by the controller
-    send_period_ms: int | None
-    receive_multiplier: int
-    silent: bool  # True while the controller has not sent for `silence_timeout_s`
-    last_datagram_age_s: float | None
-    controller: tuple[str, int] | None  # address the last valid message came from
 
 
 class FriStream(RobotStream):
@@ -89,20 +79,32 @@ class FriStream(RobotStream):
         self,
         port: int = DEFAULT_PORT,
         host: str = "0.0.0.0",
-        controller_host: str | None = None,
+        controller: str | None = None,
         tcp: TcpTransform | None = None,
         use_measured_cartesian_pose: bool = False,
         silence_timeout_s: float = 0.5,
         queue_datagrams: int = DEFAULT_QUEUE_DATAGRAMS,
         commanding: bool = False,
+        speed_fraction: float = SPEED_FRACTION,
     ) -> None:
         super().__init__()
+        if controller is not None:
+            try:
+                parse_address(controller)
+            except (OSError, ValueError):
+                raise DummyarmError(
+                    "the FRI controller's address must be HOST or HOST:PORT (IPv4), e.g. 192.170.10.2; "
+                    f"got {controller!r}"
+                ) from None
+        # Every reply's command moves at most this far per second (the robot application's limit).
+        self.speed_limit_rad_s = speed_limit_rad_s(speed_fraction)
         # The host's joint command, shared with the reply process; None: a passive client.
         self._command = CommandSlot() if commanding else None
         self.decoder = FriPoseDecoder(tcp, use_measured_cartesian_pose)
         self.decoder.stats = self.stats  # one set of counters: samples, no_joints, ...
-        self.silence_timeout_s = silence_timeout_s
-        self._controller_host = controller_host
+        self._controller = controller  # given, or the first valid sender's once it is known
+        self.info = {"controller": controller, "foreign_senders": []}
+        self.tracker = SessionTracker(self.stats, self.info, silence_timeout_s)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind((host, port))
@@ -118,14 +120,6 @@ class FriStream(RobotStream):
             queue_datagrams
         )
         self._warned: set[str] = set()
-        self._last_rx_seq: int | None = None
-        self._state: int | None = None
-        self._quality: int | None = None
-        self._send_period_ms: int | None = None
-        self._multiplier = 1
-        self._last_rx_s: float | None = None
-        self._silent = False
-        self._controller: tuple[str, int] | None = None
         self._stop = threading.Event()
         self._failure: str | None = None
         self._proc = self._start_responder()
@@ -143,11 +137,12 @@ class FriStream(RobotStream):
             "--parent-pid",
             str(os.getpid()),
         ]
-        if self._controller_host is not None:
-            cmd += ["--controller-host", self._controller_host]
+        if self._controller is not None:  # a restarted reply process answers the same controller only
+            cmd += ["--controller", self._controller]
         fds = (fd,)
         if self._command is not None:
-            cmd += ["--command-fd", str(self._command.fd)]
+            limits = ",".join(repr(float(v)) for v in self.speed_limit_rad_s)
+            cmd += ["--command-fd", str(self._command.fd), "--speed-limit-rad-s", limits]
             fds = (fd, self._command.fd)
         try:
             proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, pass_fds=fds)
@@ -172,6 +167,7 @@ class FriStream(RobotStream):
         while not self._stop.is_set():
             out = self._proc.stdout
             readable, _, _ = select.select([out], [], [], 0.05)
+            self.tracker.check_host_stall()
             if readable:
                 chunk = os.read(out.fileno(), 1 << 16)
                 if not chunk:
@@ -181,7 +177,8 @@ class FriStream(RobotStream):
                 buffer += chunk
                 for record in unpack_records(buffer):
                     self._handle(*record)
-            self._check_silence()
+            else:  # silence only with nothing left to read: a backlog is not a quiet controller
+                self.tracker.check_silence()
 
     def _responder_died(self) -> None:
         if self._stop.is_set():
@@ -204,76 +201,32 @@ class FriStream(RobotStream):
             self.stats["queue_overflow"] += lost - 1
             self._count("queue_overflow", f"FRI datagrams arrive faster than they are read; {lost} dropped")
             return
+        if verdict == VERDICT_FOREIGN_COUNT:
+            self.tracker.foreign(addr, *FOREIGN_COUNT.unpack(data))
+            return
+        if verdict == VERDICT_FOREIGN:  # a sender's first: recorded apart, never as robot data
+            self.tracker.foreign(addr, 1, t_host_ns, t_host_ns)
+            self._enqueue(RawRecord("fri_foreign", t_host_ns, data, ok=False), None)
+            return
         self.stats["datagrams"] += 1
         if verdict != VERDICT_OK:
-            if verdict == VERDICT_FOREIGN:
-                self._count(
-                    "foreign_sender", f"datagram from {addr[0]}, not the controller {self._controller_host}"
-                )
-            else:
-                kind = REJECT_KINDS[verdict - 1]
-                self._count(f"rejected_{kind}", f"FRI datagram from {addr[0]}:{addr[1]} rejected", data)
+            kind = REJECT_KINDS[verdict - 1]
+            self._count(f"rejected_{kind}", f"FRI datagram from {addr[0]}:{addr[1]} rejected", data)
             self._enqueue(RawRecord("fri", t_host_ns, data, ok=False), None)
             return
+        if self._controller is None:  # the reply process locked onto it: so does a restarted one
+            self._controller = f"{addr[0]}:{addr[1]}"
         msg = fri_pb2.FRIMonitoringMessage.FromString(data)
-        if reply == REPLY_SENT:
+        if reply in (REPLY_SENT, REPLY_LIMITED):
             self.stats["replies"] += 1
+            if reply == REPLY_LIMITED:
+                self.stats["commands_limited"] += 1
         elif reply == REPLY_FAILED:
             self._count("send_errors", f"cannot answer the FRI controller at {addr[0]}:{addr[1]}")
         elif not msg.HasField("connectionInfo"):
             self._count("no_connection_info", "FRI message without connectionInfo: not answered")
-        self._track(msg, addr, t_host_ns)
+        self.tracker.message(msg, addr, t_host_ns)
         self._enqueue(RawRecord("fri", t_host_ns, data), msg)
-
-    def _track(self, msg: fri_pb2.FRIMonitoringMessage, addr: tuple[str, int], t_host_ns: int) -> None:
-        since_s = None if self._last_rx_s is None else t_host_ns / 1e9 - self._last_rx_s
-        self._last_rx_s = t_host_ns / 1e9
-        self._controller = addr
-        if self._silent:
-            self._silent = False
-            log.info("FRI controller at %s:%d is sending again", *addr)
-        seq = msg.header.sequenceCounter
-        if self._last_rx_seq is not None and self._state != SessionState.IDLE:
-            skipped = (seq - self._last_rx_seq - 1) % _SEQ_MOD
-            # Loss is judged against the receive time: more skipped than could have been sent
-            # since the last datagram is not loss but a counter from elsewhere (a stale or
-            # corrupted datagram, a restarted controller). Which datagrams are kept is the
-            # capture's timeline's call; these counters only describe the wire.
-            period_s = (self._send_period_ms or 1) / 1000
-            if skipped >= _SEQ_MOD // 2:
-                self.stats["seq_out_of_order"] += 1
-            elif since_s is not None and skipped > 2 * since_s / period_s + 10:
-                self.stats["seq_implausible"] += 1
-            elif skipped:
-                self.stats["seq_lost"] += skipped
-        self._last_rx_seq = seq
-        if not msg.HasField("connectionInfo"):
-            return
-        info = msg.connectionInfo
-        if info.sessionState != self._state:
-            if self._state is not None:
-                self.stats["session_transitions"] += 1
-                log.info("FRI session %s -> %s", state_name(self._state), state_name(info.sessionState))
-            self._state = info.sessionState
-        if info.quality != self._quality:
-            if self._quality is not None:
-                self.stats["quality_transitions"] += 1
-            self._quality = info.quality
-        self._send_period_ms = info.sendPeriod if info.HasField("sendPeriod") else None
-        self._multiplier = max(1, info.receiveMultiplier)
-
-    def _check_silence(self) -> None:
-        if self._silent or self._last_rx_s is None:
-            return
-        age_s = time.monotonic() - self._last_rx_s
-        if age_s > self.silence_timeout_s:
-            self._silent = True
-            self.stats["silences"] += 1
-            log.warning(
-                "FRI controller stopped sending %.2f s ago (session was %s); still listening",
-                age_s,
-                state_name(self._state) if self._state is not None else "NONE",
-            )
 
     def _enqueue(self, raw: RawRecord, msg: fri_pb2.FRIMonitoringMessage | None) -> None:
         try:
@@ -320,17 +273,16 @@ class FriStream(RobotStream):
             raise DummyarmError(f"a joint command needs {N_JOINTS} finite angles; got {q.tolist()}")
         self._command.write(q.tolist())
 
+    @property
+    def silence_timeout_s(self) -> float:
+        return self.tracker.silence_timeout_s
+
+    @silence_timeout_s.setter
+    def silence_timeout_s(self, value: float) -> None:
+        self.tracker.silence_timeout_s = value
+
     def status(self) -> FriStatus:
-        age = None if self._last_rx_s is None else time.monotonic() - self._last_rx_s
-        return FriStatus(
-            session_state="NONE" if self._state is None else state_name(self._state),
-            quality="NONE" if self._quality is None else quality_name(self._quality),
-            send_period_ms=self._send_period_ms,
-            receive_multiplier=self._multiplier,
-            silent=self._silent,
-            last_datagram_age_s=age,
-            controller=self._controller,
-        )
+        return self.tracker.status()
 
     def close(self) -> None:
         if self._closed:

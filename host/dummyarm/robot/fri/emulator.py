@@ -118,7 +118,7 @@ class EmulatedFriController:
         client: tuple[str, int] = ("127.0.0.1", DEFAULT_PORT),
         send_period_ms: int = 1,
         receive_multiplier: int = 1,
-        bind: tuple[str, int] = ("0.0.0.0", 0),
+        bind: tuple[str, int] = ("127.0.0.1", 0),  # loopback unless told otherwise
         clock_ns: Callable[[], int] = time.time_ns,
         client_command_mode: int = fri_pb2.JOINT_POSITION,
         quality_window: int = 50,

@@ -13,7 +13,16 @@ more than `MAX_PENDING_RECORDS` wait, further ones are dropped and their number 
 
 A commanding client (`dummyarm identify`) hands the child its joint command through a
 `CommandSlot`, a few bytes of shared memory: the parent writes whenever it has a new command,
-the child reads the latest at each reply, so the reply never waits for the parent.
+the child reads the latest at each reply, so the reply never waits for the parent. The child
+bounds it once more on the wire (`StepBound`): each reply's joint command differs from the
+previous one by at most the speed limit times one cycle, so a late host, a stall or a target far
+ahead never turns into a step.
+
+Only the controller is answered (`SenderLock`): the address given (`--controller HOST[:PORT]`),
+or the sender of the first valid monitoring message. Datagrams from anyone else are never
+decoded, answered or handed on as robot data; the parent gets the first one of each sender (to
+record it) and then a count per sender every `FOREIGN_REPORT_S`, so a flood costs the parent
+nothing (`ForeignSenders`).
 """
 
 from __future__ import annotations
@@ -22,7 +31,6 @@ import argparse
 import collections
 import contextlib
 import fcntl
-import mmap
 import os
 import select
 import signal
@@ -32,6 +40,7 @@ import sys
 import time
 
 from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.command import CommandSlot, StepBound
 from dummyarm.robot.fri.messages import (
     LBR_COMMAND_MESSAGE_ID,
     LBR_MONITORING_MESSAGE_ID,
@@ -41,6 +50,7 @@ from dummyarm.robot.fri.messages import (
     SessionState,
     decode,
 )
+from dummyarm.robot.fri.senders import ForeignSenders, SenderLock, parse_address
 
 _SEQ_MOD = 1 << 32
 COMMANDING = (SessionState.COMMANDING_WAIT, SessionState.COMMANDING_ACTIVE)
@@ -51,57 +61,12 @@ VERDICT_OK = 0
 VERDICT_FOREIGN = len(REJECT_KINDS) + 1  # 1.. are REJECT_KINDS
 VERDICT_DROPPED = VERDICT_FOREIGN + 1  # data: number of records dropped (uint32)
 VERDICT_READY = VERDICT_DROPPED + 1  # first record: the child is serving the socket
-REPLY_NONE, REPLY_SENT, REPLY_FAILED = 0, 1, 2
+VERDICT_FOREIGN_COUNT = VERDICT_READY + 1  # data: FOREIGN_COUNT (count, first and last receive ns)
+# REPLY_LIMITED: sent, with the host's command moved only as far as the speed limit allows
+REPLY_NONE, REPLY_SENT, REPLY_FAILED, REPLY_LIMITED = 0, 1, 2, 3
 MAX_PENDING_RECORDS = 120_000  # two minutes at 1 kHz while the parent does not read
 _PIPE_BYTES = 1 << 20
 RT_PRIORITY = 10  # SCHED_FIFO 1..99: above normal tasks, below the kernel's own threads
-N_JOINTS = 7
-
-
-class CommandSlot:
-    """The host's joint-position command in shared memory (a memfd), written by one side, read by the other.
-
-    Layout: sequence (uint64, odd while a write is under way), active flag (uint64), 7 doubles
-    (rad). A seqlock: the reader retries when the sequence was odd or changed under it, so it
-    never sees half of one command and half of another, and the writer never waits.
-    """
-
-    _HEADER = struct.Struct("<QQ")
-    _BODY = struct.Struct(f"<{N_JOINTS}d")
-    SIZE = _HEADER.size + _BODY.size
-
-    def __init__(self, fd: int | None = None) -> None:
-        if fd is None:
-            fd = os.memfd_create("dummyarm-fri-command", 0)
-            os.ftruncate(fd, self.SIZE)
-        self.fd = fd
-        self._map = mmap.mmap(fd, self.SIZE)
-        self._seq = self._HEADER.unpack_from(self._map, 0)[0]
-
-    def write(self, joints_rad: list[float] | None) -> None:
-        """Command these joint positions from the next reply on (None: echo the interpolator again)."""
-        self._seq += 1
-        struct.pack_into("<Q", self._map, 0, self._seq)  # odd: a write is under way
-        if joints_rad is not None:
-            self._BODY.pack_into(self._map, self._HEADER.size, *joints_rad)
-        struct.pack_into("<Q", self._map, 8, int(joints_rad is not None))
-        self._seq += 1
-        struct.pack_into("<Q", self._map, 0, self._seq)
-
-    def read(self) -> tuple[float, ...] | None:
-        """The latest command, or None when the host commands nothing (or is mid-write 100 times)."""
-        for _ in range(100):
-            seq, active = self._HEADER.unpack_from(self._map, 0)
-            if seq % 2:
-                continue
-            joints = self._BODY.unpack_from(self._map, self._HEADER.size)
-            if self._HEADER.unpack_from(self._map, 0)[0] == seq:
-                return joints if active else None
-        return None
-
-    def close(self) -> None:
-        self._map.close()
-        os.close(self.fd)
 
 
 def command_for(
@@ -146,21 +111,40 @@ def command_for(
 class Replier:
     """The client's side of the session counters: when to answer, and with what."""
 
-    def __init__(self, command: CommandSlot | None = None) -> None:
+    def __init__(
+        self, command: CommandSlot | None = None, limit_rad_s: tuple[float, ...] | None = None
+    ) -> None:
         self.sequence_counter = 0
         self._since_reply = 0
         self.command = command
+        self.step_bound = StepBound(limit_rad_s)
+        self.limited = False  # the last reply's command was held back by the speed limit
 
     def reply(self, msg: fri_pb2.FRIMonitoringMessage) -> bytes | None:
         """The reply to send for `msg`, or None: nothing while IDLE, one per receiveMultiplier."""
+        self.limited = False
         if not msg.HasField("connectionInfo") or msg.connectionInfo.sessionState == SessionState.IDLE:
             self._since_reply = 0
+            self.step_bound.reset()
             return None
+        info = msg.connectionInfo
         self._since_reply += 1
-        if self._since_reply < max(1, msg.connectionInfo.receiveMultiplier):
+        multiplier = max(1, info.receiveMultiplier)
+        if self._since_reply < multiplier:
             return None
         self._since_reply = 0
         joints = self.command.read() if self.command is not None else None
+        if info.sessionState not in COMMANDING:
+            self.step_bound.reset()
+        elif joints is not None and msg.ipoData.clientCommandMode == fri_pb2.JOINT_POSITION:
+            # The controller's own period, never more than FRI's longest (100 ms) nor less than 1 ms.
+            period_ms = min(max(info.sendPeriod, 1), 100) if info.HasField("sendPeriod") else 1
+            ipo = msg.ipoData.jointPosition if msg.ipoData.HasField("jointPosition") else None
+            start = tuple((ipo or msg.monitorData.measuredJointPosition).value)
+            joints, self.limited = self.step_bound.bound(joints, start, period_ms * multiplier / 1000)
+        else:  # the echo: where the controller's set point is
+            echo = msg.ipoData.jointPosition if msg.ipoData.HasField("jointPosition") else None
+            self.step_bound.last = tuple((echo or msg.monitorData.measuredJointPosition).value) or None
         payload = command_for(msg, self.sequence_counter, joints).SerializeToString()
         self.sequence_counter = (self.sequence_counter + 1) % _SEQ_MOD
         return payload
@@ -200,12 +184,14 @@ def real_time_priority() -> bool:
 def serve(
     sock: socket.socket,
     out_fd: int,
-    controller_host: str | None,
+    lock: SenderLock,
     parent_pid: int,
     command: CommandSlot | None = None,
+    limit_rad_s: tuple[float, ...] | None = None,
 ) -> None:
-    """Answer and forward datagrams until the parent goes away."""
-    replier = Replier(command)
+    """Answer the controller and forward datagrams until the parent goes away."""
+    replier = Replier(command, limit_rad_s)
+    foreign = ForeignSenders()
     ready = pack_record(time.monotonic_ns(), VERDICT_READY, int(real_time_priority()), ("0.0.0.0", 0), b"")
     pending = collections.deque([ready])
     dropped = 0
@@ -219,26 +205,34 @@ def serve(
         if readable:
             data, addr = sock.recvfrom(MAX_DATAGRAM_BYTES + 1)
             t_ns = time.monotonic_ns()
-            verdict, reply = VERDICT_OK, REPLY_NONE
-            if controller_host is not None and addr[0] != controller_host:
-                verdict = VERDICT_FOREIGN
+            record = None
+            if not lock.admits(addr):  # before decoding: a flood from elsewhere costs one lookup each
+                if foreign.note(addr, t_ns):
+                    record = pack_record(t_ns, VERDICT_FOREIGN, REPLY_NONE, addr, data)
             else:
+                verdict, reply = VERDICT_OK, REPLY_NONE
                 try:
                     msg = decode(data, fri_pb2.FRIMonitoringMessage, LBR_MONITORING_MESSAGE_ID)
                 except FriRejected as e:
                     verdict = REJECT_KINDS.index(e.kind) + 1
                 else:
+                    if not lock.locked:
+                        lock.lock(addr)
                     payload = replier.reply(msg)
                     if payload is not None:
                         try:
                             sock.sendto(payload, addr)
-                            reply = REPLY_SENT
+                            reply = REPLY_LIMITED if replier.limited else REPLY_SENT
                         except OSError:
                             reply = REPLY_FAILED
-            if len(pending) < MAX_PENDING_RECORDS:
-                pending.append(pack_record(t_ns, verdict, reply, addr, data))
-            else:
-                dropped += 1
+                record = pack_record(t_ns, verdict, reply, addr, data)
+            if record is not None:
+                if len(pending) < MAX_PENDING_RECORDS:
+                    pending.append(record)
+                else:
+                    dropped += 1
+            for sender, count in foreign.due(t_ns):
+                pending.append(pack_record(t_ns, VERDICT_FOREIGN_COUNT, REPLY_NONE, sender, count))
         if dropped and len(pending) < MAX_PENDING_RECORDS:
             note = dropped.to_bytes(4, "little")
             pending.append(
@@ -258,7 +252,10 @@ def serve(
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="FRI reply path (started by dummyarm's FriStream)")
     parser.add_argument("fd", type=int, help="bound UDP socket inherited from the parent")
-    parser.add_argument("--controller-host", default=None)
+    parser.add_argument("--controller", default=None, metavar="HOST[:PORT]", help="answer only this sender")
+    parser.add_argument(
+        "--speed-limit-rad-s", default=None, help="7 comma-separated joint limits for the command"
+    )
     parser.add_argument("--parent-pid", type=int, required=True)
     parser.add_argument("--command-fd", type=int, default=None, help="the host's CommandSlot (memfd)")
     args = parser.parse_args(argv)
@@ -268,7 +265,11 @@ def main(argv: list[str] | None = None) -> int:
     sock = socket.socket(fileno=args.fd)
     sock.setblocking(True)  # select() says when; the parent's copy may have been non-blocking
     command = None if args.command_fd is None else CommandSlot(args.command_fd)
-    serve(sock, sys.stdout.fileno(), args.controller_host, args.parent_pid, command)
+    lock = SenderLock(*parse_address(args.controller)) if args.controller else SenderLock()
+    limit = None
+    if args.speed_limit_rad_s:
+        limit = tuple(float(v) for v in args.speed_limit_rad_s.split(","))
+    serve(sock, sys.stdout.fileno(), lock, args.parent_pid, command, limit)
     return 0
 
 

@@ -1,0 +1,91 @@
+"""What stands between a motion's target and the robot: time-bounded commands and the host's stalls.
+
+A motion (the eq. 3 line's `Commander`, or any other with the same `step(dt_s)`) says where the
+joints should be; what is commanded is `SpeedBound`'s: the last command moved towards that
+target by at most the speed limit times the controller time since the last step, the whole step
+scaled so that its joint-space direction is kept. The loop steps the motion only on a message it
+takes fresh (`is_fresh`): a backlog after the host stalled is estimated and checked but moves
+nothing, so the motion resumes from where its command was and never catches up on the time it
+lost. The reply process bounds each reply once more per FRI cycle (`robot.fri.command.StepBound`).
+
+`StallWatch` notices the host's own stalls: the loop's turns are at most a queue timeout apart,
+so a longer gap means this process did not run (SIGSTOP, swap, a debugger), not that the robot
+fell silent; the controller's messages that queued meanwhile say it kept sending.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+FRESH_S = 0.25  # a message taken later than this after its arrival is a backlog's
+MAX_STEP_PERIODS = 1.5  # a step covers at most this many send periods of controller time
+HOST_STALL_S = 0.5  # a gap between the loop's turns longer than this is a stall of the host
+
+
+class SpeedBound:
+    """Commands from targets: each within `limit_rad_s` x dt of the last (rad, rad/s)."""
+
+    def __init__(self, limit_rad_s: np.ndarray) -> None:
+        self.limit_rad_s = np.asarray(limit_rad_s, float)
+        self.last_rad: np.ndarray | None = None  # the command last handed to the reply process
+        self.limited = 0  # steps the bound held back
+        self.peak_share = 0.0  # the largest step asked for, as a share of what the limit allowed
+
+    def start(self, joints_rad: np.ndarray) -> None:
+        """Where the robot is held when the motion starts (the first command's reference)."""
+        self.last_rad = np.asarray(joints_rad, float).copy()
+
+    def bound(self, target_rad: np.ndarray, dt_s: float) -> np.ndarray:
+        target = np.asarray(target_rad, float)
+        if self.last_rad is None:
+            self.start(target)
+            return target.copy()
+        step = target - self.last_rad
+        allowed = self.limit_rad_s * max(dt_s, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            share = np.where(allowed > 0, np.abs(step) / allowed, np.where(step != 0, np.inf, 0.0))
+        over = float(np.max(share))
+        self.peak_share = max(self.peak_share, over if np.isfinite(over) else self.peak_share)
+        if over > 1.0:
+            self.limited += 1
+            step = step / over if np.isfinite(over) else np.zeros_like(step)
+        self.last_rad = self.last_rad + step
+        return self.last_rad.copy()
+
+
+def is_fresh(t_now_ns: int, t_received_ns: int) -> bool:
+    """Whether a message taken now arrived recently enough to move the robot on."""
+    return t_now_ns - t_received_ns <= FRESH_S * 1e9
+
+
+def step_dt_s(t_ns: int, t_last_step_ns: int | None, send_period_ms: int) -> float:
+    """Controller time for the motion's next step: since the last step, at most MAX_STEP_PERIODS."""
+    if t_last_step_ns is None:
+        return 0.0
+    return min(max((t_ns - t_last_step_ns) * 1e-9, 0.0), MAX_STEP_PERIODS * send_period_ms / 1000)
+
+
+@dataclass
+class HostStall:
+    t_s: float  # when the loop ran again, since the loop began (monotonic)
+    duration_s: float
+
+
+class StallWatch:
+    """The loop's own turns on the monotonic clock; `tick()` returns a stall when there was one."""
+
+    def __init__(self) -> None:
+        self.t0 = self._last = time.monotonic()
+        self.stalls: list[HostStall] = []
+
+    def tick(self) -> HostStall | None:
+        now = time.monotonic()
+        gap, self._last = now - self._last, now
+        if gap <= HOST_STALL_S:
+            return None
+        stall = HostStall(now - self.t0, gap)
+        self.stalls.append(stall)
+        return stall

@@ -9,7 +9,8 @@ Every robot sample is checked, in this order (the first that holds names the sto
   l_h1 within +-20 mm and the elbow moved: before that q_h1 cannot be told from the path);
 - workspace: the measured grasp in S outside the box spanned by eq. 3's line plus a margin, or
   further than `plane_margin_mm` out of S;
-- speed: a measured joint faster than `speed_factor` times its 2.5 % limit (averaged over 0.1 s);
+- speed: a measured joint faster than `speed_factor` times its 2.5 % limit (averaged over 0.1 s),
+  unless the grasp is closing on the commanded pose (the impedance's catch-up, `SpeedWatch`);
 - session: FRI leaving COMMANDING_ACTIVE, or its quality below GOOD;
 - determined: l_h1's 95 % half-width <= `target_mm` and both lengths determined.
 
@@ -19,6 +20,7 @@ exceeded the loop holds the lowering (`Commander.held`); every excursion is repo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +30,11 @@ from dummyarm.robot import kinematics, lbr_application
 from dummyarm.robot.kinematics import TcpTransform
 
 SPEED_WINDOW_S = 0.1
+# The lead must have fallen by CATCH_UP_MIN_M within CATCH_UP_WINDOW_S for the robot to count as
+# closing it: the joints swing on in the null space (10 Nm/rad) for a few tenths of a second after
+# the grasp has caught up (docs/identify.md, "Speed").
+CATCH_UP_MIN_M = 0.001
+CATCH_UP_WINDOW_S = 0.5
 # Before the elbow has left its rest the path cannot tell l_h1 (the fit may still report a tight
 # interval about a nonsense length), so "determined" also asks for elbow travel and lengths a
 # human arm can have.
@@ -147,15 +154,36 @@ class ForceWatch:
 
 
 class SpeedWatch:
-    """Joint speeds over the last SPEED_WINDOW_S of measured joints, against the limit."""
+    """Joint speeds over the last SPEED_WINDOW_S of measured joints, against the limit.
+
+    Under Cartesian impedance the measured joints are not what the host commands: the command
+    (bounded by `identify.safety.SpeedBound` and the reply process, never over the limit) moves
+    the spring's set point, and the grasp follows as the arm lets it. On eq. 3's line the set
+    point runs 170-240 mm ahead of the grasp (the 17-24 N pull that lifts the arm); when the arm
+    gives way (the elbow rising, the forearm passing vertical) the robot closes that lead at up to
+    1.5x its joint limit (A2 3.7 deg/s, the grasp at 29 mm/s beside the set point's 6.7 mm/s,
+    docs/identify.md), and the joints swing on in the null space for a few tenths of a second. A
+    joint over `factor` x its limit while the grasp closes on the commanded pose (`lead_m` fallen
+    within CATCH_UP_WINDOW_S) is that catch-up, bounded by the force the lead stores (the force
+    rule); it is counted (`catch_up_share`), not a stop. Over the limit with the lead steady or
+    growing, the robot moves on its own: a stop.
+    """
 
     def __init__(self, limit_rad_s: np.ndarray, factor: float) -> None:
         self.base = np.asarray(limit_rad_s, float)
         self.limit = self.base * factor
         self._history: list[tuple[float, np.ndarray]] = []
+        self._leads: list[tuple[float, float]] = []
         self.peak_share = 0.0  # the fastest joint seen, as a share of its 2.5 % limit
+        self.catch_up_share = 0.0  # the fastest seen while closing the spring's lead
+        self.catch_ups = 0  # samples over the limit while closing it
 
-    def check(self, t_s: float, joints_rad: np.ndarray) -> str | None:
+    def check(self, t_s: float, joints_rad: np.ndarray, lead_m: float | None = None) -> str | None:
+        """None, or why the measured joints are too fast; `lead_m`: grasp to commanded pose (m)."""
+        if lead_m is not None and math.isfinite(lead_m):
+            self._leads.append((t_s, float(lead_m)))
+        while self._leads and t_s - self._leads[0][0] > CATCH_UP_WINDOW_S:
+            self._leads.pop(0)
         self._history.append((t_s, np.asarray(joints_rad, float)))
         while len(self._history) > 2 and t_s - self._history[1][0] >= SPEED_WINDOW_S:
             self._history.pop(0)
@@ -164,8 +192,13 @@ class SpeedWatch:
             return None
         speed = np.abs(joints_rad - q0) / (t_s - t0)
         ratio = speed / self.limit
-        self.peak_share = max(self.peak_share, float(np.max(speed / self.base)))
-        if np.max(ratio) > 1.0:
-            j = int(np.argmax(ratio))
-            return f"joint A{j + 1} at {np.degrees(speed[j]):.2f} deg/s, over {np.degrees(self.limit[j]):.2f}"
-        return None
+        share = float(np.max(speed / self.base))
+        self.peak_share = max(self.peak_share, share)
+        if np.max(ratio) <= 1.0:
+            return None
+        if self._leads and self._leads[-1][1] < max(v for _, v in self._leads) - CATCH_UP_MIN_M:
+            self.catch_ups += 1
+            self.catch_up_share = max(self.catch_up_share, share)
+            return None
+        j = int(np.argmax(ratio))
+        return f"joint A{j + 1} at {np.degrees(speed[j]):.2f} deg/s, over {np.degrees(self.limit[j]):.2f}"

@@ -33,7 +33,7 @@ from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
 from dummyarm.identify.online import OnlineFit, Snapshot
 from dummyarm.identify.path import LiftPath, plan
 from dummyarm.identify.result import Outcome
-from dummyarm.robot import lbr_application
+from dummyarm.robot import kinematics, lbr_application
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.fri.judge import FriJudge
 from dummyarm.robot.fri.messages import Quality, SessionState, quality_name, state_name
@@ -200,7 +200,7 @@ class _Loop:
                 self.snapshot = new
                 if self.cfg.view is not None:
                     self.cfg.view.estimate(new, self.path.frame, self.rules.target_mm)
-            reason = self._check(force, xyz, t_s, sample.joints_rad)
+            reason = self._check(force, xyz, t_s, sample.joints_rad, sample.position_m)
             if reason is not None:
                 cmd.stop(*reason)
                 self.t_stop_ns, self.psi_at_stop, self.force_at_stop_n = t_ns, psi, force
@@ -256,8 +256,15 @@ class _Loop:
             return f"FRI connection quality fell to {quality_name(self.quality)}"
         return None
 
+    def _lead_m(self, position_m: np.ndarray) -> float | None:
+        """How far the commanded pose is ahead of the measured grasp (m): the spring's stretch."""
+        if self.bound is None or self.bound.last_rad is None:
+            return None
+        commanded = kinematics.tcp_pose(self.bound.last_rad, self.cfg.tcp)[:3, 3]
+        return float(np.linalg.norm(commanded - position_m))
+
     def _check(
-        self, force_n: float, xyz_s_mm: np.ndarray, t_s: float, joints: np.ndarray
+        self, force_n: float, xyz_s_mm: np.ndarray, t_s: float, joints: np.ndarray, position_m: np.ndarray
     ) -> tuple[str, str] | None:
         rules = self.rules
         if force_n > rules.max_force_n:
@@ -268,7 +275,7 @@ class _Loop:
         detail = limits.workspace_violation(xyz_s_mm, self.path.offset_s_mm, rules)
         if detail:
             return "workspace", detail
-        detail = self.speed.check(t_s, joints)
+        detail = self.speed.check(t_s, joints, self._lead_m(position_m))
         if detail:
             return "speed", detail
         detail = self._session_lost()

@@ -64,6 +64,10 @@ class Outcome:
             "peak_force_n": loop.peak_force_n,
             "force_excursions": [dataclasses.asdict(e) for e in loop.force_watch.excursions],
             "peak_joint_speed_share": None if loop.speed is None else loop.speed.peak_share,
+            # measured joints over the speed rule while the grasp closed on its commanded pose
+            "catch_up": None
+            if loop.speed is None
+            else {"samples": loop.speed.catch_ups, "peak_joint_speed_share": loop.speed.catch_up_share},
             "commanding": _commanding(loop, capture),
             "speed_fraction": cfg.speed_fraction,
             "sagittal": None if path is None else path.frame.to_json(),

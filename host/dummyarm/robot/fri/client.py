@@ -164,6 +164,7 @@ class FriStream(RobotStream):
 
     def _read_loop(self) -> None:
         buffer = bytearray()
+        self.tracker.running()
         while not self._stop.is_set():
             out = self._proc.stdout
             readable, _, _ = select.select([out], [], [], 0.05)
@@ -172,6 +173,7 @@ class FriStream(RobotStream):
                 chunk = os.read(out.fileno(), 1 << 16)
                 if not chunk:
                     self._responder_died()
+                    self.tracker.running()
                     buffer.clear()
                     continue
                 buffer += chunk

@@ -75,17 +75,18 @@ class FriJudge:
         self._pending_state: int | None = None
         self._confirmations = 0
         self._refused_run: list[tuple[int, int]] = []  # (seq, stamp) of refused messages in order
+        self._pending_last: tuple[int, int] | None = None  # the last suspect message's (seq, stamp)
+
+    def _in_step(self, seq: int, t_robot_ns: int, prev_seq: int, prev_t_ns: int) -> bool:
+        """One to three messages after (prev_seq, prev_t_ns), stamped where the counter puts it."""
+        step = (seq - prev_seq) % _SEQ_MOD
+        expected_ns = step * self.send_period_ms * 1_000_000
+        return 1 <= step <= 3 and abs(t_robot_ns - prev_t_ns - expected_ns) <= PERIOD_TOLERANCE * expected_ns
 
     def _restarted(self, seq: int, t_robot_ns: int) -> bool:
         run = self._refused_run
-        if run:
-            step = (seq - run[-1][0]) % _SEQ_MOD
-            expected_ns = step * self.send_period_ms * 1_000_000
-            if not (
-                1 <= step <= 3
-                and abs(t_robot_ns - run[-1][1] - expected_ns) <= PERIOD_TOLERANCE * expected_ns
-            ):
-                run.clear()
+        if run and not self._in_step(seq, t_robot_ns, *run[-1]):
+            run.clear()
         run.append((seq, t_robot_ns))
         return len(run) >= RESTART_MESSAGES
 
@@ -141,7 +142,7 @@ class FriJudge:
         self, last: _Accepted, seq: int, t_robot_ns: int, state: int, quality: int
     ) -> tuple[str, str] | None:
         if state == last.state:
-            self._pending_state, self._confirmations = None, 0
+            self._pending_state, self._confirmations, self._pending_last = None, 0, None
             return None
         move = (last.state, state)
         step = (seq - last.seq) % _SEQ_MOD
@@ -158,12 +159,15 @@ class FriJudge:
         )
         if rare and in_step:
             return None
-        if self._pending_state == state and in_step:
+        prev = self._pending_last  # confirmations follow each other, each in its place
+        follows = prev is not None and self._in_step(seq, t_robot_ns, *prev)
+        if self._pending_state == state and follows:
             self._confirmations += 1
         else:
-            self._pending_state, self._confirmations = state, 1
+            self._pending_state, self._confirmations = state, 1 if in_step else 0
+        self._pending_last = (seq, t_robot_ns)
         if self._confirmations >= CONFIRM_MESSAGES:  # messages in order agree: it did happen
-            self._pending_state, self._confirmations = None, 0
+            self._pending_state, self._confirmations, self._pending_last = None, 0, None
             return None
         return "session_state", (
             f"session {state_name(last.state)} -> {state_name(state)} (quality "

@@ -127,6 +127,10 @@ class SessionTracker:
         self.info["foreign_senders"] = list(self._foreign.values())  # replaced whole, as above
 
     # -- between reads ----------------------------------------------------------------------------
+    def running(self) -> None:
+        """The reader runs from now (its start, or a reply process restarted): no stall until then."""
+        self._last_run_s = time.monotonic()
+
     def check_host_stall(self) -> float | None:
         """The time this process did not run since the last call, when that was a stall (else None)."""
         now = time.monotonic()

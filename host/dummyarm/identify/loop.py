@@ -6,9 +6,10 @@ exactly as `capture` does. The robot stream is handed to record() through `_Tee`
 every pose together with its FRI message to this loop as well. Per robot sample the loop judges
 the message (`robot.fri.judge`: counter, stamp, session transition; a refused one changes
 nothing), tracks the session, feeds the grasp pose in S to the online estimator, checks the stop
-rules (`limits`), and, on a message it took fresh, advances the motion (`commander`) and writes
-its target, bounded by the speed limit for the time since the last step (`safety`), to the reply
-process. An estimator or motion that fails is a stop: the arm is lowered.
+rules (`limits`), advances the motion (`commander`) and writes its target, bounded by the speed
+limit for the time since the last step (`safety`), to the reply process. A message taken late (a
+backlog after a stall) is only judged: the loop catches up with the newest, and the motion
+resumes from its last command. An estimator or motion that fails is a stop: the arm is lowered.
 """
 
 from __future__ import annotations
@@ -144,6 +145,12 @@ class _Loop:
     def _accepted(self, sample: RobotSample, msg: fri_pb2.FRIMonitoringMessage) -> None:
         info = msg.connectionInfo
         self.state, self.quality = info.sessionState, info.quality
+        if not safety.is_fresh(clock.now_ns(), sample.t_host_ns):
+            # A backlog (the host stalled, or cannot keep up): skipped at the cost of the judge,
+            # so the loop reaches the newest message, which it acts on, instead of falling further
+            # behind. The motion resumes from its last command; the estimate has fewer samples.
+            self.stale += 1
+            return
         ipo = np.array(msg.ipoData.jointPosition.value, float)
         if self.commander is None:
             self._before_lift(ipo, sample)
@@ -209,9 +216,6 @@ class _Loop:
             raise _SessionLost(self._session_lost() or "")
         if self.state != SessionState.COMMANDING_ACTIVE:
             return  # the robot no longer listens: nothing to command
-        if not safety.is_fresh(clock.now_ns(), sample.t_host_ns):
-            self.stale += 1  # a backlog: judged and checked above, but it moves nothing
-            return
         dt_s = safety.step_dt_s(t_ns, self.t_last_step_ns, self.judge.send_period_ms)
         self.t_last_step_ns = t_ns
         q = self.bound.bound(self._step(cmd, dt_s), dt_s)
@@ -358,8 +362,8 @@ def identify(
             stall = stalls.tick()
             if stall is not None:  # this process did not run: the robot was not silent meanwhile
                 log.warning(
-                    "the host stalled for %.1f s (identify did not run; the robot held the last "
-                    "command); the motion resumes from there",
+                    "the host stalled for %.1f s (identify took no FRI message meanwhile; the robot "
+                    "held the last command); the motion resumes from there",
                     stall.duration_s,
                 )
                 last_sample = time.monotonic()

@@ -126,8 +126,8 @@ class Outcome:
         c = d["commanding"]
         for h in c["host_stalls"]:
             lines.append(
-                f"the host stalled for {h['duration_s']:.1f} s (identify did not run; the robot held the "
-                "last command and the motion resumed from there)"
+                f"the host stalled for {h['duration_s']:.1f} s (identify took no FRI message meanwhile; "
+                "the robot held the last command and the motion resumed from there)"
             )
         for f in c["foreign_senders"]:
             lines.append(

@@ -3,14 +3,15 @@
 A motion (the eq. 3 line's `Commander`, or any other with the same `step(dt_s)`) says where the
 joints should be; what is commanded is `SpeedBound`'s: the last command moved towards that
 target by at most the speed limit times the controller time since the last step, the whole step
-scaled so that its joint-space direction is kept. The loop steps the motion only on a message it
-takes fresh (`is_fresh`): a backlog after the host stalled is estimated and checked but moves
-nothing, so the motion resumes from where its command was and never catches up on the time it
-lost. The reply process bounds each reply once more per FRI cycle (`robot.fri.command.StepBound`).
+scaled so that its joint-space direction is kept. The loop acts only on a message it takes
+fresh (`is_fresh`): a backlog after the host stalled is judged and skipped, so the motion resumes
+from where its command was and never catches up on the time it lost. The reply process bounds
+each reply once more per FRI cycle (`robot.fri.command.StepBound`).
 
 `StallWatch` notices the host's own stalls: the loop's turns are at most a queue timeout apart,
-so a longer gap means this process did not run (SIGSTOP, swap, a debugger), not that the robot
-fell silent; the controller's messages that queued meanwhile say it kept sending.
+so a longer gap means the host did not take messages (SIGSTOP, swap, a step that took that long),
+not that the robot fell silent; the controller's messages that queued meanwhile say it kept
+sending.
 """
 
 from __future__ import annotations

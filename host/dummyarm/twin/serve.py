@@ -44,7 +44,7 @@ from dummyarm.twin.patient import ActivePatient
 from dummyarm.twin.sim import SETTLE_S, Twin
 
 OVERLAY_DEADBAND_RAD = 1e-4  # a command this close to the measured joints is an echo, not a move
-READY_WAIT_S = 30.0  # time the controller waits for a client before moving anyway
+READY_WAIT_S = 60.0  # time the controller waits for a client, as the Sunrise application (SESSION_WAIT_S)
 READY_POLL_S = 0.01  # how often (simulated time, paced) the wait looks at the session's state
 MOTIONS = ("line", "hold")
 HOLD_CHUNK_S = 0.1  # the hold's end conditions are looked at this often (simulated time)

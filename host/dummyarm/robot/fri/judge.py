@@ -145,11 +145,7 @@ class FriJudge:
             self._pending_state, self._confirmations, self._pending_last = None, 0, None
             return None
         move = (last.state, state)
-        step = (seq - last.seq) % _SEQ_MOD
-        expected_ns = step * self.send_period_ms * 1_000_000
-        in_step = (
-            step <= 3 and abs(t_robot_ns - last.t_robot_ns - expected_ns) <= PERIOD_TOLERANCE * expected_ns
-        )
+        in_step = self._in_step(seq, t_robot_ns, last.seq, last.t_robot_ns)
         if move in _ALLOWED:
             return None
         # Out of COMMANDING_ACTIVE other than to MONITORING_READY: an abort (quality below GOOD) or

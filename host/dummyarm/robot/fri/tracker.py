@@ -140,8 +140,8 @@ class SessionTracker:
         self.host_stall_s = gap_s
         self.stats["host_stalls"] += 1
         log.warning(
-            "the host stalled for %.1f s (this process did not run; the FRI reply process kept "
-            "answering the controller with the last command)",
+            "the host stalled for %.1f s (this process read no FRI message meanwhile; the FRI reply "
+            "process kept answering the controller with the last command)",
             gap_s,
         )
         return gap_s

@@ -33,8 +33,8 @@ def test_small_steps_pass_unchanged_and_zero_time_moves_nothing():
 
 
 def test_a_stalled_host_gets_one_step_of_time_not_the_stall():
-    # 8 s since the last step: the motion is given 1.5 periods, as for a late message
-    assert safety.step_dt_s(8_000_000_000, 0, 10) == 0.015
+    # 8 s since the last step: the motion is given 5 periods, as for a late message
+    assert safety.step_dt_s(8_000_000_000, 0, 10) == 0.05
     assert safety.step_dt_s(10_000_000, 0, 10) == 0.01
     assert safety.step_dt_s(0, 10_000_000, 10) == 0.0  # never backwards
     # a message taken 8 s after it arrived is a backlog's: it moves nothing

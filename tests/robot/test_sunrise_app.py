@@ -7,6 +7,7 @@ value declared but never used fails too.
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -26,7 +27,7 @@ def source() -> str:
 
 
 def _constant(source: str, name: str) -> float | tuple[float, ...]:
-    match = re.search(rf"static final (?:int|double|double\[\]) {name} = ([^;]+);", source)
+    match = re.search(rf"static final (?:int|long|double|double\[\]) {name} = ([^;]+);", source)
     assert match, f"{name} is not declared in {JAVA.name}"
     text = match.group(1).strip()
     if text.startswith("{"):
@@ -95,3 +96,35 @@ def test_readme_states_it_is_not_compiled_and_lists_the_safety_speeds():
     for j in lbr.JOINTS:
         value = f"{app.SPEED_FRACTION * j.max_speed_deg_s:g}"
         assert value in readme, f"{j.name}'s {value} deg/s is not in the safety configuration step"
+
+
+def test_a_lost_connection_holds_then_lowers_along_the_line_at_the_speed_limit(source):
+    """robot/sunrise/README.md, step 4: what the controller does when the host vanishes."""
+    from dummyarm.twin.serve import READY_WAIT_S
+
+    assert _constant(source, "SESSION_WAIT_S") == READY_WAIT_S
+    assert _constant(source, "MAX_AXIS_SPEED_DEG_S") == app.MAX_JOINT_SPEED_DEG_S
+    assert _constant(source, "LOST_HOLD_MS") > 0
+    lost = source[source.index("FRISessionState.COMMANDING_ACTIVE") :]
+    hold = lost.index("positionHold(impedance(), LOST_HOLD_MS")
+    lower = lost.index(
+        "lin(rest).setJointVelocityRel(SPEED_FRACTION).setMode(impedance()).breakWhen(tooHard)"
+    )
+    assert hold < lower  # hold first, then lower
+    assert "Frame rest = lbr.getCurrentCartesianPosition(grasp)" in source  # before the hold starts
+    forced = source[
+        source.index("getFiredBreakConditionInfo() != null") : source.index(
+            "FRISessionState.COMMANDING_ACTIVE"
+        )
+    ]
+    assert "return;" in forced and "lin(" not in forced  # after a force end: hold only
+
+
+def test_the_host_bounds_its_commands_by_the_applications_speeds():
+    from dummyarm.robot.fri.client import FriStream
+
+    limits = app.speed_limit_rad_s()
+    assert limits == tuple(app.SPEED_FRACTION * math.radians(v) for v in app.MAX_JOINT_SPEED_DEG_S)
+    assert tuple(float(j.max_speed_deg_s) for j in lbr.JOINTS) == app.MAX_JOINT_SPEED_DEG_S
+    with FriStream(port=0, host="127.0.0.1", commanding=True) as client:
+        assert client.speed_limit_rad_s == limits  # what the reply process holds each reply to

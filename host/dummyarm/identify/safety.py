@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 FRESH_S = 0.25  # a message taken later than this after its arrival is a backlog's
-MAX_STEP_PERIODS = 1.5  # a step covers at most this many send periods of controller time
+MAX_STEP_PERIODS = 5.0  # a step covers at most this many send periods (the reply process spreads it)
 HOST_STALL_S = 0.5  # a gap between the loop's turns longer than this is a stall of the host
 
 

@@ -1,5 +1,6 @@
 package dummyarm;
 
+import static com.kuka.roboticsAPI.motionModel.BasicMotions.lin;
 import static com.kuka.roboticsAPI.motionModel.BasicMotions.positionHold;
 
 import java.util.concurrent.TimeUnit;
@@ -13,12 +14,14 @@ import com.kuka.connectivity.fastRobotInterface.FRIChannelInformation;
 import com.kuka.connectivity.fastRobotInterface.FRIConfiguration;
 import com.kuka.connectivity.fastRobotInterface.FRIJointOverlay;
 import com.kuka.connectivity.fastRobotInterface.FRISession;
+import com.kuka.connectivity.fastRobotInterface.FRISessionState;
 import com.kuka.connectivity.fastRobotInterface.IFRISessionListener;
 import com.kuka.roboticsAPI.applicationModel.RoboticsAPIApplication;
 import com.kuka.roboticsAPI.conditionModel.ForceCondition;
 import com.kuka.roboticsAPI.deviceModel.JointPosition;
 import com.kuka.roboticsAPI.deviceModel.LBR;
 import com.kuka.roboticsAPI.geometricModel.CartDOF;
+import com.kuka.roboticsAPI.geometricModel.Frame;
 import com.kuka.roboticsAPI.geometricModel.ObjectFrame;
 import com.kuka.roboticsAPI.geometricModel.Tool;
 import com.kuka.roboticsAPI.motionModel.IMotionContainer;
@@ -33,6 +36,14 @@ import com.kuka.roboticsAPI.motionModel.controlModeModel.CartesianImpedanceContr
  * below; the host's commands move the spring's set point. The hold ends when the host stops
  * commanding, when the force at the grasp exceeds GRASP_FORCE_LIMIT_N, when a joint moves faster
  * than SPEED_FRACTION of its maximum, or when the FRI connection is lost.
+ *
+ * When the host vanishes (the FRI connection lost: the controller ends the overlay once its quality
+ * falls to POOR) the robot first holds where the overlay left it, in the same impedance; then, if
+ * the hold did not end on force, the application lowers the arm itself: a LIN back to the grasp
+ * frame it started from, at SPEED_FRACTION, in the same impedance, ending on the same force
+ * condition. Eq. 3's line is straight in position with the tool turning linearly, so that LIN runs
+ * back along the line the host lifted on. After a force end it only holds: lowering into the arm
+ * could press harder.
  */
 public class DummyarmIdentification extends RoboticsAPIApplication {
     // The parameters. tests/robot/test_sunrise_app.py checks each against the host's values in
@@ -54,6 +65,7 @@ public class DummyarmIdentification extends RoboticsAPIApplication {
     private static final double SPEED_MARGIN = 1.2; // the host plans at exactly 2.5 %; allow tracking ripple
     private static final String GRIPPER_TEMPLATE = "Gripper"; // object template with a "/Grasp" frame
     private static final int SESSION_WAIT_S = 60;
+    private static final long LOST_HOLD_MS = 1000; // hold this long after the host vanished, then lower
 
     @Inject
     private LBR lbr;
@@ -106,12 +118,20 @@ public class DummyarmIdentification extends RoboticsAPIApplication {
         }
         FRIJointOverlay overlay = new FRIJointOverlay(session, ClientCommandMode.POSITION);
         ObjectFrame grasp = gripper.getFrame("/Grasp");
+        Frame rest = lbr.getCurrentCartesianPosition(grasp); // where the arm was grasped, lying down
         ForceCondition tooHard = ForceCondition.createSpatialForceCondition(grasp, GRASP_FORCE_LIMIT_N);
         IMotionContainer hold = grasp.moveAsync(
                 positionHold(impedance(), -1, TimeUnit.SECONDS).addMotionOverlay(overlay).breakWhen(tooHard));
         watchJointSpeed(hold);
         if (hold.getFiredBreakConditionInfo() != null) {
-            getLogger().warn("force at the grasp above " + GRASP_FORCE_LIMIT_N + " N: hold ended");
+            getLogger().warn("force at the grasp above " + GRASP_FORCE_LIMIT_N + " N: hold ended; holding");
+            grasp.move(positionHold(impedance(), LOST_HOLD_MS, TimeUnit.MILLISECONDS));
+            return;
+        }
+        if (session.getFRIChannelInformation().getFRISessionState() != FRISessionState.COMMANDING_ACTIVE) {
+            getLogger().warn("the FRI connection to the host was lost: holding, then lowering the arm");
+            grasp.move(positionHold(impedance(), LOST_HOLD_MS, TimeUnit.MILLISECONDS));
+            grasp.move(lin(rest).setJointVelocityRel(SPEED_FRACTION).setMode(impedance()).breakWhen(tooHard));
         }
     }
 

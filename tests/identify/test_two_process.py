@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dummyarm.capture import session as session_io
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.lbr_application import speed_limit_rad_s
+from dummyarm.session import reader as session_io
 
 from tests.support.robot_helpers import valid_monitoring
 

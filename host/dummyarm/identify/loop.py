@@ -25,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from dummyarm import clock
+from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
 from dummyarm.capture.record import CaptureConfig, CaptureResult, record
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
@@ -40,9 +42,7 @@ from dummyarm.robot.fri.judge import FriJudge
 from dummyarm.robot.fri.messages import Quality, SessionState, quality_name, state_name
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
-from dummyarm.timeline import clock
-from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
-from dummyarm.timeline.streams import RawRecord
+from dummyarm.stream import RawRecord
 
 log = logging.getLogger(__name__)
 

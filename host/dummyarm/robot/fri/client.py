@@ -60,7 +60,7 @@ from dummyarm.robot.fri.tracker import FriStatus, SessionTracker
 from dummyarm.robot.kinematics import N_JOINTS, TcpTransform
 from dummyarm.robot.lbr_application import SPEED_FRACTION, speed_limit_rad_s
 from dummyarm.robot.stream import RobotSample, RobotStream
-from dummyarm.timeline.streams import RawRecord
+from dummyarm.stream import RawRecord
 
 log = logging.getLogger(__name__)
 

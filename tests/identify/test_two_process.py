@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import re
 import signal
 import socket
 import subprocess
@@ -28,6 +29,7 @@ import pytest
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.lbr_application import speed_limit_rad_s
 from dummyarm.session import reader as session_io
+from mcap.reader import make_reader
 
 from tests.support.robot_helpers import valid_monitoring
 
@@ -63,7 +65,9 @@ def _wait_for(lines: queue.Queue, predicate, timeout_s: float, kept: list[str]) 
 
 
 def _lift_deg(line: str) -> float:
-    return float(line.split("lift")[1].split("deg")[0]) if "lifting" in line else -1.0
+    """The commanded lift of a status line while lifting ("  12.3 s  lifting   lift   4.5 deg ..."), else -1."""
+    match = re.search(r"lifting\s+lift\s+([\d.]+) deg", line)
+    return float(match.group(1)) if match else -1.0
 
 
 def _forgeries(now_s: float) -> list[bytes]:
@@ -168,6 +172,9 @@ def test_identify_lifts_stops_and_lowers_against_a_controller_in_another_process
     # no joint over the speed rule, before or after the stall, lifting or lowering
     session = session_io.load(out)
     assert len(session.raw["fri_foreign"]) == 1  # the intruder's first datagram, kept apart
+    with open(out / "session.mcap", "rb") as f:
+        records = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert json.loads(records["fri_foreign_senders"]["senders"]) == c["foreign_senders"]
     joints, t_s = [], []
     for _, data in session.raw["fri"]:
         msg = fri_pb2.FRIMonitoringMessage.FromString(data)

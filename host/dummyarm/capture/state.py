@@ -7,6 +7,7 @@ places samples on the timeline and gives the writer what to write. meta.json is 
 from __future__ import annotations
 
 import collections
+import json
 import time
 import uuid
 from collections import Counter
@@ -205,6 +206,12 @@ class Session:
         self._write_dummy(dummy)
         self._write_robot(robot)
         self.frame.flush()
+        info = getattr(self.robot, "info", None)
+        if isinstance(info, dict) and info.get("foreign_senders"):  # FRI: who else sent datagrams
+            self.writer.mcap.metadata(
+                "fri_foreign_senders",
+                {"controller": str(info.get("controller")), "senders": json.dumps(info["foreign_senders"])},
+            )
 
     def event(self, kind: str, message: str) -> None:
         t = (clock.now_ns() - self.started_host_ns) * 1e-9

@@ -71,6 +71,10 @@ class McapSessionWriter:
         # way to end a chunk on demand, which crash safety needs.
         self._writer._writer.flush()
 
+    def metadata(self, name: str, values: dict[str, str]) -> None:
+        """A metadata record (MCAP's name -> string map), written where the file now stands."""
+        self._writer.add_metadata(name, values)
+
     def close(self, metadata: dict[str, str] | None = None) -> None:
         """Write the summary and footer (the file is then indexed), fsync and close."""
         try:

@@ -20,8 +20,9 @@ window, as after `FRISession` is opened on the robot:
 - POOR quality while commanding aborts it (→ MONITORING_WAIT, counted in `stats["aborts"]`);
 - `stop_commanding()` → MONITORING_READY; `close_session()` sends one IDLE message and stops.
 
-One module (~440 lines) because the session's states, the judging of replies and the pacing all
-work on the one socket under one lock. Run it paced to the wall clock (`start()`/`stop()`, a
+The session's states, the judging of replies and the pacing work on the one socket under one
+lock, so they stay together here; what goes on the wire (the message built from a `JointState`)
+and the kernel's receive stamps are `controller_wire`'s. Run it paced to the wall clock (`start()`/`stop()`, a
 thread) or step it from a simulation (`step()`, one message per call). Joint commands a client
 sends while COMMANDING_ACTIVE are in `commanded_joint_position_rad` and passed to `on_command`.
 """
@@ -32,23 +33,26 @@ import collections
 import logging
 import select
 import socket
-import struct
-import sys
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.controller_wire import (
+    JointState,
+    enable_kernel_stamps,
+    monitoring_message,
+    quality_from_on_time,
+    receive_stamped,
+)
 from dummyarm.robot.fri.messages import (
     DEFAULT_PORT,
     LBR_COMMAND_MESSAGE_ID,
-    LBR_MONITORING_MESSAGE_ID,
-    MAX_DATAGRAM_BYTES,
     FriRejected,
     Quality,
     SessionState,
@@ -63,11 +67,6 @@ _SEQ_MOD = 1 << 32
 COMMANDING = (SessionState.COMMANDING_WAIT, SessionState.COMMANDING_ACTIVE)
 # Replies to messages this far back are still recognised (as late); older ones are bad.
 _ANSWERABLE_MESSAGES = 1000
-# Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS; the socket module does not name it): the kernel
-# stamps each datagram with CLOCK_REALTIME as it arrives.
-_SO_TIMESTAMPNS = 35
-_KERNEL_STAMPS = sys.platform.startswith("linux")
-_TIMESPEC = struct.Struct("@qq")
 
 
 @dataclass(eq=False)
@@ -78,35 +77,6 @@ class _Check:
     answered: bool = False
     closed: bool = False
     replied: bool = False
-
-
-@dataclass(frozen=True)
-class JointState:
-    """What the controller measures at one send period (SI units)."""
-
-    position_rad: Sequence[float]
-    torque_nm: Sequence[float] | None = None
-    timestamp_ns: int | None = None  # controller clock; None: the emulator's `clock_ns`
-    ipo_position_rad: Sequence[float] | None = None  # interpolator set point; None: position_rad
-    external_torque_nm: Sequence[float] | None = None
-
-
-def quality_from_on_time(fraction: float) -> int:
-    """Connection quality for the fraction of expected replies that came on time."""
-    if fraction >= 0.98:
-        return Quality.EXCELLENT
-    if fraction >= 0.9:
-        return Quality.GOOD
-    if fraction >= 0.6:
-        return Quality.FAIR
-    return Quality.POOR
-
-
-def _joint_vector(values: Sequence[float], what: str) -> list[float]:
-    out = [float(v) for v in values]
-    if len(out) != N_JOINTS or not all(np.isfinite(out)):
-        raise DummyarmError(f"the joint source gave {what} {values!r}; it must be {N_JOINTS} finite numbers")
-    return out
 
 
 class EmulatedFriController:
@@ -160,8 +130,7 @@ class EmulatedFriController:
                 f"{e.strerror}; a client listening on all addresses at that port takes it from any "
                 "controller on this machine - give the client one address, or the controller another port"
             ) from None
-        if _KERNEL_STAMPS:
-            self._sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+        enable_kernel_stamps(self._sock)
         self._sock.setblocking(False)
         self.address: tuple[str, int] = self._sock.getsockname()
         self._lock = threading.RLock()
@@ -275,44 +244,8 @@ class EmulatedFriController:
             self._set_state(SessionState.COMMANDING_ACTIVE)
 
     def _send_monitoring(self) -> None:
-        js = self.joint_source()
-        position = _joint_vector(js.position_rad, "joint positions")
-        ipo = position
-        if js.ipo_position_rad is not None:
-            ipo = _joint_vector(js.ipo_position_rad, "interpolator positions")
-        t_ns = self.clock_ns() if js.timestamp_ns is None else int(js.timestamp_ns)
-        msg = fri_pb2.FRIMonitoringMessage()
-        msg.header.messageIdentifier = LBR_MONITORING_MESSAGE_ID
-        msg.header.sequenceCounter = self._seq
-        msg.header.reflectedSequenceCounter = self._client_seq or 0
-        info = msg.robotInfo
-        info.numberOfJoints = N_JOINTS
-        info.safetyState = fri_pb2.NORMAL_OPERATION
-        info.driveState.extend([fri_pb2.ACTIVE] * N_JOINTS)
-        info.operationMode = fri_pb2.AUTOMATIC_MODE
-        info.controlMode = fri_pb2.CARTESIAN_IMPEDANCE
-        data = msg.monitorData
-        data.measuredJointPosition.value.extend(position)
-        # Torques always go out (zeros when the source has none): the vendor's client and the ROS 2
-        # stacks read them unconditionally.
-        zeros = [0.0] * N_JOINTS
-        torque = zeros if js.torque_nm is None else _joint_vector(js.torque_nm, "torques")
-        external = zeros if js.external_torque_nm is None else _joint_vector(js.external_torque_nm, "torques")
-        data.measuredTorque.value.extend(torque)
-        data.commandedTorque.value.extend(torque)
-        data.externalTorque.value.extend(external)
-        data.timestamp.sec = (t_ns // 1_000_000_000) % _SEQ_MOD
-        data.timestamp.nanosec = t_ns % 1_000_000_000
-        conn = msg.connectionInfo
-        conn.sessionState = self._state
-        conn.quality = self._quality
-        conn.sendPeriod = self.send_period_ms
-        conn.receiveMultiplier = self.receive_multiplier
-        ipo_data = msg.ipoData
-        ipo_data.jointPosition.value.extend(ipo)
-        ipo_data.clientCommandMode = self.client_command_mode
-        ipo_data.overlayType = fri_pb2.JOINT if self._state in COMMANDING else fri_pb2.NO_OVERLAY
-        ipo_data.trackingPerformance = 1.0
+        state = (self._seq, self._client_seq or 0, self._state, self._quality)
+        msg, ipo = monitoring_message(self.joint_source(), self.clock_ns, state, self._cycle_info())
         payload = msg.SerializeToString()
         sent_ns = self._judge_now_ns()
         if self._ticks_in_check % self.receive_multiplier == 0:  # one reply due per multiplier messages
@@ -330,21 +263,19 @@ class EmulatedFriController:
             self._sent.popitem(last=False)
         self._seq = (self._seq + 1) % _SEQ_MOD
 
+    def _cycle_info(self) -> tuple[int, int, int]:
+        return self.send_period_ms, self.receive_multiplier, self.client_command_mode
+
     # -- replies ----------------------------------------------------------------------------------
     def _drain(self) -> None:
         while True:
             try:
-                data, ancillary, _, _ = self._sock.recvmsg(MAX_DATAGRAM_BYTES + 1, 64)
+                data, arrived_ns = receive_stamped(self._sock)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:  # ICMP port unreachable from a closed client surfaces here
                 self.stats["receive_errors"] += 1
                 continue
-            arrived_ns = None
-            for level, kind, value in ancillary:
-                if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(value) >= _TIMESPEC.size:
-                    sec, nsec = _TIMESPEC.unpack_from(value)
-                    arrived_ns = sec * 1_000_000_000 + nsec
             if self.judge_clock_ns is not None or arrived_ns is None:
                 arrived_ns = self._judge_now_ns()
             self._on_reply(data, arrived_ns)

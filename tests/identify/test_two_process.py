@@ -65,7 +65,7 @@ def _wait_for(lines: queue.Queue, predicate, timeout_s: float, kept: list[str]) 
 
 
 def _lift_deg(line: str) -> float:
-    """The commanded lift of a status line while lifting ("  12.3 s  lifting   lift   4.5 deg ..."), else -1."""
+    """The commanded lift in a status line while lifting ("lifting   lift   4.5 deg"), else -1."""
     match = re.search(r"lifting\s+lift\s+([\d.]+) deg", line)
     return float(match.group(1)) if match else -1.0
 

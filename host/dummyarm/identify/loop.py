@@ -47,6 +47,7 @@ from dummyarm.stream import RawRecord
 log = logging.getLogger(__name__)
 
 REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends
+RECORD_FINISH_S = 600.0  # after the first 30 s, how much longer the recording may take to finish
 REPLAN_TOLERANCE_RAD = 1e-3  # the robot's held position moved: plan the line again
 COMMANDING = (SessionState.COMMANDING_WAIT, SessionState.COMMANDING_ACTIVE)
 
@@ -399,10 +400,18 @@ def identify(
     finally:
         record_stop.set()
         thread.join(timeout=30.0)
+        if thread.is_alive():  # a loaded machine writing a long backlog: the arm is already down
+            log.warning("identify: still writing the session (a backlog to record); waiting for it")
+            thread.join(timeout=RECORD_FINISH_S)
         if cfg.view is not None:
             cfg.view.close()
             cfg.view = None
     if "error" in captured:
         raise DummyarmError(f"identify: {captured['error']}")
+    if "result" not in captured:
+        raise DummyarmError(
+            f"identify: the recording did not finish within {RECORD_FINISH_S + 30:g} s; "
+            f"{out_dir} keeps what was flushed"
+        )
     capture_result: CaptureResult = captured["result"]
     return Outcome.of(loop, cfg, out_dir, problem, capture_result)

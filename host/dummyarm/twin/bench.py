@@ -158,7 +158,14 @@ class EmulatedBench:
             from dummyarm.robot.fri.client import FriStream
 
             stream = self._stack.enter_context(
-                FriStream(port=0, host="127.0.0.1", silence_timeout_s=5.0, commanding=self.fri_commanding)
+                FriStream(
+                    port=0,
+                    host="127.0.0.1",
+                    silence_timeout_s=5.0,
+                    commanding=self.fri_commanding,
+                    # the reply's bound per cycle is the robot application's speed, which the twin plays
+                    speed_fraction=self.twin.speed_fraction,
+                )
             )
             fri_client = stream.address
             # The FRI client stamps in its reply process with the monotonic clock; in lock-step

@@ -140,3 +140,21 @@ def test_the_step_bound_starts_from_the_interpolator_and_passes_small_steps():
     bound.reset()
     q, _ = bound.bound((1.0,) * 7, start, 0.01)
     assert np.allclose(q, 0.001)
+
+
+@pytest.mark.parametrize(
+    ("command", "message"),
+    [
+        (["capture", "--fri", "30200", "--controller", "robot.local"], "--controller takes HOST"),
+        (["capture", "--controller", "192.170.10.2"], "use it with --fri"),
+        (["identify", "--fri", "30200", "--controller", "1.2.3.4:0"], "--controller takes HOST"),
+        (["identify", "--twin", "--controller", "127.0.0.2"], "--twin runs its own controller"),
+    ],
+)
+def test_controller_options_are_checked_before_anything_opens(tmp_path, capsys, command, message):
+    from dummyarm.cli import main
+
+    serial = [] if command[0] == "identify" else ["--serial", str(tmp_path / "no-such-port")]
+    assert main([*command, *serial, "--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -152,7 +152,7 @@ def test_the_grasp_path_is_the_recorded_grasp_pose_series(fri_session, tmp_path)
     grasp = grasp_path_of(session)
     assert grasp.t_s[0] == 0.0 and np.all(np.diff(grasp.t_s) > 0)  # from the pose that set S
     assert np.ptp(grasp.z_mm) > 5.0  # the emulated arm lifts
-    from dummyarm.session.mcapfile import read
+    from dummyarm.session.mcapread import read
 
     live = read(out / "session.mcap").topics[msgs.GRASP_TOPIC]
     assert len(live) == len(grasp)

@@ -7,6 +7,7 @@ places samples on the timeline and gives the writer what to write. meta.json is 
 from __future__ import annotations
 
 import collections
+import json
 import time
 import uuid
 from collections import Counter
@@ -17,6 +18,7 @@ from typing import Any
 from dummyarm import __version__, clock
 from dummyarm import params as hw
 from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS
+from dummyarm.capture import endings
 from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.frame import FrameOfS
 from dummyarm.capture.session_timeline import SessionTimeline
@@ -125,6 +127,7 @@ class CaptureState:
         self.counts: Counter[str] = Counter()
         self.window: Counter[str] = Counter()
         self.last_seen_ns: dict[str, int] = {}
+        self.last_received_ns: dict[str, int] = {}  # the latest sample's receive time, per stream
         self.silent: set[str] = set()
         self.events: collections.deque[str] = collections.deque(maxlen=200)  # counts keep the totals
         self.first_ns: dict[str, int] = {}
@@ -154,6 +157,7 @@ class CaptureState:
 
     def _seen(self, kind: str, t_host_ns: int) -> None:
         self.last_seen_ns[kind] = clock.now_ns()
+        self.last_received_ns[kind] = max(t_host_ns, self.last_received_ns.get(kind, t_host_ns))
         if kind in self.silent:
             self.silent.discard(kind)
             self.event(kind, "delivering again")
@@ -205,6 +209,12 @@ class CaptureState:
         self._write_dummy(dummy)
         self._write_robot(robot)
         self.frame.flush()
+        info = getattr(self.robot, "info", None)
+        if isinstance(info, dict) and info.get("foreign_senders"):  # FRI: who else sent datagrams
+            self.writer.mcap.metadata(
+                "fri_foreign_senders",
+                {"controller": str(info.get("controller")), "senders": json.dumps(info["foreign_senders"])},
+            )
 
     def event(self, kind: str, message: str) -> None:
         t = (clock.now_ns() - self.started_host_ns) * 1e-9
@@ -247,8 +257,16 @@ class CaptureState:
         return s
 
     def problems(self) -> list[str]:
-        """Why the session is not consistent end to end (quarantined samples, clock segments)."""
-        return self.timeline.problems()
+        """Why the session is not consistent end to end: quarantined samples, clock segments,
+        the dummy's faults, every device silent (`capture.endings`)."""
+        out = self.timeline.problems()
+        if self.dummy is not None:
+            out += endings.dummy_problems(self.dummy.stats, self.calibration)
+        at_ns = clock.now_ns() if self.end_host_ns is None else self.end_host_ns
+        silence = endings.silence_problem(
+            self.streams, self.last_received_ns, self.started_host_ns, at_ns, self.config.silence_s
+        )
+        return out + ([silence] if silence else [])
 
     def meta(self, ended_cleanly: bool, problems: list[str]) -> dict[str, Any]:
         now = clock.now_ns()

@@ -61,6 +61,11 @@ def x_r_offset_m(l_h0_m: float = L_H0_M, q_hf_rad: float = Q_HF_RAD) -> tuple[fl
     )
 
 
+def speed_limit_rad_s(fraction: float = SPEED_FRACTION) -> tuple[float, ...]:
+    """Each joint's speed limit at `fraction` of its rated speed (rad/s, A1..A7)."""
+    return tuple(fraction * math.radians(v) for v in MAX_JOINT_SPEED_DEG_S)
+
+
 def check_send_period_ms(period_ms: int) -> int:
     """The FRI send period when it is in SEND_PERIOD_RANGE_MS, else a clear error."""
     lo, hi = SEND_PERIOD_RANGE_MS

@@ -1,0 +1,154 @@
+"""Every estimator's outputs on a fixed, seeded part of the trust family, to check a change keeps them.
+
+The trust family (tests/bench/estimate_trust.py) is what the intervals and flags were calibrated
+on; a change made for speed or for the interface must leave every output there as it was (to
+1e-6 mm). The clean twin paths of three family sizes are stored in tests/estimate/data/ (so a
+change to the twin's physics does not move the inputs), perturbed by the trust bench's own cases
+with its seeds, and every method (ht, ls, fit, fit3d) is run on each. The outputs (lengths,
+shoulder, intervals, flags, reasons, warnings, diagnostics, and a fingerprint of the per-sample
+pose) are compared with the golden file written before the change.
+
+    python tests/bench/estimate_equality.py            # compare all 36 paths, print a table
+    python tests/bench/estimate_equality.py 1          # the smallest size: the first path's 12 cases
+    python tests/bench/estimate_equality.py --write    # re-record the golden file (after a
+                                                       # change that is meant to move outputs)
+    python tests/bench/estimate_equality.py --record-paths   # regenerate the inputs from the twin
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from dummyarm.errors import DummyarmError
+from dummyarm.estimate import GraspPath, Truth, estimate
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from estimate_trust import cases  # noqa: E402  (the trust family's own perturbations and seeds)
+
+DATA = HERE.parent / "estimate" / "data"
+PATHS_FILE = DATA / "equality_paths.npz"
+GOLDEN_FILE = DATA / "equality_golden.json"
+SPEC_INDEX = (0, 22, 44)  # family_specs(): 270/180 K100, 300/190 K130, 330/200 K160
+METHODS = ("ht", "ls", "fit", "fit3d")
+TOL_MM = 1e-6
+PROBES = 7  # per-sample arrays are fingerprinted by their sum, sum of squares and these many samples
+
+
+def record_paths() -> None:
+    from dummyarm.twin.paths import family_specs, twin_path
+
+    arrays = {}
+    for i in SPEC_INDEX:
+        spec = family_specs()[i]
+        path, truth = twin_path(spec, cache_dir=None)
+        for k in ("t_s", "x_mm", "z_mm", "psi_rad"):
+            arrays[f"{i}_{k}"] = getattr(path, k)
+        arrays[f"{i}_truth"] = np.array([truth.l1_mm, truth.l2_mm, truth.shoulder_x_mm, truth.shoulder_z_mm])
+        arrays[f"{i}_q1"], arrays[f"{i}_q2"] = truth.q1_rad, truth.q2_rad
+    DATA.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(PATHS_FILE, **arrays)
+
+
+def family(n_specs: int = len(SPEC_INDEX)) -> Iterator[tuple[str, GraspPath, Truth]]:
+    with np.load(PATHS_FILE) as f:
+        for i in SPEC_INDEX[:n_specs]:
+            path = GraspPath(*(f[f"{i}_{k}"] for k in ("t_s", "x_mm", "z_mm", "psi_rad")))
+            lengths = f[f"{i}_truth"]
+            truth = Truth(*(float(v) for v in lengths), f[f"{i}_q1"], f[f"{i}_q2"])
+            rng = np.random.default_rng(i)  # the trust bench seeds each family path by its index
+            for name, p, t in cases(rng, path, truth):
+                yield f"{i}/{name}", p, t
+
+
+def _fingerprint(a: np.ndarray) -> list[float | None]:
+    a = np.asarray(a, dtype=float).ravel()
+    probe = a[np.linspace(0, a.size - 1, PROBES).astype(int)]
+    return [_num(v) for v in (np.nansum(a), np.nansum(a**2), *probe)]
+
+
+def _num(v: object) -> float | None:
+    return None if v is None or not np.isfinite(float(v)) else float(v)
+
+
+def outputs(path: GraspPath, method: str) -> dict[str, object]:
+    """Everything an estimator returns but its runtime, as JSON."""
+    try:
+        r = estimate(path, method)
+    except DummyarmError as e:
+        return {"error": str(e)}
+    out = r.to_json()
+    out.pop("runtime_s")
+    out["pose"] = [_fingerprint(a) for a in (r.elbow_xz_mm, r.q1_rad, r.q2_rad)]
+    return out
+
+
+def run(n_specs: int = len(SPEC_INDEX)) -> tuple[dict[str, dict[str, object]], dict[str, float]]:
+    got: dict[str, dict[str, object]] = {}
+    seconds = dict.fromkeys(METHODS, 0.0)
+    for name, p, _ in family(n_specs):
+        for m in METHODS:
+            t = time.perf_counter()
+            got[f"{name}/{m}"] = outputs(p, m)
+            seconds[m] += time.perf_counter() - t
+    return got, seconds
+
+
+def differences(want: object, got: object, where: str = "") -> list[str]:
+    """Where two outputs differ: numbers by more than TOL_MM (either way, relative above 1), else exactly."""
+    if isinstance(want, dict) and isinstance(got, dict):
+        out = [f"{where}.{k}: missing" for k in want.keys() - got.keys()]
+        out += [f"{where}.{k}: new" for k in got.keys() - want.keys()]
+        for k in want.keys() & got.keys():
+            out += differences(want[k], got[k], f"{where}.{k}")
+        return out
+    if isinstance(want, list) and isinstance(got, list) and len(want) == len(got):
+        return [
+            d
+            for i, (a, b) in enumerate(zip(want, got, strict=True))
+            for d in differences(a, b, f"{where}[{i}]")
+        ]
+    both_num = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (want, got))
+    if both_num:
+        if abs(want - got) <= TOL_MM * max(1.0, abs(want)):
+            return []
+        return [f"{where}: {want!r} -> {got!r}"]
+    return [] if want == got else [f"{where}: {want!r} -> {got!r}"]
+
+
+def compare(n_specs: int) -> list[str]:
+    golden = json.loads(GOLDEN_FILE.read_text())
+    got, seconds = run(n_specs)
+    diffs = [d for key, out in got.items() for d in differences(golden[key], out, key)]
+    print(f"{len(got)} estimates on {len(got) // len(METHODS)} trust-family paths, tolerance {TOL_MM:g} mm")
+    print(f"{'method':6} {'seconds':>8} {'differing':>10}")
+    for m in METHODS:
+        n = sum(1 for d in diffs if d.split(".")[0].endswith(f"/{m}"))
+        print(f"{m:6} {seconds[m]:>8.2f} {n:>10}")
+    for d in diffs[:30]:
+        print("  " + d)
+    return diffs
+
+
+def main(n_specs: int = len(SPEC_INDEX)) -> int:
+    warnings.simplefilter("ignore")
+    if "--record-paths" in sys.argv:
+        record_paths()
+    if "--write" in sys.argv:
+        got, _ = run()
+        lines = (f"{json.dumps(k)}: {json.dumps(got[k], sort_keys=True)}" for k in sorted(got))
+        GOLDEN_FILE.write_text("{\n" + ",\n".join(lines) + "\n}\n")  # one estimate a line
+        print(f"wrote {len(got)} outputs to {GOLDEN_FILE}")
+        return 0
+    return 1 if compare(n_specs) else 0
+
+
+if __name__ == "__main__":
+    sizes = [a for a in sys.argv[1:] if a.isdigit()]
+    sys.exit(main(int(sizes[0]) if sizes else len(SPEC_INDEX)))

@@ -209,10 +209,19 @@ def test_methods_that_disagree_beyond_their_tolerances_say_so():
     from dummyarm.estimate.cli import with_disagreements
 
     path, _ = synthetic_path(PathSpec(lift_end_deg=40.0), seed=3)
-    fit = dataclasses.replace(estimate(path, "fit"), l1_determined=True)  # the logic, not the flag
-    wrong = dataclasses.replace(fit, method="ht", l1_mm=fit.l1_mm + 25.0)
+    from dummyarm.estimate.flags import Flag
+
+    r = estimate(path, "fit")
+    fit = dataclasses.replace(r, flags={**r.flags, "l1": Flag(True, "")})  # the logic, not the flag
+
+    def moved(by_mm: float):
+        return dataclasses.replace(
+            fit, method="ht", model=dataclasses.replace(fit.model, l1_mm=fit.l1_mm + by_mm)
+        )
+
+    wrong = moved(25.0)
     a, b = with_disagreements([fit, wrong])
     assert any("l1 disagrees with ht by 25.0 mm" in w for w in a.warnings)
     assert any("l1 disagrees with fit by 25.0 mm" in w for w in b.warnings)
-    close = dataclasses.replace(fit, method="ht", l1_mm=fit.l1_mm + 15.0)  # within 10 + 10 mm
+    close = moved(15.0)  # within 10 + 10 mm
     assert with_disagreements([fit, close])[0].warnings == fit.warnings

@@ -1,6 +1,8 @@
 """Estimators of the arm's kinematics from the grasp path (paper Sec. III-C/D) and what uses them.
 
-One input type (`GraspPath`), one result type (`EstimateResult`), pure functions on arrays:
+One input type (`GraspPath`), one result base (`EstimateResult`: `PlanarResult`, `SphereResult`) whose
+`model` (`PlanarArm`, `SphereArm`) has `params` and `residuals(path)`; every estimator is
+`estimate_xx(path, *, tolerance_mm, grasp_slip_mm, ...)`:
 
 - `estimate_ht` (Upsilon_HT, eq. 20, Algorithm 1), `estimate_ls` (Upsilon_LS, eq. 28),
   `estimate_fit` (the joint model of eq. 30 with 95 % intervals), `estimate(path, method)`;
@@ -11,12 +13,13 @@ One input type (`GraspPath`), one result type (`EstimateResult`), pure functions
 from dummyarm.estimate.api import METHODS, estimate
 from dummyarm.estimate.joint import estimate_fit
 from dummyarm.estimate.metrics import TABLE1_COLUMNS, Table1Metrics, table1_metrics, table1_row
+from dummyarm.estimate.model import PlanarArm, SphereArm
 from dummyarm.estimate.observability import lift_needed
 from dummyarm.estimate.online import OnlineEstimator
 from dummyarm.estimate.paper import estimate_ht, estimate_ls
 from dummyarm.estimate.path import GraspPath, GraspPath3D, read_csv, read_csv3d, write_csv
 from dummyarm.estimate.pose import forward, joint_angles
-from dummyarm.estimate.result import EstimateResult, Truth
+from dummyarm.estimate.result import EstimateResult, PlanarResult, SphereResult, Truth
 from dummyarm.estimate.safety import SafetyLimits, SafetyMonitor, SafetyReport
 from dummyarm.estimate.sphere import estimate_fit_3d
 
@@ -27,9 +30,13 @@ __all__ = [
     "GraspPath",
     "GraspPath3D",
     "OnlineEstimator",
+    "PlanarArm",
+    "PlanarResult",
     "SafetyLimits",
     "SafetyMonitor",
     "SafetyReport",
+    "SphereArm",
+    "SphereResult",
     "Table1Metrics",
     "Truth",
     "estimate",

@@ -9,7 +9,7 @@ from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.joint import estimate_fit
 from dummyarm.estimate.paper import estimate_ht, estimate_ls
-from dummyarm.estimate.path import GraspPath
+from dummyarm.estimate.path import GraspPath, GraspPath3D
 from dummyarm.estimate.result import EstimateResult
 from dummyarm.estimate.sphere import estimate_fit_3d
 
@@ -23,17 +23,21 @@ METHODS_2D = ("ht", "ls", "fit")  # what `--method all` runs on a path in S
 
 
 def estimate(
-    path: GraspPath,
+    path: GraspPath | GraspPath3D,
     method: str = "fit",
+    *,
     tolerance_mm: float = DEFAULT_TOLERANCE_MM,
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+    **options: object,
 ) -> EstimateResult:
     """Run one estimator by name: "ht", "ls", "fit" or "fit3d" (fit3d also takes a GraspPath3D).
 
-    `grasp_slip_mm` is the slip of the grasp along the forearm the intervals allow for (faults.py).
+    Every estimator takes the path and the same keywords: `tolerance_mm` (the flags' bound) and
+    `grasp_slip_mm` (the slip of the grasp along the forearm the intervals allow for, faults.py);
+    `options` are a method's own (`bin_mm` for ht, `x0` for fit).
     """
     try:
         fn = METHODS[method]
     except KeyError:
         raise DummyarmError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}") from None
-    return fn(path, tolerance_mm=tolerance_mm, grasp_slip_mm=check_grasp_slip(grasp_slip_mm))
+    return fn(path, tolerance_mm=tolerance_mm, grasp_slip_mm=check_grasp_slip(grasp_slip_mm), **options)

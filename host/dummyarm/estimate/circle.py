@@ -20,6 +20,7 @@ import numpy as np
 from dummyarm.errors import DummyarmError
 
 RHO_MM = 500  # eq. 17: no circle with a radius above rho
+HOUGH_BIN_MM = 1.0  # eq. 16: the accumulator's grid in r, s and t (the paper's 1 mm)
 _HASH_BITS = 14  # at least 2**14 buckets
 FIXED_POINT_BITS = 16  # votes are computed on a 2**-16 mm lattice, exactly
 
@@ -45,12 +46,24 @@ def _check_points(xz_mm: np.ndarray, what: str, min_points: int = 3) -> np.ndarr
     return xz
 
 
-def hough_circle(xz_mm: np.ndarray, normal: np.ndarray, rho_mm: int = RHO_MM) -> Circle:
-    """H(P_x), Algorithm 1 with the 1 mm grid (eq. 16), rho (eq. 17) and centres on the normal (eq. 18).
+def _grid(rho_mm: float, bin_mm: float) -> int:
+    """rho in bins: the search must end on the grid."""
+    cells = round(rho_mm / bin_mm)
+    if not (bin_mm > 0.0 and cells >= 1 and abs(cells * bin_mm - rho_mm) <= 1e-9 * rho_mm):
+        raise DummyarmError(
+            f"Hough transform: rho = {rho_mm:g} mm is not a whole number of {bin_mm:g} mm bins"
+        )
+    return int(cells)
 
-    Point i votes for the cells (r, s, t) = (r, [x_i - r n_xi], [z_i - r n_zi]) for r = 1..rho,
-    where [.] rounds to the 1 mm grid (half up), computed exactly in fixed point with positions
-    and normals first rounded to 2**-16 (mm, resp. unit): integer arithmetic makes the votes
+
+def hough_circle(
+    xz_mm: np.ndarray, normal: np.ndarray, rho_mm: float = RHO_MM, bin_mm: float = HOUGH_BIN_MM
+) -> Circle:
+    """H(P_x), Algorithm 1: the grid of eq. 16 (`bin_mm`), rho (eq. 17), centres on the normal (eq. 18).
+
+    Point i votes for the cells (r, s, t) = (r, [x_i - r n_xi], [z_i - r n_zi]) for r = 1..rho
+    in bins, where [.] rounds to the grid (half up), computed exactly in fixed point with positions
+    (in bins) and normals first rounded to 2**-16: integer arithmetic makes the votes
     reproducible bit for bit. Returns the most voted cell; ties go to the smallest (r, s, t),
     as an argmax over A(r, s, t) does. Exact and O(N rho): the N*rho votes are hashed into
     buckets (a bucket's count bounds every cell in it) and only the buckets that can
@@ -60,8 +73,9 @@ def hough_circle(xz_mm: np.ndarray, normal: np.ndarray, rho_mm: int = RHO_MM) ->
     n = np.asarray(normal, dtype=float)
     if n.shape != xz.shape or not np.isfinite(n).all():
         raise DummyarmError(f"Hough transform: normals must be finite with shape {xz.shape}, got {n.shape}")
+    rho_mm = _grid(rho_mm, bin_mm)  # from here on every length is in bins
     one = 1 << FIXED_POINT_BITS
-    p = np.rint(xz * one).astype(np.int64) + (one >> 1)  # + 1/2: floor() below rounds half up
+    p = np.rint(xz / bin_mm * one).astype(np.int64) + (one >> 1)  # + 1/2: floor() below rounds half up
     u = np.rint(n * one).astype(np.int64)
     s0 = int(p[:, 0].min() >> FIXED_POINT_BITS) - rho_mm - 1
     t0 = int(p[:, 1].min() >> FIXED_POINT_BITS) - rho_mm - 1
@@ -94,7 +108,8 @@ def hough_circle(xz_mm: np.ndarray, normal: np.ndarray, rho_mm: int = RHO_MM) ->
     best = int(vals[np.argmax(c)])  # unique() sorts, so the first maximum is the smallest key
     rest, t_idx = divmod(best, height)
     r_idx, s_idx = divmod(rest, width)
-    return Circle(float(r_idx + 1), float(s_idx + s0), float(t_idx + t0), float(c.max()))
+    b = bin_mm
+    return Circle(float(r_idx + 1) * b, float(s_idx + s0) * b, float(t_idx + t0) * b, float(c.max()))
 
 
 def ls_circle(xz_mm: np.ndarray) -> Circle:
@@ -164,11 +179,16 @@ def path_normals(xz_mm: np.ndarray, half: int = 5) -> tuple[np.ndarray, np.ndarr
 
 
 def hough_circle_kernel(
-    xz_mm: np.ndarray, around: Circle, width_mm: float, half_mm: int = 30, rho_mm: int = RHO_MM
+    xz_mm: np.ndarray,
+    around: Circle,
+    width_mm: float,
+    half_mm: float = 30.0,
+    rho_mm: float = RHO_MM,
+    bin_mm: float = HOUGH_BIN_MM,
 ) -> Circle:
     """Eq. 13 voted without eq. 18's normals, each vote spread by a Gaussian of `width_mm` in r.
 
-    For every centre cell (s, t) of the 1 mm grid in a window of +-half_mm about a first circle,
+    For every centre cell (s, t) of the grid (`bin_mm`) in a window of +-half_mm about a first circle,
     each point votes exp(-(|x_i - c| - r)^2 / 2 w^2) for the radius r, and r is where that
     cell's votes peak (three mean-shift steps from the median distance). The best cell wins; a
     winner on the window's edge moves the window there (at most 4 times). Hard 1 mm votes are
@@ -178,26 +198,61 @@ def hough_circle_kernel(
     casts no vote.
     """
     xz = _check_points(xz_mm, "Hough transform")
-    s0, t0 = round(around.s_mm), round(around.t_mm)
-    offs = np.arange(-half_mm, half_mm + 1)
-    best = around
+    b = float(bin_mm)
+    half = round(half_mm / b)
+    moves = 4
+    # every cell a walk of `moves` window shifts can reach, scored at most once (the windows overlap)
+    reach = half * (2 * moves + 1)
+    i0, j0 = round(around.s_mm / b), round(around.t_mm / b)
+    r_of = np.zeros((2 * reach + 1, 2 * reach + 1))
+    score_of = np.zeros_like(r_of)
+    known = np.zeros(r_of.shape, dtype=bool)
     w2 = 2.0 * width_mm**2
-    for _ in range(5):
-        ss, tt = np.meshgrid(s0 + offs, t0 + offs, indexing="ij")
-        cells = np.column_stack((ss.ravel(), tt.ravel())).astype(float)
-        d = np.hypot(xz[None, :, 0] - cells[:, None, 0], xz[None, :, 1] - cells[:, None, 1])
-        r = np.median(d, axis=1)
-        for _ in range(3):
-            k = np.exp(-((d - r[:, None]) ** 2) / w2)
-            r = np.einsum("cn,cn->c", k, d) / np.maximum(k.sum(axis=1), 1e-300)
-        score = np.exp(-((d - r[:, None]) ** 2) / w2).sum(axis=1)
-        score[(r < 1.0) | (r > rho_mm)] = -1.0
-        c = int(np.argmax(score))
-        best = Circle(float(r[c]), float(cells[c, 0]), float(cells[c, 1]), float(score[c]))
-        if max(abs(int(cells[c, 0]) - s0), abs(int(cells[c, 1]) - t0)) < half_mm:
+    best = around
+    i, j = i0, j0
+    for _ in range(moves + 1):
+        win = np.s_[
+            i - i0 + reach - half : i - i0 + reach + half + 1,
+            j - j0 + reach - half : j - j0 + reach + half + 1,
+        ]
+        new = ~known[win]
+        if new.any():
+            ii, jj = np.nonzero(new)
+            r, score = _kernel_votes(xz, (ii + i - half) * b, (jj + j - half) * b, w2)
+            score[(r < b) | (r > rho_mm)] = -1.0
+            r_of[win][new], score_of[win][new], known[win] = r, score, True
+        c = int(np.argmax(score_of[win]))  # row-major over (s, t): the first maximum, as before
+        ci, cj = divmod(c, 2 * half + 1)
+        s, t = i - half + ci, j - half + cj
+        best = Circle(float(r_of[win][ci, cj]), float(s * b), float(t * b), float(score_of[win][ci, cj]))
+        if max(abs(s - i), abs(t - j)) < half:
             break
-        s0, t0 = int(cells[c, 0]), int(cells[c, 1])
+        i, j = s, t
     return best
+
+
+def _kernel_votes(
+    xz: np.ndarray, s_mm: np.ndarray, t_mm: np.ndarray, w2: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(r, score) of centres (s, t): three mean-shift steps of the spread votes from the median distance."""
+    d = np.hypot(xz[None, :, 0] - s_mm[:, None], xz[None, :, 1] - t_mm[:, None])
+    n = d.shape[1]
+    srt = np.sort(d, axis=1)  # the median, as np.median takes it, without its overhead per call
+    r = srt[:, n // 2] if n % 2 else (srt[:, n // 2 - 1] + srt[:, n // 2]) / 2.0
+    k = np.empty_like(d)
+    for _ in range(3):
+        _spread(d, r, w2, k)
+        r = np.einsum("cn,cn->c", k, d) / np.maximum(k.sum(axis=1), 1e-300)
+    return r, _spread(d, r, w2, k).sum(axis=1)
+
+
+def _spread(d: np.ndarray, r: np.ndarray, w2: float, out: np.ndarray) -> np.ndarray:
+    """exp(-(d - r)^2 / w2) per cell and point, in place."""
+    np.subtract(d, r[:, None], out=out)
+    np.square(out, out=out)
+    np.negative(out, out=out)
+    out /= w2
+    return np.exp(out, out=out)
 
 
 def circle_covariance(

@@ -103,9 +103,11 @@ def run_methods(
     if isinstance(grasp, GraspPath3D):
         if method not in ("fit3d", "all"):
             raise DummyarmError(f"a 3D path (t,x,y,z,ux,uy,uz) is fitted by 'fit3d', not {method!r}")
-        return [estimate_fit_3d(grasp, tolerance_mm, grasp_slip_mm)]
+        return [estimate_fit_3d(grasp, tolerance_mm=tolerance_mm, grasp_slip_mm=grasp_slip_mm)]
     names = list(METHODS_2D) if method == "all" else [method]
-    return with_disagreements([estimate(grasp, m, tolerance_mm, grasp_slip_mm) for m in names])
+    return with_disagreements(
+        [estimate(grasp, m, tolerance_mm=tolerance_mm, grasp_slip_mm=grasp_slip_mm) for m in names]
+    )
 
 
 def with_disagreements(results: list[EstimateResult]) -> list[EstimateResult]:

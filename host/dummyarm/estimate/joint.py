@@ -22,15 +22,16 @@ from scipy import optimize, stats
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.decimate import unwrapped_span
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip, fault_covariance
-from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, decide, shoulder_radius_mm
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, shoulder_radius_mm
+from dummyarm.estimate.model import PlanarArm, jacobian, residuals
 from dummyarm.estimate.paper import Z95, check_grasp_arc
 from dummyarm.estimate.path import GraspPath, path_warnings, reduce_path
 from dummyarm.estimate.pose import joint_angles
-from dummyarm.estimate.result import EstimateResult
+from dummyarm.estimate.result import EstimateResult, build_result
 
 L2_GRID_MM = np.arange(50.0, 501.0, 2.0)  # the forearm lengths the initial profile tries
 OUTLIER_SIGMAS = 5.0
-MAX_L1_HALFWIDTH_MM = 20.0  # l_h1 is "determined" when its 95 % interval is narrower than +-this
+MAX_L1_HALFWIDTH_MM = 20.0  # the online lift advice's default target half-width for l_h1
 SLIP_AUTOCORR = 0.5
 MAX_START_SAMPLES = 1500  # the starting points and the robust pass use at most this many samples
 # The joint model's own misfit to a real arm (the grasp's compliance, the twin's contact): 1-sigma
@@ -53,23 +54,6 @@ class JointModel:
     correlation_time: float  # samples; the covariance is inflated by it
     at_bound: bool = False  # a parameter ended on its bound: the path does not determine the model
     play_rad: float = 0.0  # the forearm-angle lag estimated from the residuals (faults.py)
-
-
-def residuals(theta: np.ndarray, xz_mm: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """r_i = |x_hG,i - l_h2 n_i - S| - l_h1 (mm), the joint model's misfit per sample."""
-    e = xz_mm - theta[1] * normal - theta[2:]
-    return np.sqrt(np.einsum("ij,ij->i", e, e)) - theta[0]
-
-
-def jacobian(theta: np.ndarray, xz_mm: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """d r_i / d theta, (N, 2 + D)."""
-    e = xz_mm - theta[1] * normal - theta[2:]
-    u = e / np.sqrt(np.einsum("ij,ij->i", e, e))[:, None]
-    jac = np.empty((xz_mm.shape[0], theta.size))
-    jac[:, 0] = -1.0
-    jac[:, 1] = -np.einsum("ij,ij->i", u, normal)
-    jac[:, 2:] = -u
-    return jac
 
 
 def algebraic_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
@@ -238,25 +222,24 @@ def _ci(value: float, var: float, dof: int) -> tuple[float, float]:
 
 def estimate_fit(
     path: GraspPath,
-    max_l1_halfwidth_mm: float | None = None,
-    x0: np.ndarray | None = None,
+    *,
     tolerance_mm: float = DEFAULT_TOLERANCE_MM,
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+    x0: np.ndarray | None = None,
 ) -> EstimateResult:
     """The joint fit (eq. 30 over the whole path) with 95 % intervals; see the module docstring.
 
-    `max_l1_halfwidth_mm` is kept for callers of the old gate and, when given, is the tolerance.
-    `grasp_slip_mm` is the slip along the forearm (mm) the intervals allow for (faults.py).
+    `grasp_slip_mm` is the slip along the forearm (mm) the intervals allow for (faults.py); `x0`
+    a start (l_h1, l_h2, shoulder x, z) tried beside the fit's own (the online estimator's last
+    solution, `result.model.params`).
     """
     grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
     check_grasp_arc(path)
-    if max_l1_halfwidth_mm is not None:
-        tolerance_mm = max_l1_halfwidth_mm
     t0 = time.perf_counter()
     work = reduce_path(path)
     model = fit_joint_model(work.xz_mm, work.normal, x0, grasp_slip_mm=grasp_slip_mm)
     l1, l2, sx, sz = (float(v) for v in model.theta)
-    elbow, q1, q2 = joint_angles(path.xz_mm, path.psi_rad, l2, model.theta[2:4])
+    pose = joint_angles(path.xz_mm, path.psi_rad, l2, model.theta[2:4])
     runtime = time.perf_counter() - t0
     dof = int(model.inliers.sum()) - 4
     model = dataclasses.replace(model, cov=model.cov + np.diag(MODEL_FLOOR_MM[:4]) ** 2)
@@ -265,53 +248,27 @@ def estimate_fit(
     tq = float(stats.t.ppf(0.975, dof)) / Z95
     halves = [(c[1] - c[0]) / 2.0 for c in ci]
     sh_radius = shoulder_radius_mm(model.cov[2:4, 2:4]) * tq
-    arc_deg = float(np.rad2deg(unwrapped_span(q1)))  # chunked: q1 has a row per input sample
-    blockers = (
+    arc_deg = float(np.rad2deg(unwrapped_span(pose[1])))  # chunked: q1 has a row per input sample
+    bound = (
         ["the fit ended on a bound of its search (the path does not constrain it)"] if model.at_bound else []
     )
-    f1, f2, fs = (
-        decide("fit", name, hw, tolerance_mm, blockers, MARGIN_FIT_WITH_FAULTS)
-        for name, hw in (("l_h1", halves[0]), ("l_h2", halves[1]), ("shoulder", sh_radius))
-    )
-    warnings = [f.reason for f in (f1, f2, fs) if not f.determined]
-    if not f1.determined:
-        warnings[0] += f" (elbow arc {arc_deg:.1f} deg; lift the elbow further)"
-        if grasp_slip_mm > 0.0:
-            warnings[0] += f"; the interval allows for a grasp slip of {grasp_slip_mm:g} mm (--grasp-slip-mm)"
-    n_out = int((~model.inliers).sum())
-    if n_out:
-        warnings.append(f"{n_out} outlier sample(s) left out of the fit")
-    if model.autocorr > SLIP_AUTOCORR:
-        warnings.append(
-            f"the residuals are systematic (lag-1 autocorrelation {model.autocorr:.2f}): the grasp may "
-            f"have slipped or the shoulder moved; intervals are widened "
-            f"{np.sqrt(model.correlation_time):.1f}x for it"
-        )
-    warnings.extend(path_warnings(path))
-    return EstimateResult(
-        method="fit",
-        l1_mm=l1,
-        l2_mm=l2,
-        shoulder_x_mm=sx,
-        shoulder_z_mm=sz,
-        elbow_xz_mm=elbow,
-        q1_rad=q1,
-        q2_rad=q2,
-        runtime_s=runtime,
-        l1_ci95_mm=ci[0],
-        l2_ci95_mm=ci[1],
-        shoulder_x_ci95_mm=ci[2],
-        shoulder_z_ci95_mm=ci[3],
-        l1_determined=f1.determined,
-        l2_determined=f2.determined,
-        shoulder_determined=fs.determined,
-        reasons={"l1": f1.reason, "l2": f2.reason, "shoulder": fs.reason},
-        tolerance_mm=tolerance_mm,
-        warnings=tuple(warnings),
-        diagnostics={
+    hint = f" (elbow arc {arc_deg:.1f} deg; lift the elbow further)"
+    if grasp_slip_mm > 0.0:
+        hint += f"; the interval allows for a grasp slip of {grasp_slip_mm:g} mm (--grasp-slip-mm)"
+    return build_result(
+        "fit",
+        PlanarArm(l1, l2, sx, sz),
+        pose,
+        runtime,
+        dict(zip(("l1", "l2", "shoulder_x", "shoulder_z"), ci, strict=True)),
+        (halves[0], halves[1], sh_radius),
+        {"l1": bound, "l2": bound, "shoulder": bound},
+        tolerance_mm,
+        fit_warnings(model) + path_warnings(path),
+        {
             "elbow_arc_deg": arc_deg,
             "residual_rms_mm": model.sigma_mm,
-            "outliers": float(n_out),
+            "outliers": float((~model.inliers).sum()),
             "residual_autocorr": model.autocorr,
             "correlation_time_samples": model.correlation_time,
             "play_deg": float(np.rad2deg(model.play_rad)),
@@ -320,5 +277,21 @@ def estimate_fit(
             "l2_halfwidth_mm": halves[1],
             "shoulder_radius_mm": sh_radius,
         },
-        theta=model.theta,
+        margin=MARGIN_FIT_WITH_FAULTS,
+        l1_hint=hint,
     )
+
+
+def fit_warnings(model: JointModel) -> list[str]:
+    """What a joint fit (planar or 3D) tells about its samples: outliers left out, systematic residuals."""
+    out = []
+    n_out = int((~model.inliers).sum())
+    if n_out:
+        out.append(f"{n_out} outlier sample(s) left out of the fit")
+    if model.autocorr > SLIP_AUTOCORR:
+        out.append(
+            f"the residuals are systematic (lag-1 autocorrelation {model.autocorr:.2f}): the grasp may "
+            f"have slipped or the shoulder moved; intervals are widened "
+            f"{np.sqrt(model.correlation_time):.1f}x for it"
+        )
+    return out

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.joint import MAX_L1_HALFWIDTH_MM, jacobian
+from dummyarm.estimate.joint import MAX_L1_HALFWIDTH_MM
+from dummyarm.estimate.model import jacobian
 from dummyarm.estimate.path import GraspPath
 from dummyarm.estimate.pose import forward
 from dummyarm.estimate.result import EstimateResult

@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.joint import L1_MAX_MM, L2_MAX_MM, jacobian, residuals
+from dummyarm.estimate.joint import L1_MAX_MM, L2_MAX_MM
+from dummyarm.estimate.model import jacobian, residuals
 
 L2_COARSE_MM = np.arange(50.0, 501.0, 6.0)  # the profile's l_h2 values, then +-L2_REFINE_MM by 1 mm
 L2_REFINE_MM = 6.0

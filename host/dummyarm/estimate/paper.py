@@ -10,6 +10,7 @@ from scipy.ndimage import median_filter
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.circle import (
+    HOUGH_BIN_MM,
     RHO_MM,
     Circle,
     circle_covariance,
@@ -22,16 +23,16 @@ from dummyarm.estimate.circle import (
 from dummyarm.estimate.decimate import unwrapped_span
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, Z95, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
+from dummyarm.estimate.model import PlanarArm
 from dummyarm.estimate.path import GraspPath, check_units, path_warnings, reduce_path
 from dummyarm.estimate.pose import elbow_from_grasp, joint_angles
-from dummyarm.estimate.result import EstimateResult
+from dummyarm.estimate.result import PlanarResult, build_result
 
 MIN_PSI_SPAN_RAD = np.deg2rad(5.0)  # below this the grasp path has no arc to fit a circle to
 MIN_ELBOW_ARC_RAD = np.deg2rad(5.0)  # below this the elbow's arc is not used at all
 MIN_ELBOW_ARC_POINTS = 10
 ARC_STEP_MM = 1.0  # a slow elbow path is block-averaged to advance about this much per block
 THIN_STEP_MM = 2.0  # then one point per this much path votes (equal weight per mm of arc)
-KERNEL_MIN_MM = 1.0  # the elbow votes' spread in r at least (the 1 mm grid)
 SUPPORT_BAND_MM = 3.0  # HT's grasp circle: the samples this close to it support it
 L1_PLAUSIBLE_MM = (100.0, float(RHO_MM))  # outside this an elbow circle is not a humerus
 REST_MM = 3.0  # elbow points this close to the resting elbow (plus 3 sigma of its scatter) do not vote
@@ -144,125 +145,188 @@ def _rise_progress(angle_rad: np.ndarray) -> np.ndarray:
     return np.clip(rise / max(float(rise.max()), 1e-9), 0.0, 1.0)
 
 
-def _identify(
-    path: GraspPath,
-    method: str,
-    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
-    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
-) -> EstimateResult:
+@dataclass(frozen=True)
+class _ElbowPoints:
+    """What an elbow circle is fitted to: points, the grasp normal at each, the arc they came from."""
+
+    points: np.ndarray  # (M, 2) mm
+    normal_of: np.ndarray  # (M, 2) the grasp normal n_i at each point's sample (eq. 21 moves it by -n_i)
+    arc: ElbowArc | None  # HT's resampled arc; None for LS, which fits every sample
+
+
+class _Circles:
+    """How one of the paper's models fits its two circles; `_identify` chains them (eqs. 20/28)."""
+
+    method: str
+    grid_var_mm2: float  # the accumulator grid's quantisation variance, per coordinate
+    rho_mm: float | None  # the largest radius searched, if any
+
+    def grasp(self, work: GraspPath) -> Circle:
+        raise NotImplementedError
+
+    def grasp_band_mm(self) -> float | None:
+        raise NotImplementedError
+
+    def elbow_points(self, work: GraspPath, elbow: np.ndarray) -> _ElbowPoints:
+        raise NotImplementedError
+
+    def elbow(self, pts: _ElbowPoints) -> Circle | str | None:
+        """The elbow circle, or why there is none (a reason, or None: too few points)."""
+        raise NotImplementedError
+
+
+class _HoughCircles(_Circles):
+    """Upsilon_HT: Algorithm 1 on the grasp path, then on the time-aware elbow arc, refined by a kernel."""
+
+    method = "ht"
+
+    def __init__(self, bin_mm: float) -> None:
+        self.bin_mm = bin_mm
+        self.grid_var_mm2 = bin_mm**2 / 12.0
+        self.rho_mm = RHO_MM
+
+    def grasp(self, work: GraspPath) -> Circle:
+        return hough_circle(work.xz_mm, work.normal, bin_mm=self.bin_mm)
+
+    def grasp_band_mm(self) -> float | None:
+        return SUPPORT_BAND_MM
+
+    def elbow_points(self, work: GraspPath, elbow: np.ndarray) -> _ElbowPoints:
+        arc = elbow_arc(work.t_s, elbow, work.gap_after)
+        return _ElbowPoints(arc.points, work.normal[arc.index] if arc.index.size else np.zeros((0, 2)), arc)
+
+    def elbow(self, pts: _ElbowPoints) -> Circle | str | None:
+        arc = pts.arc
+        if pts.points.shape[0] < MIN_ELBOW_ARC_POINTS or arc.has_normal.sum() < 3:
+            return None
+        coarse = hough_circle(pts.points[arc.has_normal], arc.normals[arc.has_normal], bin_mm=self.bin_mm)
+        _, _, rms0 = circle_covariance(pts.points, coarse)
+        kernel_min = self.bin_mm  # the votes' spread in r is at least the grid
+        width = max(kernel_min, 2.0 * rms0) if np.isfinite(rms0) else kernel_min
+        return hough_circle_kernel(pts.points, coarse, width, bin_mm=self.bin_mm)
+
+
+class _LeastSquaresCircles(_Circles):
+    """Upsilon_LS: eq. 27's circle on every sample of the grasp path, then of the elbow path."""
+
+    method = "ls"
+    grid_var_mm2 = 0.0
+    rho_mm = None
+
+    def grasp(self, work: GraspPath) -> Circle:
+        return ls_circle(work.xz_mm)
+
+    def grasp_band_mm(self) -> float | None:
+        return None
+
+    def elbow_points(self, work: GraspPath, elbow: np.ndarray) -> _ElbowPoints:
+        return _ElbowPoints(elbow, work.normal, None)
+
+    def elbow(self, pts: _ElbowPoints) -> Circle | str | None:
+        if pts.points.shape[0] < MIN_ELBOW_ARC_POINTS:
+            return None
+        try:
+            return ls_circle(pts.points)
+        except DummyarmError as e:
+            return str(e)
+
+
+def _elbow_covariance(
+    pts: _ElbowPoints, circle: Circle, angle_rad: np.ndarray, var_l2: float, slip_mm: float, grid_var: float
+) -> np.ndarray:
+    """cov of (r, s, t) of the elbow circle: its own, plus l_h2's and the slip budget's, plus the grid's."""
+    cov, inl, _ = circle_covariance(pts.points, circle)
+    if not np.isfinite(cov).all():
+        return cov
+    g = _elbow_sensitivity(pts.points, pts.normal_of, circle, inl)
+    cov = cov + np.outer(g, g) * var_l2
+    # the grasp's slip along the forearm, which moves the elbow as l_h2 would, in proportion to
+    # the rise (a consider term with the stated budget, as the fit's)
+    g_slip = _elbow_sensitivity(pts.points, pts.normal_of, circle, inl, _rise_progress(angle_rad))
+    cov = cov + np.outer(g_slip, g_slip) * (slip_mm / Z95) ** 2
+    return cov + np.eye(3) * grid_var if grid_var else cov
+
+
+def _elbow_blockers(l1_mm: float, arc_deg: float) -> list[str]:
+    out = []
+    if np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg:
+        out.append(f"the elbow moved along an arc of only {arc_deg:.1f} deg; lift the elbow further")
+    if not L1_PLAUSIBLE_MM[0] <= l1_mm <= L1_PLAUSIBLE_MM[1]:
+        # a tiny circle through the resting elbow's cluster fits it well and means nothing
+        out.append(
+            f"l_h1 = {l1_mm:.0f} mm is no humerus ({L1_PLAUSIBLE_MM[0]:.0f}-{L1_PLAUSIBLE_MM[1]:.0f} mm): "
+            "the elbow path is not one circle about a shoulder"
+        )
+    return out
+
+
+def _identify(path: GraspPath, circles: _Circles, tolerance_mm: float, grasp_slip_mm: float) -> PlanarResult:
+    """Eqs. 20/28: l_h2 from the grasp circle, the elbow path by eq. 21, l_h1 and the shoulder from its."""
+    method = circles.method
     grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
     check_grasp_arc(path)
     t0 = time.perf_counter()
     work = reduce_path(path)
-    xz = work.xz_mm
-    grasp_circle = hough_circle(xz, work.normal) if method == "ht" else ls_circle(xz)
+    grasp_circle = circles.grasp(work)
     l2 = grasp_circle.r_mm
-    cov2, _, _ = circle_covariance(xz, grasp_circle, SUPPORT_BAND_MM if method == "ht" else None)
-    var_l2 = float(cov2[0, 0]) + (1.0 / 12.0 if method == "ht" else 0.0)  # + the 1 mm grid
+    cov2, _, _ = circle_covariance(work.xz_mm, grasp_circle, circles.grasp_band_mm())
+    var_l2 = float(cov2[0, 0]) + circles.grid_var_mm2
     l2_hw = Z95 * float(np.sqrt(var_l2))
-    elbow = elbow_from_grasp(xz, work.psi_rad, l2)  # eq. 21
-    warnings: list[str] = []
+    pts = circles.elbow_points(work, elbow_from_grasp(work.xz_mm, work.psi_rad, l2))  # eq. 21
     l1 = sx = sz = float("nan")
     l1_hw = sh_hw = float("inf")
     arc_deg = 0.0
-    blockers: list[str] = []
-    cis: list[tuple[float, float] | None] = [None, None, None]
-    if method == "ht":
-        arc = elbow_arc(work.t_s, elbow, work.gap_after)
-        pts, normal_of = arc.points, work.normal[arc.index] if arc.index.size else np.zeros((0, 2))
-    else:  # eq. 28: LS over every elbow sample, as the paper writes it
-        pts, normal_of = elbow, work.normal
-        arc = None
-    usable = pts.shape[0] >= MIN_ELBOW_ARC_POINTS and (arc is None or arc.has_normal.sum() >= 3)
-    elbow_circle = None
-    if usable:
-        if method == "ht":
-            coarse = hough_circle(pts[arc.has_normal], arc.normals[arc.has_normal])
-            _, _, rms0 = circle_covariance(pts, coarse)
-            width = max(KERNEL_MIN_MM, 2.0 * rms0) if np.isfinite(rms0) else KERNEL_MIN_MM
-            elbow_circle = hough_circle_kernel(pts, coarse, width)
-        else:
-            try:
-                elbow_circle = ls_circle(pts)
-            except DummyarmError as e:
-                blockers.append(str(e))
-    if elbow_circle is not None:
-        ang = np.unwrap(np.arctan2(pts[:, 1] - elbow_circle.t_mm, pts[:, 0] - elbow_circle.s_mm))
+    ci = {"l2": (l2 - l2_hw, l2 + l2_hw)}
+    elbow_circle = circles.elbow(pts)
+    blockers = [elbow_circle] if isinstance(elbow_circle, str) else []
+    if isinstance(elbow_circle, Circle):
+        p = pts.points
+        ang = np.unwrap(np.arctan2(p[:, 1] - elbow_circle.t_mm, p[:, 0] - elbow_circle.s_mm))
         arc_deg = float(np.rad2deg(np.ptp(ang)))
         l1, sx, sz = elbow_circle.r_mm, elbow_circle.s_mm, elbow_circle.t_mm
-        cov1, inl, _ = circle_covariance(pts, elbow_circle)
-        if np.isfinite(cov1).all():
-            g = _elbow_sensitivity(pts, normal_of, elbow_circle, inl)
-            cov1 = cov1 + np.outer(g, g) * var_l2
-            # the grasp's slip along the forearm, which moves the elbow as l_h2 would, in
-            # proportion to the rise (a consider term with the stated budget, as the fit's)
-            g_slip = _elbow_sensitivity(pts, normal_of, elbow_circle, inl, _rise_progress(ang))
-            cov1 = cov1 + np.outer(g_slip, g_slip) * (grasp_slip_mm / Z95) ** 2
-            if method == "ht":
-                cov1 = cov1 + np.eye(3) / 12.0
+        cov1 = _elbow_covariance(pts, elbow_circle, ang, var_l2, grasp_slip_mm, circles.grid_var_mm2)
         l1_hw = Z95 * float(np.sqrt(cov1[0, 0]))
         sh_hw = shoulder_radius_mm(cov1[1:, 1:])
-        cis = [(l1 - l1_hw, l1 + l1_hw)] + [
-            (c - Z95 * float(np.sqrt(cov1[k, k])), c + Z95 * float(np.sqrt(cov1[k, k])))
-            for k, c in ((1, sx), (2, sz))
-        ]
-        if np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg:
-            blockers.append(f"the elbow moved along an arc of only {arc_deg:.1f} deg; lift the elbow further")
-        if not L1_PLAUSIBLE_MM[0] <= l1 <= L1_PLAUSIBLE_MM[1]:
-            # a tiny circle through the resting elbow's cluster fits it well and means nothing
-            blockers.append(
-                f"l_h1 = {l1:.0f} mm is no humerus ({L1_PLAUSIBLE_MM[0]:.0f}-{L1_PLAUSIBLE_MM[1]:.0f} mm): "
-                "the elbow path is not one circle about a shoulder"
-            )
+        for k, (name, c) in enumerate((("l1", l1), ("shoulder_x", sx), ("shoulder_z", sz))):
+            hw = Z95 * float(np.sqrt(cov1[k, k]))
+            ci[name] = (c - hw, c + hw)
+        blockers += _elbow_blockers(l1, arc_deg)
     elif not blockers:
         blockers.append(
-            f"the elbow hardly left its rest ({pts.shape[0]} points 2 mm apart); lift the elbow further"
+            f"the elbow hardly left its rest ({pts.points.shape[0]} points 2 mm apart); "
+            "lift the elbow further"
         )
-    f2 = decide(method, "l_h2", l2_hw, tolerance_mm)
-    if not f2.determined:  # eqs. 20/28 derive the elbow path from l_h2: nothing after it can be trusted
+    if not decide(method, "l_h2", l2_hw, tolerance_mm).determined:
+        # eqs. 20/28 derive the elbow path from l_h2: nothing after it can be trusted
         blockers.append("l_h2, from which the elbow path is derived (eq. 21), is not determined")
-    f1 = decide(method, "l_h1", l1_hw, tolerance_mm, blockers)
-    fs = decide(method, "shoulder", sh_hw, tolerance_mm, blockers)
     if not np.isfinite(l1) or (blockers and np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg):
         l1 = sx = sz = float("nan")
-        cis = [None, None, None]
-    for f in (f1, f2, fs):
-        if not f.determined:
-            warnings.append(f.reason)
-    if arc is not None and arc.segments > 1:
-        warnings.append(
-            f"the elbow path was split into {arc.segments} pieces at time gaps (not interpolated)"
+        ci = {"l2": ci["l2"]}
+    notes = []
+    if pts.arc is not None and pts.arc.segments > 1:
+        notes.append(
+            f"the elbow path was split into {pts.arc.segments} pieces at time gaps (not interpolated)"
         )
-    warnings.extend(path_warnings(path))
+    notes.extend(path_warnings(path))
     if np.isfinite(sx):
-        elbow_t, q1, q2 = joint_angles(path.xz_mm, path.psi_rad, l2, np.array([sx, sz]))
+        pose = joint_angles(path.xz_mm, path.psi_rad, l2, np.array([sx, sz]))
     else:
-        elbow_t = elbow_from_grasp(path.xz_mm, path.psi_rad, l2)
-        q1 = q2 = np.full(len(path), np.nan)
+        nan = np.full(len(path), np.nan)
+        pose = (elbow_from_grasp(path.xz_mm, path.psi_rad, l2), nan, nan)
     runtime = time.perf_counter() - t0
-    if method == "ht" and max(l1 if np.isfinite(l1) else 0.0, l2) >= RHO_MM:
-        warnings.append(f"a radius reached rho = {RHO_MM} mm: the circle may be larger than the search")
-    return EstimateResult(
-        method=method,
-        l1_mm=l1,
-        l2_mm=l2,
-        shoulder_x_mm=sx,
-        shoulder_z_mm=sz,
-        elbow_xz_mm=elbow_t,
-        q1_rad=q1,
-        q2_rad=q2,
-        runtime_s=runtime,
-        l1_ci95_mm=cis[0],
-        l2_ci95_mm=(l2 - l2_hw, l2 + l2_hw),
-        shoulder_x_ci95_mm=cis[1],
-        shoulder_z_ci95_mm=cis[2],
-        l1_determined=f1.determined,
-        l2_determined=f2.determined,
-        shoulder_determined=fs.determined,
-        reasons={"l1": f1.reason, "l2": f2.reason, "shoulder": fs.reason},
-        tolerance_mm=tolerance_mm,
-        warnings=tuple(warnings),
-        diagnostics={
+    if circles.rho_mm is not None and max(l1 if np.isfinite(l1) else 0.0, l2) >= circles.rho_mm:
+        notes.append(f"a radius reached rho = {RHO_MM} mm: the circle may be larger than the search")
+    return build_result(
+        method,
+        PlanarArm(l1, l2, sx, sz),
+        pose,
+        runtime,
+        ci,
+        (l1_hw, l2_hw, sh_hw),
+        {"l1": blockers, "shoulder": blockers},
+        tolerance_mm,
+        notes,
+        {
             "elbow_arc_deg": arc_deg,
             "grasp_support": grasp_circle.support,
             "l1_halfwidth_mm": l1_hw,
@@ -274,11 +338,16 @@ def _identify(
 
 
 def estimate_ht(
-    path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM, grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM
-) -> EstimateResult:
+    path: GraspPath,
+    *,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+    bin_mm: float = HOUGH_BIN_MM,
+) -> PlanarResult:
     """Upsilon_HT, eq. 20: l_h2 = H(grasp path), l_h1 = H(elbow path by eq. 21), shoulder = F (eq. 19).
 
-    H is Algorithm 1 (`circle.hough_circle`): the grasp path votes along psi. Deviations on the
+    H is Algorithm 1 (`circle.hough_circle`) on a grid of `bin_mm` (eq. 16; the paper's 1 mm): the
+    grasp path votes along psi. Deviations on the
     elbow path, each documented in docs/method.md ("Ambiguities"): the path is made time-aware
     and resampled by length (`elbow_arc`), its normals come from symmetric chords, Algorithm 1's
     winner is refined by eq. 13 voted without normals with each vote spread in r
@@ -286,12 +355,15 @@ def estimate_ht(
     Algorithm 1 is kept in tests/support/reference_ht.py. Flags and intervals: `flags`; the
     intervals allow for a grasp slip of `grasp_slip_mm` along the forearm (faults.py).
     """
-    return _identify(path, "ht", tolerance_mm, grasp_slip_mm)
+    return _identify(path, _HoughCircles(bin_mm), tolerance_mm, grasp_slip_mm)
 
 
 def estimate_ls(
-    path: GraspPath, tolerance_mm: float = DEFAULT_TOLERANCE_MM, grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM
-) -> EstimateResult:
+    path: GraspPath,
+    *,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+) -> PlanarResult:
     """Upsilon_LS, eq. 28: l_h2 = LS(grasp path), l_h1 = LS(elbow path), shoulder = F (eq. 19).
 
     LS is the algebraic circle fit of eqs. 22-27 (`circle.ls_circle`) over every sample, as in
@@ -299,4 +371,4 @@ def estimate_ls(
     and eq. 21 carries that error into the elbow path (docs/reproduction.md measures how much).
     The shoulder is the centre of eq. 27's elbow circle.
     """
-    return _identify(path, "ls", tolerance_mm, grasp_slip_mm)
+    return _identify(path, _LeastSquaresCircles(), tolerance_mm, grasp_slip_mm)

@@ -1,49 +1,77 @@
-"""The one result type every estimator returns, and the ground truth it is scored against."""
+"""What the estimators return: one base, a result type per kind (planar, 3D), and one way to build them.
+
+`EstimateResult` declares everything a caller reads (values, intervals, flags, the limb's pose per
+sample, warnings, `to_json`); `PlanarResult` (HT, LS, fit: a `PlanarArm`) and `SphereResult`
+(fit3d: a `SphereArm`) are its kinds; the online estimator's running state is
+`online.OnlineState`. Every estimator builds its result through `build_result`, which turns
+half-widths and blockers into the honest flags (flags.py) and their warnings. Also the ground
+truth a result is scored against (`Truth`).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.flags import Flag, decide
+from dummyarm.estimate.model import PlanarArm, SphereArm
+
+Interval = tuple[float, float]
+QUANTITIES = ("l1", "l2", "shoulder")  # the flagged quantities, in flags' and warnings' order
 
 
 @dataclass(frozen=True)
 class EstimateResult:
     """An identified arm model (eq. 1) and the limb pose it implies over the path.
 
-    Lengths and positions in mm in the sagittal plane S, angles in rad. `elbow_xz_mm`, `q1_rad`
-    and `q2_rad` follow the input path sample by sample (eqs. 21 and 29). Intervals are 95 %
-    (lower, upper) pairs (HT and LS: from the geometric circle's covariance; fit: the joint
-    model's). `l1_determined`, `l2_determined` and `shoulder_determined` are True only when that
-    quantity is, with high confidence, within `tolerance_mm` of the truth (docs/method.md,
-    "Honest flags"); `reasons` says why for each ("l1", "l2", "shoulder").
+    Lengths and positions in mm in the sagittal plane S, angles in rad. `model` is the fitted
+    arm (`params`, `residuals(path)`); `elbow_xz_mm`, `q1_rad` and `q2_rad` follow the input path
+    sample by sample (eqs. 21 and 29). `ci95_mm` holds the 95 % (lower, upper) intervals by name
+    ("l1", "l2", "shoulder_x", "shoulder_z", and "shoulder_y" in 3D; absent where the method has
+    none). `flags` says for "l1", "l2" and "shoulder" whether that quantity is, with high
+    confidence, within `tolerance_mm` of the truth, and why (docs/method.md, "Honest flags").
     """
 
     method: str
-    l1_mm: float
-    l2_mm: float
-    shoulder_x_mm: float
-    shoulder_z_mm: float
+    model: PlanarArm | SphereArm
     elbow_xz_mm: np.ndarray
     q1_rad: np.ndarray
     q2_rad: np.ndarray
     runtime_s: float
-    l1_ci95_mm: tuple[float, float] | None = None
-    l2_ci95_mm: tuple[float, float] | None = None
-    shoulder_x_ci95_mm: tuple[float, float] | None = None
-    shoulder_z_ci95_mm: tuple[float, float] | None = None
-    shoulder_y_ci95_mm: tuple[float, float] | None = None  # 3D variant only
-    l1_determined: bool = True
-    l2_determined: bool = True
-    shoulder_determined: bool = True
-    reasons: dict[str, str] = field(default_factory=dict)
-    tolerance_mm: float = 10.0
+    ci95_mm: dict[str, Interval]
+    flags: dict[str, Flag]
+    tolerance_mm: float
     warnings: tuple[str, ...] = ()
     diagnostics: dict[str, float] = field(default_factory=dict)
-    shoulder_y_mm: float | None = None  # 3D variant only: the shoulder's offset out of S
-    theta: np.ndarray | None = None  # the solver's parameter vector (fit), to warm-start the next one
+
+    l1_mm = property(lambda self: self.model.l1_mm)
+    l2_mm = property(lambda self: self.model.l2_mm)
+    shoulder_x_mm = property(lambda self: self.model.shoulder_x_mm)
+    shoulder_z_mm = property(lambda self: self.model.shoulder_z_mm)
+    l1_ci95_mm = property(lambda self: self.ci95_mm.get("l1"))
+    l2_ci95_mm = property(lambda self: self.ci95_mm.get("l2"))
+    shoulder_x_ci95_mm = property(lambda self: self.ci95_mm.get("shoulder_x"))
+    shoulder_z_ci95_mm = property(lambda self: self.ci95_mm.get("shoulder_z"))
+    l1_determined = property(lambda self: self.flags["l1"].determined)
+    l2_determined = property(lambda self: self.flags["l2"].determined)
+    shoulder_determined = property(lambda self: self.flags["shoulder"].determined)
+
+    @property
+    def shoulder_y_mm(self) -> float | None:
+        """The shoulder's offset out of S: None for a planar result."""
+        return None
+
+    @property
+    def shoulder_y_ci95_mm(self) -> Interval | None:
+        return None
+
+    @property
+    def reasons(self) -> dict[str, str]:
+        """Why each quantity is or is not determined, by "l1", "l2", "shoulder"."""
+        return {q: self.flags[q].reason for q in QUANTITIES}
 
     @property
     def shoulder_xz_mm(self) -> np.ndarray:
@@ -55,7 +83,7 @@ class EstimateResult:
         def num(v: float | None) -> float | None:  # JSON has no NaN: undetermined is null
             return None if v is None or not np.isfinite(v) else float(v)
 
-        def pair(p: tuple[float, float] | None) -> list[float | None] | None:
+        def pair(p: Interval | None) -> list[float | None] | None:
             return None if p is None else [num(p[0]), num(p[1])]
 
         return {
@@ -72,7 +100,7 @@ class EstimateResult:
             "l1_determined": bool(self.l1_determined),
             "l2_determined": bool(self.l2_determined),
             "shoulder_determined": bool(self.shoulder_determined),
-            "determined_reason": dict(self.reasons),
+            "determined_reason": self.reasons,
             "tolerance_mm": float(self.tolerance_mm),
             "warnings": list(self.warnings),
             "shoulder_y_mm": num(self.shoulder_y_mm),
@@ -80,6 +108,73 @@ class EstimateResult:
             "n_samples": int(self.q1_rad.size),
             "diagnostics": {k: num(v) for k, v in self.diagnostics.items()},
         }
+
+
+@dataclass(frozen=True)
+class PlanarResult(EstimateResult):
+    """HT's, LS's and the joint fit's result: a `PlanarArm` in S."""
+
+    model: PlanarArm
+
+
+@dataclass(frozen=True)
+class SphereResult(EstimateResult):
+    """fit3d's result: a `SphereArm`; `elbow_xz_mm` is the elbow's (x, z), q_h1 elevation, q_h2 flexion."""
+
+    model: SphereArm
+
+    @property
+    def shoulder_y_mm(self) -> float:
+        return self.model.shoulder_y_mm
+
+    @property
+    def shoulder_y_ci95_mm(self) -> Interval | None:
+        return self.ci95_mm.get("shoulder_y")
+
+
+def build_result(
+    method: str,
+    model: PlanarArm | SphereArm,
+    pose: tuple[np.ndarray, np.ndarray, np.ndarray],
+    runtime_s: float,
+    ci95_mm: dict[str, Interval | None],
+    halfwidths_mm: Sequence[float],
+    blockers: dict[str, list[str]],
+    tolerance_mm: float,
+    warnings: Sequence[str] = (),
+    diagnostics: dict[str, float] | None = None,
+    margin: float | None = None,
+    l1_hint: str = "",
+) -> EstimateResult:
+    """The one constructor every estimator uses.
+
+    `halfwidths_mm` are the 95 % half-widths of l_h1, l_h2 and the shoulder's radius, and
+    `blockers` what, beside them, keeps "l1", "l2" or "shoulder" undetermined; each undetermined
+    quantity's reason opens the warnings (l_h1's followed by `l1_hint`), then `warnings`. `margin`
+    overrides flags.MARGIN[method].
+    """
+    flags = {
+        q: decide(method, name, hw, tolerance_mm, blockers.get(q), margin)
+        for q, name, hw in zip(QUANTITIES, ("l_h1", "l_h2", "shoulder"), halfwidths_mm, strict=True)
+    }
+    opening = [
+        flags[q].reason + (l1_hint if q == "l1" else "") for q in QUANTITIES if not flags[q].determined
+    ]
+    kind = SphereResult if isinstance(model, SphereArm) else PlanarResult
+    elbow, q1, q2 = pose
+    return kind(
+        method=method,
+        model=model,
+        elbow_xz_mm=elbow,
+        q1_rad=q1,
+        q2_rad=q2,
+        runtime_s=runtime_s,
+        ci95_mm={k: v for k, v in ci95_mm.items() if v is not None},
+        flags=flags,
+        tolerance_mm=tolerance_mm,
+        warnings=(*opening, *warnings),
+        diagnostics=dict(diagnostics or {}),
+    )
 
 
 @dataclass(frozen=True)

@@ -18,10 +18,11 @@ from scipy import stats
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
-from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide
-from dummyarm.estimate.joint import MODEL_FLOOR_MM, SLIP_AUTOCORR, _ci, fit_joint_model
+from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
+from dummyarm.estimate.joint import MODEL_FLOOR_MM, _ci, fit_joint_model, fit_warnings
+from dummyarm.estimate.model import SphereArm
 from dummyarm.estimate.path import GraspPath, GraspPath3D
-from dummyarm.estimate.result import EstimateResult
+from dummyarm.estimate.result import SphereResult, build_result
 
 COPLANAR_MM = 0.5  # the elbow path's rms spread out of its best plane below which it is planar
 
@@ -43,9 +44,10 @@ def as_3d(path: GraspPath) -> GraspPath3D:
 
 def estimate_fit_3d(
     path: GraspPath3D | GraspPath,
+    *,
     tolerance_mm: float = DEFAULT_TOLERANCE_MM,
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
-) -> EstimateResult:
+) -> SphereResult:
     """l_h1, l_h2 and the 3D shoulder with 95 % intervals on all five; q_h1 elevation, q_h2 flexion.
 
     `grasp_slip_mm` is the slip along the forearm (mm) the intervals allow for (faults.py).
@@ -102,49 +104,22 @@ def estimate_fit_3d(
             f"the elbow path is planar (spread {off_plane:.2f} mm out of its plane): the shoulder's "
             "offset from that plane and l_h1 trade off; both are given for a shoulder in the plane"
         ]
-    f1 = decide("fit3d", "l_h1", halves[0], tolerance_mm, blockers + plane_block)
-    f2 = decide("fit3d", "l_h2", halves[1], tolerance_mm, blockers)
-    fs = decide("fit3d", "shoulder", sh_radius, tolerance_mm, blockers + plane_block)
-    warnings = [f.reason for f in (f1, f2, fs) if not f.determined]
-    n_out = int((~inliers).sum())
-    if n_out:
-        warnings.append(f"{n_out} outlier sample(s) left out of the fit")
-    if model.autocorr > SLIP_AUTOCORR:
-        warnings.append(
-            f"the residuals are systematic (lag-1 autocorrelation {model.autocorr:.2f}): the grasp may "
-            "have slipped or the shoulder moved; intervals are widened "
-            f"{np.sqrt(model.correlation_time):.1f}x for it"
-        )
-    warnings.extend(path.notes)
-    return EstimateResult(
-        method="fit3d",
-        l1_mm=l1,
-        l2_mm=l2,
-        shoulder_x_mm=float(shoulder[0]),
-        shoulder_z_mm=float(shoulder[2]),
-        shoulder_y_mm=float(shoulder[1]),
-        elbow_xz_mm=elbow[:, [0, 2]],
-        q1_rad=q1,
-        q2_rad=q2,
-        runtime_s=runtime,
-        l1_ci95_mm=ci[0],
-        l2_ci95_mm=ci[1],
-        shoulder_x_ci95_mm=ci[2],
-        shoulder_y_ci95_mm=ci[3],
-        shoulder_z_ci95_mm=ci[4],
-        l1_determined=f1.determined,
-        l2_determined=f2.determined,
-        shoulder_determined=fs.determined,
-        reasons={"l1": f1.reason, "l2": f2.reason, "shoulder": fs.reason},
-        tolerance_mm=tolerance_mm,
-        warnings=tuple(warnings),
-        diagnostics={
+    return build_result(
+        "fit3d",
+        SphereArm(l1, l2, *(float(v) for v in shoulder)),
+        (elbow[:, [0, 2]], q1, q2),
+        runtime,
+        dict(zip(("l1", "l2", "shoulder_x", "shoulder_y", "shoulder_z"), ci, strict=True)),
+        (halves[0], halves[1], sh_radius),
+        {"l1": blockers + plane_block, "l2": blockers, "shoulder": blockers + plane_block},
+        tolerance_mm,
+        [*fit_warnings(model), *path.notes],
+        {
             "residual_rms_mm": sigma,
-            "outliers": float(n_out),
+            "outliers": float((~inliers).sum()),
             "off_plane_mm": off_plane,
             "l1_halfwidth_mm": halves[0],
             "l2_halfwidth_mm": halves[1],
             "shoulder_radius_mm": sh_radius,
         },
-        theta=theta,
     )

@@ -1,0 +1,89 @@
+"""The arm models the estimators fit, as scikit-image's measure models: `params` and `residuals(path)`.
+
+A fitted model scores any grasp path, not only the one it came from: `residuals(path)` is the
+distance (mm) of each sample's elbow from the humerus's circle (in S) or sphere (3D) about the
+shoulder, eq. 30 read backwards:
+
+    r_i = |x_hG,i - l_h2 u_i - S| - l_h1
+
+with u_i the forearm's unit axis ((cos psi, sin psi) in S, the gripper's measured axis in 3D).
+`params` is (l_h1, l_h2, shoulder...) in mm, the joint fit's parameter vector theta.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dummyarm.errors import DummyarmError
+from dummyarm.estimate.path import GraspPath, GraspPath3D
+
+
+def residuals(theta: np.ndarray, xz_mm: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """r_i = |x_hG,i - l_h2 n_i - S| - l_h1 (mm), the joint model's misfit per sample."""
+    e = xz_mm - theta[1] * normal - theta[2:]
+    return np.sqrt(np.einsum("ij,ij->i", e, e)) - theta[0]
+
+
+def jacobian(theta: np.ndarray, xz_mm: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """d r_i / d theta, (N, 2 + D)."""
+    e = xz_mm - theta[1] * normal - theta[2:]
+    u = e / np.sqrt(np.einsum("ij,ij->i", e, e))[:, None]
+    jac = np.empty((xz_mm.shape[0], theta.size))
+    jac[:, 0] = -1.0
+    jac[:, 1] = -np.einsum("ij,ij->i", u, normal)
+    jac[:, 2:] = -u
+    return jac
+
+
+@dataclass(frozen=True)
+class PlanarArm:
+    """Eq. 1's arm in the sagittal plane S: the humerus l_h1, the forearm l_h2 and the shoulder (mm).
+
+    NaN where an estimator could not tell a value (HT and LS without an elbow circle).
+    """
+
+    l1_mm: float
+    l2_mm: float
+    shoulder_x_mm: float
+    shoulder_z_mm: float
+
+    @property
+    def params(self) -> np.ndarray:
+        """(l_h1, l_h2, shoulder x, shoulder z) in mm."""
+        return np.array([self.l1_mm, self.l2_mm, self.shoulder_x_mm, self.shoulder_z_mm])
+
+    def residuals(self, path: GraspPath) -> np.ndarray:
+        """(N,) mm: each sample's elbow (eq. 21) off the humerus's circle about the shoulder (eq. 30)."""
+        if not isinstance(path, GraspPath):
+            raise DummyarmError(f"a planar arm scores a GraspPath, not {type(path).__name__}")
+        return residuals(self.params, path.xz_mm, path.normal)
+
+
+@dataclass(frozen=True)
+class SphereArm:
+    """The arm with a spherical shoulder in 3D (x, y, z in S's axes, y out of S), mm."""
+
+    l1_mm: float
+    l2_mm: float
+    shoulder_x_mm: float
+    shoulder_y_mm: float
+    shoulder_z_mm: float
+
+    @property
+    def params(self) -> np.ndarray:
+        """(l_h1, l_h2, shoulder x, y, z) in mm."""
+        return np.array([self.l1_mm, self.l2_mm, self.shoulder_x_mm, self.shoulder_y_mm, self.shoulder_z_mm])
+
+    def residuals(self, path: GraspPath3D | GraspPath) -> np.ndarray:
+        """(N,) mm: each sample's elbow off the humerus's sphere about the shoulder (a path in S: y = 0)."""
+        if isinstance(path, GraspPath):
+            n = len(path)
+            xyz = np.column_stack((path.x_mm, np.zeros(n), path.z_mm))
+            axis = np.column_stack((np.cos(path.psi_rad), np.zeros(n), np.sin(path.psi_rad)))
+        elif isinstance(path, GraspPath3D):
+            xyz, axis = path.xyz_mm, path.forearm_axis
+        else:
+            raise DummyarmError(f"a 3D arm scores a GraspPath3D or GraspPath, not {type(path).__name__}")
+        return residuals(self.params, xyz, axis)

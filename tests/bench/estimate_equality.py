@@ -25,8 +25,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+from dummyarm.arm.path import GraspPath
+from dummyarm.arm.truth import Truth
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate import GraspPath, Truth, estimate
+from dummyarm.estimate import estimate
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dummyarm.arm.path import GraspPath, GraspPath3D
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.path import GraspPath, GraspPath3D
 
 
 def residuals(theta: np.ndarray, xz_mm: np.ndarray, normal: np.ndarray) -> np.ndarray:

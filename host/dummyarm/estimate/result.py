@@ -4,8 +4,7 @@
 sample, warnings, `to_json`); `PlanarResult` (HT, LS, fit: a `PlanarArm`) and `SphereResult`
 (fit3d: a `SphereArm`) are its kinds; the online estimator's running state is
 `online.OnlineState`. Every estimator builds its result through `build_result`, which turns
-half-widths and blockers into the honest flags (flags.py) and their warnings. Also the ground
-truth a result is scored against (`Truth`).
+half-widths and blockers into the honest flags (flags.py) and their warnings.
 """
 
 from __future__ import annotations
@@ -15,7 +14,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dummyarm.errors import DummyarmError
 from dummyarm.estimate.flags import Flag, decide
 from dummyarm.estimate.model import PlanarArm, SphereArm
 
@@ -175,35 +173,3 @@ def build_result(
         warnings=(*opening, *warnings),
         diagnostics=dict(diagnostics or {}),
     )
-
-
-@dataclass(frozen=True)
-class Truth:
-    """Ground truth from the dummy's sensors: lengths, shoulder, q_h1(t), q_h2(t) on the path's time base."""
-
-    l1_mm: float
-    l2_mm: float
-    shoulder_x_mm: float
-    shoulder_z_mm: float
-    q1_rad: np.ndarray
-    q2_rad: np.ndarray
-
-    def __post_init__(self) -> None:
-        q1 = np.asarray(self.q1_rad, dtype=float)
-        q2 = np.asarray(self.q2_rad, dtype=float)
-        if q1.shape != q2.shape or q1.ndim != 1:
-            raise DummyarmError(f"truth: q1 and q2 must be 1-D of equal length, got {q1.shape}, {q2.shape}")
-        if not (np.isfinite(q1).all() and np.isfinite(q2).all()):
-            raise DummyarmError("truth: joint angles contain NaN/inf")
-        object.__setattr__(self, "q1_rad", q1)
-        object.__setattr__(self, "q2_rad", q2)
-
-    @property
-    def elbow_xz_mm(self) -> np.ndarray:
-        """True elbow over time by eq. 30 from the sensed q_h1."""
-        return np.column_stack(
-            (
-                self.shoulder_x_mm + self.l1_mm * np.cos(self.q1_rad),
-                self.shoulder_z_mm + self.l1_mm * np.sin(self.q1_rad),
-            )
-        )

@@ -16,12 +16,12 @@ import time
 import numpy as np
 from scipy import stats
 
+from dummyarm.arm.path import GraspPath, GraspPath3D
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.joint import MODEL_FLOOR_MM, _ci, fit_joint_model, fit_warnings
 from dummyarm.estimate.model import SphereArm
-from dummyarm.estimate.path import GraspPath, GraspPath3D
 from dummyarm.estimate.result import SphereResult, build_result
 
 COPLANAR_MM = 0.5  # the elbow path's rms spread out of its best plane below which it is planar

@@ -7,14 +7,21 @@
 3. Whole identifications (HT, LS, fit) on synthetic paths shaped like the paper's six experiments
    (noise 0.5 mm, 0.003 rad, 10-bit truth), Table 1's metrics beside the paper's
    (dummyarm/reproduce/paper_table1.json).
-4. Runtime for 300 points beside the paper's (HT 1.7334 s, LS 0.0051 s; MATLAB on an i7-3630).
+4. Runtime for 300 points beside the paper's (HT 1.7334 s, LS 0.0051 s; MATLAB on an i7-3630),
+   and the ratios issue #22 asks for against baselines timed in this run (section 1): HT's whole
+   identification <= 1/20 of the plain Algorithm 1 on one circle, the fit's <= 1/4 of it, LS's
+   <= 3 x scikit-image's CircleModel.
 5. The trust table (mean |error|, share determined, false-determined rate, coverage) on twin
    paths beside the paper's mean errors, and the coverage per condition beside the 90-98 %
    target (tests/bench/estimate_trust.py; a quarter of the family).
+
+`python tests/bench/estimate_bench.py [SIZE]`: SIZE 5 (default) is the full run; SIZE 1 the
+smallest (one seed per experiment, the trust table on one family path's conditions).
 """
 
 from __future__ import annotations
 
+import itertools
 import sys
 import time
 import warnings
@@ -72,7 +79,7 @@ def _scipy_geometric(pts: np.ndarray) -> tuple[float, float, float]:
     return float(sol.x[2]), float(sol.x[0]), float(sol.x[1])
 
 
-def circle_table() -> None:
+def circle_table() -> dict[str, float]:
     peers = {
         "HT, ours (fast Algorithm 1)": (lambda p, n: _circle(hough_circle(p, n)), 50),
         "HT, plain Algorithm 1": (lambda p, n: hough_reference(p, n)[:3], 1),
@@ -85,6 +92,7 @@ def circle_table() -> None:
     print("1. one circle from a 300-point forearm turn (70 deg, 0.5 mm noise), 5 seeds")
     print(f"{'method':34} {'time':>11} {'x ours':>8} {'|dr| mm':>8} {'|dc| mm':>8}")
     base = None
+    times: dict[str, float] = {}
     for name, (fn, repeat) in peers.items():
         t = _time(lambda f=fn, a=arcs[0]: f(a[0], a[1]), repeat)
         errs = np.array(
@@ -95,9 +103,11 @@ def circle_table() -> None:
             ]
         )
         base = base or t
+        times[name] = t
         print(
             f"{name:34} {_fmt_s(t):>11} {t / base:>8.3g} {errs[:, 0].mean():>8.2f} {errs[:, 1].mean():>8.2f}"
         )
+    return times
 
 
 def _circle(c) -> tuple[float, float, float]:
@@ -149,28 +159,49 @@ def table1(seeds: int = 5) -> dict[str, list[float]]:
     return runtimes
 
 
-def runtime_table(runtimes: dict[str, list[float]]) -> None:
+# issue #22's bounds: (baseline in section 1, the most ours may take as a multiple of it)
+TARGETS = {
+    "ht": ("HT, plain Algorithm 1", 1 / 20),
+    "fit": ("HT, plain Algorithm 1", 1 / 4),
+    "ls": ("skimage CircleModel", 3.0),
+}
+
+
+def runtime_table(runtimes: dict[str, list[float]], circle_times: dict[str, float]) -> None:
     print("\n4. whole identification, 300 points (the estimator's own compute time)")
-    print(f"{'method':6} {'ours, median':>13} {'paper':>9} {'paper / ours':>13}")
+    print(
+        f"{'method':6} {'ours, median':>13} {'paper':>9} {'paper / ours':>13}   "
+        f"{'ours / baseline (this run)':34} {'target':>8}"
+    )
     for method, ts in runtimes.items():
         t = float(np.median(ts))
         p = PAPER_S.get(method)
         ratio = f"{p / t:>13.0f}" if p else f"{'-':>13}"
-        print(f"{method.upper():6} {_fmt_s(t):>13} {(f'{p:.4f} s' if p else '-'):>9} {ratio}")
+        base, bound = TARGETS[method]
+        got = t / circle_times[base]
+        mark = "ok" if got <= bound else "MISSED"
+        print(
+            f"{method.upper():6} {_fmt_s(t):>13} {(f'{p:.4f} s' if p else '-'):>9} {ratio}   "
+            f"{f'{got:.3g} x {base}':34} {f'<= {bound:.3g}':>8} {mark}"
+        )
 
 
-def main() -> None:
+def main(size: int = 5) -> None:
     warnings.simplefilter("ignore", FutureWarning)
-    circle_table()
+    circle_times = circle_table()
     scaling_table()
-    runtime_table(table1())
-    print("\n5. the trust table on a quarter of the twin family (all 450: tests/bench/estimate_trust.py)")
-    from estimate_trust import coverage_by_case, run, targets
+    runtime_table(table1(seeds=size), circle_times)
+    from estimate_trust import by_condition, family, run, targets
 
-    rows = run(quick=True)
+    if size >= 5:
+        print("\n5. the trust table on a quarter of the twin family (all 540: tests/bench/estimate_trust.py)")
+        rows = run(quick=True)
+    else:
+        print("\n5. the trust table on one twin family path's conditions (all 540: estimate_trust.py)")
+        rows = run(paths=itertools.islice(family(quick=True), 12))
     targets(rows)
-    coverage_by_case(rows)
+    by_condition(rows)
 
 
 if __name__ == "__main__":
-    main()
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 5)

@@ -78,20 +78,27 @@ def _initial_guess(xz: np.ndarray, normal: np.ndarray) -> np.ndarray:
     circle of the winner is then re-fitted without the samples far off it.
     """
     dim = xz.shape[1]
-    elbow = xz[None, :, :] - L2_GRID_MM[:, None, None] * normal[None, :, :]  # (K, N, D)
-    d = elbow - elbow.mean(axis=1, keepdims=True)
-    v = np.concatenate((d, -np.ones((*d.shape[:2], 1))), axis=2)
+    # the centred elbow samples of every candidate, d_k = (x - mean x) - l_k (n - mean n), (K, N)
+    # per coordinate: contiguous rows, and the batched normal equations by matmul (BLAS)
+    a, b = xz - xz.mean(axis=0), normal - normal.mean(axis=0)
+    v = np.empty((L2_GRID_MM.size, xz.shape[0], dim + 1))
+    for j in range(dim):
+        np.subtract(a[None, :, j], L2_GRID_MM[:, None] * b[None, :, j], out=v[:, :, j])
+    v[:, :, dim] = -1.0
+    d = v[:, :, :dim]
     w = np.einsum("knj,knj->kn", d, d)
-    vtv = np.einsum("kni,knj->kij", v, v)
-    vtw = np.einsum("kni,kn->ki", v, w)
-    u = np.linalg.solve(vtv + 1e-9 * np.eye(dim + 1), vtw[:, :, None])[:, :, 0]
+    vt = v.transpose(0, 2, 1)
+    u = np.linalg.solve(vt @ v + 1e-9 * np.eye(dim + 1), vt @ w[:, :, None])[:, :, 0]
     centre = u[:, :dim] / 2.0
     radius = np.sqrt(np.maximum(np.sum(centre**2, axis=1) - u[:, dim], 1e-6))
-    geo = np.abs(np.linalg.norm(d - centre[:, None, :], axis=2) - radius[:, None])
+    dist2 = np.zeros(w.shape)
+    for j in range(dim):
+        dist2 += np.square(v[:, :, j] - centre[:, j, None])
+    geo = np.abs(np.sqrt(dist2) - radius[:, None])
     k = int(np.argmin(np.median(geo, axis=1)))
-    pts = elbow[k]
+    pts = xz - L2_GRID_MM[k] * normal
     keep = np.ones(pts.shape[0], dtype=bool)
-    c, r = centre[k] + elbow[k].mean(axis=0), float(radius[k])
+    c, r = centre[k] + pts.mean(axis=0), float(radius[k])
     for _ in range(3):  # re-fit without the samples far off the circle (outliers)
         if keep.sum() <= dim + 1:
             break

@@ -17,6 +17,7 @@ pose) are compared with the golden file written before the change.
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 import time
@@ -58,14 +59,16 @@ def record_paths() -> None:
     np.savez_compressed(PATHS_FILE, **arrays)
 
 
-def family(n_specs: int = len(SPEC_INDEX)) -> Iterator[tuple[str, GraspPath, Truth]]:
+def family(
+    n_specs: int = len(SPEC_INDEX), n_cases: int | None = None
+) -> Iterator[tuple[str, GraspPath, Truth]]:
     with np.load(PATHS_FILE) as f:
         for i in SPEC_INDEX[:n_specs]:
             path = GraspPath(*(f[f"{i}_{k}"] for k in ("t_s", "x_mm", "z_mm", "psi_rad")))
             lengths = f[f"{i}_truth"]
             truth = Truth(*(float(v) for v in lengths), f[f"{i}_q1"], f[f"{i}_q2"])
             rng = np.random.default_rng(i)  # the trust bench seeds each family path by its index
-            for name, p, t in cases(rng, path, truth):
+            for name, p, t in itertools.islice(cases(rng, path, truth), n_cases):
                 yield f"{i}/{name}", p, t
 
 
@@ -91,10 +94,12 @@ def outputs(path: GraspPath, method: str) -> dict[str, object]:
     return out
 
 
-def run(n_specs: int = len(SPEC_INDEX)) -> tuple[dict[str, dict[str, object]], dict[str, float]]:
+def run(
+    n_specs: int = len(SPEC_INDEX), n_cases: int | None = None
+) -> tuple[dict[str, dict[str, object]], dict[str, float]]:
     got: dict[str, dict[str, object]] = {}
     seconds = dict.fromkeys(METHODS, 0.0)
-    for name, p, _ in family(n_specs):
+    for name, p, _ in family(n_specs, n_cases):
         for m in METHODS:
             t = time.perf_counter()
             got[f"{name}/{m}"] = outputs(p, m)
@@ -102,31 +107,46 @@ def run(n_specs: int = len(SPEC_INDEX)) -> tuple[dict[str, dict[str, object]], d
     return got, seconds
 
 
-def differences(want: object, got: object, where: str = "") -> list[str]:
-    """Where two outputs differ: numbers by more than TOL_MM (either way, relative above 1), else exactly."""
+def differences(want: object, got: object, where: str = "", tol: float = TOL_MM) -> list[str]:
+    """Where two outputs differ: numbers by more than `tol` (mm, absolute), anything else at all.
+
+    A per-sample array's fingerprint is (sum, sum of squares, samples): its sum may move by
+    N * tol and its sum of squares by 2 sqrt(N * sum of squares) * tol (Cauchy-Schwarz) when every
+    sample moves by at most tol.
+    """
     if isinstance(want, dict) and isinstance(got, dict):
         out = [f"{where}.{k}: missing" for k in want.keys() - got.keys()]
         out += [f"{where}.{k}: new" for k in got.keys() - want.keys()]
         for k in want.keys() & got.keys():
-            out += differences(want[k], got[k], f"{where}.{k}")
+            if k == "pose" and isinstance(want.get("n_samples"), int):
+                out += _pose_differences(want[k], got[k], f"{where}.pose", want["n_samples"], tol)
+            else:
+                out += differences(want[k], got[k], f"{where}.{k}", tol)
         return out
     if isinstance(want, list) and isinstance(got, list) and len(want) == len(got):
-        return [
-            d
-            for i, (a, b) in enumerate(zip(want, got, strict=True))
-            for d in differences(a, b, f"{where}[{i}]")
-        ]
-    both_num = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (want, got))
-    if both_num:
-        if abs(want - got) <= TOL_MM * max(1.0, abs(want)):
-            return []
-        return [f"{where}: {want!r} -> {got!r}"]
+        pairs = enumerate(zip(want, got, strict=True))
+        return [d for i, (a, b) in pairs for d in differences(a, b, f"{where}[{i}]", tol)]
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (want, got)):
+        return [] if abs(want - got) <= tol else [f"{where}: {want!r} -> {got!r}"]
     return [] if want == got else [f"{where}: {want!r} -> {got!r}"]
 
 
-def compare(n_specs: int) -> list[str]:
+def _pose_differences(want: list, got: list, where: str, n: int, tol: float) -> list[str]:
+    out = []
+    for k, (w, g) in enumerate(zip(want, got, strict=True)):
+        size = n * (2 if k == 0 else 1)  # the elbow's (x, z) has two values a sample
+        tol_sum = size * tol
+        tol_sq = 2.0 * np.sqrt(size * abs(w[1])) * tol if w[1] is not None else tol
+        out += differences(w[0], g[0], f"{where}[{k}].sum", tol_sum)
+        out += differences(w[1], g[1], f"{where}[{k}].sum_sq", tol_sq)
+        out += differences(w[2:], g[2:], f"{where}[{k}].samples", tol)
+    return out
+
+
+def compare(n_specs: int, n_cases: int | None = None) -> list[str]:
+    """Every differing output, after printing a table; [] when all are as recorded."""
     golden = json.loads(GOLDEN_FILE.read_text())
-    got, seconds = run(n_specs)
+    got, seconds = run(n_specs, n_cases)
     diffs = [d for key, out in got.items() for d in differences(golden[key], out, key)]
     print(f"{len(got)} estimates on {len(got) // len(METHODS)} trust-family paths, tolerance {TOL_MM:g} mm")
     print(f"{'method':6} {'seconds':>8} {'differing':>10}")

@@ -201,12 +201,14 @@ def hough_circle_kernel(
     b = float(bin_mm)
     half = round(half_mm / b)
     moves = 4
-    # every cell a walk of `moves` window shifts can reach, scored at most once (the windows overlap)
-    reach = half * (2 * moves + 1)
+    # every cell a walk of `moves` window shifts can reach (each shift moves the window's centre at
+    # most `half`), scored at most once: the windows overlap
+    reach = half * (moves + 1)
     i0, j0 = round(around.s_mm / b), round(around.t_mm / b)
-    r_of = np.zeros((2 * reach + 1, 2 * reach + 1))
-    score_of = np.zeros_like(r_of)
-    known = np.zeros(r_of.shape, dtype=bool)
+    shape = (2 * reach + 1, 2 * reach + 1)
+    r_of = np.zeros(shape)
+    score_of = np.full(shape, -np.inf)  # the exact (float64) scores, -inf until voted exactly
+    screen_of = np.full(shape, np.nan)  # the float32 screen's scores
     w2 = 2.0 * width_mm**2
     best = around
     i, j = i0, j0
@@ -215,13 +217,14 @@ def hough_circle_kernel(
             i - i0 + reach - half : i - i0 + reach + half + 1,
             j - j0 + reach - half : j - j0 + reach + half + 1,
         ]
-        new = ~known[win]
+        new = np.isnan(screen_of[win])
         if new.any():
             ii, jj = np.nonzero(new)
-            r, score = _kernel_votes(xz, (ii + i - half) * b, (jj + j - half) * b, w2)
-            score[(r < b) | (r > rho_mm)] = -1.0
-            r_of[win][new], score_of[win][new], known[win] = r, score, True
-        c = int(np.argmax(score_of[win]))  # row-major over (s, t): the first maximum, as before
+            r32, s32 = _kernel_votes(xz, (ii + i - half) * b, (jj + j - half) * b, w2, np.float32)
+            s32[(r32 < b - SCREEN_R_MM) | (r32 > rho_mm + SCREEN_R_MM)] = -1.0
+            screen_of[win][new] = s32
+        _vote_exactly(xz, win, (i - half, j - half), b, rho_mm, w2, r_of, score_of, screen_of)
+        c = int(np.argmax(score_of[win]))  # row-major over (s, t): the first maximum
         ci, cj = divmod(c, 2 * half + 1)
         s, t = i - half + ci, j - half + cj
         best = Circle(float(r_of[win][ci, cj]), float(s * b), float(t * b), float(score_of[win][ci, cj]))
@@ -231,18 +234,60 @@ def hough_circle_kernel(
     return best
 
 
+SCREEN_MARGIN = 1e-3  # cells screened within this share of the best are voted exactly
+SCREEN_R_MM = 1e-3  # the screen's radius is this close to the float64 one (measured: 2e-4 mm)
+
+
+def _vote_exactly(
+    xz: np.ndarray,
+    win: tuple[slice, slice],
+    corner: tuple[int, int],
+    b: float,
+    rho_mm: float,
+    w2: float,
+    r_of: np.ndarray,
+    score_of: np.ndarray,
+    screen_of: np.ndarray,
+) -> None:
+    """Vote in float64 every cell of the window that may win, by the float32 screen.
+
+    The screen's scores are within about 1e-5 of the exact ones (relative; measured on the
+    bench's arcs), so cells screened more than SCREEN_MARGIN below the best cannot win. That is
+    checked on every window: the largest screen error seen on the cells voted exactly, times 10,
+    must keep every cell left out below the best exact score, or those cells are voted too. The
+    winner and its radius are therefore the float64 vote's, as if every cell had been voted.
+    """
+    screen = screen_of[win]
+    exact = np.isfinite(score_of[win])
+    top = float(screen.max())
+    todo = ~exact & (screen >= top - SCREEN_MARGIN * abs(top) - 1e-9)
+    while todo.any():
+        ii, jj = np.nonzero(todo)
+        r, score = _kernel_votes(xz, (ii + corner[0]) * b, (jj + corner[1]) * b, w2, np.float64)
+        score[(r < b) | (r > rho_mm)] = -1.0
+        r_of[win][ii, jj], score_of[win][ii, jj] = r, score
+        exact = np.isfinite(score_of[win])
+        err = float(np.abs(screen[exact] - score_of[win][exact]).max())
+        todo = ~exact & (screen + 10.0 * err + 1e-9 >= float(score_of[win].max()))
+
+
 def _kernel_votes(
-    xz: np.ndarray, s_mm: np.ndarray, t_mm: np.ndarray, w2: float
+    xz: np.ndarray, s_mm: np.ndarray, t_mm: np.ndarray, w2: float, dtype: type = np.float64
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(r, score) of centres (s, t): three mean-shift steps of the spread votes from the median distance."""
+    """(r, score) of centres (s, t): three mean-shift steps of the spread votes from the median distance.
+
+    In float32 it is the screen (three times faster); the scores that decide are float64.
+    """
+    xz, s_mm, t_mm = (np.asarray(v, dtype=dtype) for v in (xz, s_mm, t_mm))
     d = np.hypot(xz[None, :, 0] - s_mm[:, None], xz[None, :, 1] - t_mm[:, None])
     n = d.shape[1]
     srt = np.sort(d, axis=1)  # the median, as np.median takes it, without its overhead per call
     r = srt[:, n // 2] if n % 2 else (srt[:, n // 2 - 1] + srt[:, n // 2]) / 2.0
     k = np.empty_like(d)
+    tiny = 1e-300 if d.dtype == np.float64 else 1e-30  # no vote at all: no division by zero
     for _ in range(3):
         _spread(d, r, w2, k)
-        r = np.einsum("cn,cn->c", k, d) / np.maximum(k.sum(axis=1), 1e-300)
+        r = np.einsum("cn,cn->c", k, d) / np.maximum(k.sum(axis=1), tiny)
     return r, _spread(d, r, w2, k).sum(axis=1)
 
 
@@ -250,8 +295,7 @@ def _spread(d: np.ndarray, r: np.ndarray, w2: float, out: np.ndarray) -> np.ndar
     """exp(-(d - r)^2 / w2) per cell and point, in place."""
     np.subtract(d, r[:, None], out=out)
     np.square(out, out=out)
-    np.negative(out, out=out)
-    out /= w2
+    out *= out.dtype.type(-1.0 / w2)
     return np.exp(out, out=out)
 
 
@@ -271,8 +315,9 @@ def circle_covariance(
     e = xz - np.array([circle.s_mm, circle.t_mm])
     dist = np.hypot(e[:, 0], e[:, 1])
     res = dist - circle.r_mm
-    mad = 1.4826 * float(np.median(np.abs(res - np.median(res))))
-    inl = np.abs(res - np.median(res)) <= 5.0 * max(mad, 0.05) if band_mm is None else np.abs(res) <= band_mm
+    med = median(res)
+    mad = 1.4826 * median(np.abs(res - med))
+    inl = np.abs(res - med) <= 5.0 * max(mad, 0.05) if band_mm is None else np.abs(res) <= band_mm
     if inl.sum() < 4:
         return np.full((3, 3), np.inf), inl, float("nan")
     u = e[inl] / np.maximum(dist[inl], 1e-9)[:, None]
@@ -284,6 +329,15 @@ def circle_covariance(
         return np.full((3, 3), np.inf), inl, rms
     tau, _ = correlation_time(ri)
     return np.linalg.inv(jtj) * rms**2 * tau, inl, rms
+
+
+def median(a: np.ndarray) -> float:
+    """np.median of a 1-D array, the same value, without its overhead (it is called on every circle)."""
+    k = a.size // 2
+    if a.size % 2:
+        return float(np.partition(a, k)[k])
+    p = np.partition(a, (k - 1, k))
+    return float((p[k - 1] + p[k]) / 2.0)
 
 
 def thin_path(xz_mm: np.ndarray, min_step_mm: float = 2.0) -> np.ndarray:

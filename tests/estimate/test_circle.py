@@ -121,3 +121,38 @@ def test_fast_hough_equals_reference_on_a_long_path_with_more_buckets():
     pts, nor = _arc(rng, 420, np.array([-480.0, 90.0]), 301.0, 0.0, 0.5, 0.7, 0.01)
     fast = hough_circle(pts, nor)
     assert (fast.r_mm, fast.s_mm, fast.t_mm, fast.support) == hough_reference(pts, nor)
+
+
+def _kernel_vote_in_full(pts, around, width_mm, half=30):
+    """The kernel vote as it was written first: every cell of each window voted in float64, no screen."""
+    from dummyarm.estimate.circle import _kernel_votes
+
+    i, j = round(around.s_mm), round(around.t_mm)
+    for _ in range(5):
+        ss, tt = np.meshgrid(
+            np.arange(i - half, i + half + 1), np.arange(j - half, j + half + 1), indexing="ij"
+        )
+        s, t = ss.ravel().astype(float), tt.ravel().astype(float)
+        r, score = _kernel_votes(pts, s, t, 2.0 * width_mm**2)
+        score[(r < 1.0) | (r > 500.0)] = -1.0
+        c = int(np.argmax(score))
+        best = Circle(float(r[c]), s[c], t[c], float(score[c]))
+        if max(abs(s[c] - i), abs(t[c] - j)) < half:
+            break
+        i, j = int(s[c]), int(t[c])
+    return best
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_float32_screen_leaves_the_kernel_vote_as_the_full_float64_vote(seed):
+    rng = np.random.default_rng(seed)
+    span = np.deg2rad(rng.uniform(8.0, 40.0))
+    a = np.linspace(-span / 2, span / 2, int(rng.integers(25, 120)))
+    centre = np.array([-480.0, 85.0]) + rng.uniform(-5.0, 5.0, 2)
+    radius = rng.uniform(260.0, 340.0)
+    noise = rng.normal(0, rng.uniform(0.1, 1.5), (a.size, 2))
+    pts = centre + radius * np.column_stack((np.cos(a), np.sin(a))) + noise
+    start = Circle(radius - 20.0, round(centre[0]) + 25.0, round(centre[1]) - 2.0, 0.0)  # a first circle off
+    width = float(rng.uniform(1.0, 3.0))
+    # the same cell, radius and score, bit for bit, window walks included
+    assert hough_circle_kernel(pts, start, width_mm=width) == _kernel_vote_in_full(pts, start, width)

@@ -119,24 +119,18 @@ def gap_starts(t_s: np.ndarray) -> np.ndarray:
 
 
 def _elbow_sensitivity(
-    points: np.ndarray,
-    normal: np.ndarray,
-    circle: Circle,
-    inliers: np.ndarray,
-    weight: np.ndarray | None = None,
+    points: np.ndarray, normal: np.ndarray, circle: Circle, inliers: np.ndarray, weight: np.ndarray
 ) -> np.ndarray:
-    """d(r, s, t)/d l_h2 of the elbow circle: the elbow points move by -n_i per mm of l_h2.
+    """(3, 2): d(r, s, t)/d l_h2 of the elbow circle, and d(r, s, t)/d slip.
 
-    With `weight`, point i moves by -weight_i n_i: a grasp slipping along the forearm by
-    weight_i mm per mm of slip (faults.py's slip profile).
+    The elbow points move by -n_i per mm of l_h2, and by -weight_i n_i per mm of a grasp slipping
+    along the forearm (faults.py's slip profile); both solved in one least-squares call.
     """
     e = points[inliers] - np.array([circle.s_mm, circle.t_mm])
     u = e / np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-9)[:, None]
     jac = np.column_stack((-np.ones(u.shape[0]), -u))
     dres = -np.einsum("ij,ij->i", u, normal[inliers])
-    if weight is not None:
-        dres = dres * weight[inliers]
-    return -np.linalg.lstsq(jac, dres, rcond=None)[0]
+    return -np.linalg.lstsq(jac, np.column_stack((dres, dres * weight[inliers])), rcond=None)[0]
 
 
 def _rise_progress(angle_rad: np.ndarray) -> np.ndarray:
@@ -239,12 +233,11 @@ def _elbow_covariance(
     cov, inl, _ = circle_covariance(pts.points, circle)
     if not np.isfinite(cov).all():
         return cov
-    g = _elbow_sensitivity(pts.points, pts.normal_of, circle, inl)
-    cov = cov + np.outer(g, g) * var_l2
-    # the grasp's slip along the forearm, which moves the elbow as l_h2 would, in proportion to
-    # the rise (a consider term with the stated budget, as the fit's)
-    g_slip = _elbow_sensitivity(pts.points, pts.normal_of, circle, inl, _rise_progress(angle_rad))
-    cov = cov + np.outer(g_slip, g_slip) * (slip_mm / Z95) ** 2
+    # the grasp's slip along the forearm moves the elbow as l_h2 would, in proportion to the rise
+    # (a consider term with the stated budget, as the fit's)
+    g = _elbow_sensitivity(pts.points, pts.normal_of, circle, inl, _rise_progress(angle_rad))
+    cov = cov + np.outer(g[:, 0], g[:, 0]) * var_l2
+    cov = cov + np.outer(g[:, 1], g[:, 1]) * (slip_mm / Z95) ** 2
     return cov + np.eye(3) * grid_var if grid_var else cov
 
 

@@ -8,7 +8,7 @@
    (noise 0.5 mm, 0.003 rad, 10-bit truth), Table 1's metrics beside the paper's
    (dummyarm/reproduce/paper_table1.json).
 4. Runtime for 300 points beside the paper's (HT 1.7334 s, LS 0.0051 s; MATLAB on an i7-3630),
-   and the ratios issue #22 asks for against baselines timed in this run (section 1): HT's whole
+   and the ratios issue #22 asks for against baselines timed beside them, round by round: HT's whole
    identification <= 1/20 of the plain Algorithm 1 on one circle, the fit's <= 1/4 of it, LS's
    <= 3 x scikit-image's CircleModel.
 5. The trust table (mean |error|, share determined, false-determined rate, coverage) on twin
@@ -79,7 +79,7 @@ def _scipy_geometric(pts: np.ndarray) -> tuple[float, float, float]:
     return float(sol.x[2]), float(sol.x[0]), float(sol.x[1])
 
 
-def circle_table() -> dict[str, float]:
+def circle_table() -> None:
     peers = {
         "HT, ours (fast Algorithm 1)": (lambda p, n: _circle(hough_circle(p, n)), 50),
         "HT, plain Algorithm 1": (lambda p, n: hough_reference(p, n)[:3], 1),
@@ -92,7 +92,6 @@ def circle_table() -> dict[str, float]:
     print("1. one circle from a 300-point forearm turn (70 deg, 0.5 mm noise), 5 seeds")
     print(f"{'method':34} {'time':>11} {'x ours':>8} {'|dr| mm':>8} {'|dc| mm':>8}")
     base = None
-    times: dict[str, float] = {}
     for name, (fn, repeat) in peers.items():
         t = _time(lambda f=fn, a=arcs[0]: f(a[0], a[1]), repeat)
         errs = np.array(
@@ -103,11 +102,9 @@ def circle_table() -> dict[str, float]:
             ]
         )
         base = base or t
-        times[name] = t
         print(
             f"{name:34} {_fmt_s(t):>11} {t / base:>8.3g} {errs[:, 0].mean():>8.2f} {errs[:, 1].mean():>8.2f}"
         )
-    return times
 
 
 def _circle(c) -> tuple[float, float, float]:
@@ -159,7 +156,7 @@ def table1(seeds: int = 5) -> dict[str, list[float]]:
     return runtimes
 
 
-# issue #22's bounds: (baseline in section 1, the most ours may take as a multiple of it)
+# issue #22's bounds: (baseline, the most ours may take as a multiple of it)
 TARGETS = {
     "ht": ("HT, plain Algorithm 1", 1 / 20),
     "fit": ("HT, plain Algorithm 1", 1 / 4),
@@ -167,30 +164,52 @@ TARGETS = {
 }
 
 
-def runtime_table(runtimes: dict[str, list[float]], circle_times: dict[str, float]) -> None:
+def _interleaved_ratios(rounds: int) -> dict[str, list[float]]:
+    """Per round: each baseline timed, then each method on the six experiments' paths (median).
+
+    On a shared machine the load moves between sections; timing the baselines right beside our
+    estimators, round after round, and taking the median ratio keeps that out of the ratio.
+    """
+    pts, nor, _, _ = _turn_arc(0)
+    paths = [synthetic_path(PathSpec(l1_mm=l1, l2_mm=l2), seed=100 * e)[0] for e, l1, l2 in EXPERIMENTS]
+    baselines = {
+        "HT, plain Algorithm 1": lambda: _time(lambda: hough_reference(pts, nor), 1),
+        "skimage CircleModel": lambda: _time(lambda: _skimage(pts), 50),
+    }
+    ratios: dict[str, list[float]] = {m: [] for m in TARGETS}
+    for _ in range(rounds):
+        base = {name: fn() for name, fn in baselines.items()}
+        for method, (name, _) in TARGETS.items():
+            ours = float(np.median([estimate(p, method).runtime_s for p in paths]))
+            ratios[method].append(ours / base[name])
+    return ratios
+
+
+def runtime_table(runtimes: dict[str, list[float]], rounds: int = 3) -> None:
     print("\n4. whole identification, 300 points (the estimator's own compute time)")
+    ratios = _interleaved_ratios(rounds)
     print(
         f"{'method':6} {'ours, median':>13} {'paper':>9} {'paper / ours':>13}   "
-        f"{'ours / baseline (this run)':34} {'target':>8}"
+        f"{f'ours / baseline (median of {rounds} rounds)':44} {'target':>8}"
     )
     for method, ts in runtimes.items():
         t = float(np.median(ts))
         p = PAPER_S.get(method)
         ratio = f"{p / t:>13.0f}" if p else f"{'-':>13}"
         base, bound = TARGETS[method]
-        got = t / circle_times[base]
+        got = float(np.median(ratios[method]))
         mark = "ok" if got <= bound else "MISSED"
         print(
             f"{method.upper():6} {_fmt_s(t):>13} {(f'{p:.4f} s' if p else '-'):>9} {ratio}   "
-            f"{f'{got:.3g} x {base}':34} {f'<= {bound:.3g}':>8} {mark}"
+            f"{f'{got:.3g} x {base}':44} {f'<= {bound:.3g}':>8} {mark}"
         )
 
 
 def main(size: int = 5) -> None:
     warnings.simplefilter("ignore", FutureWarning)
-    circle_times = circle_table()
+    circle_table()
     scaling_table()
-    runtime_table(table1(seeds=size), circle_times)
+    runtime_table(table1(seeds=size), rounds=max(3, size))
     from estimate_trust import by_condition, family, run, targets
 
     if size >= 5:

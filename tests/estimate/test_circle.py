@@ -9,10 +9,10 @@ from dummyarm.estimate.circle import (
     Circle,
     centre_from_point,
     hough_circle,
-    hough_circle_kernel,
     ls_circle,
     path_normals,
 )
+from dummyarm.estimate.kernel import hough_circle_kernel
 
 from tests.support.reference_ht import hough_reference, hough_reference_s
 
@@ -125,7 +125,7 @@ def test_fast_hough_equals_reference_on_a_long_path_with_more_buckets():
 
 def _kernel_vote_in_full(pts, around, width_mm, half=30):
     """The kernel vote as it was written first: every cell of each window voted in float64, no screen."""
-    from dummyarm.estimate.circle import _kernel_votes
+    from dummyarm.estimate.kernel import _kernel_votes
 
     i, j = round(around.s_mm), round(around.t_mm)
     for _ in range(5):

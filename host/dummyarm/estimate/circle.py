@@ -35,7 +35,7 @@ class Circle:
     support: float
 
 
-def _check_points(xz_mm: np.ndarray, what: str, min_points: int = 3) -> np.ndarray:
+def check_points(xz_mm: np.ndarray, what: str, min_points: int = 3) -> np.ndarray:
     xz = np.asarray(xz_mm, dtype=float)
     if xz.ndim != 2 or xz.shape[1] != 2:
         raise DummyarmError(f"{what}: expected (N, 2) points, got shape {xz.shape}")
@@ -69,7 +69,7 @@ def hough_circle(
     buckets (a bucket's count bounds every cell in it) and only the buckets that can
     hold the maximum are counted exactly (about 10 votes per bucket, so that is a handful).
     """
-    xz = _check_points(xz_mm, "Hough transform")
+    xz = check_points(xz_mm, "Hough transform")
     n = np.asarray(normal, dtype=float)
     if n.shape != xz.shape or not np.isfinite(n).all():
         raise DummyarmError(f"Hough transform: normals must be finite with shape {xz.shape}, got {n.shape}")
@@ -118,7 +118,7 @@ def ls_circle(xz_mm: np.ndarray) -> Circle:
     The points are centred on their mean first (the normal equations of raw mm coordinates are
     badly conditioned); the circle is the same.
     """
-    xz = _check_points(xz_mm, "least squares")
+    xz = check_points(xz_mm, "least squares")
     mean = xz.mean(axis=0)
     d = xz - mean
     v = np.empty((d.shape[0], 3))
@@ -178,127 +178,6 @@ def path_normals(xz_mm: np.ndarray, half: int = 5) -> tuple[np.ndarray, np.ndarr
     return normals, mask
 
 
-def hough_circle_kernel(
-    xz_mm: np.ndarray,
-    around: Circle,
-    width_mm: float,
-    half_mm: float = 30.0,
-    rho_mm: float = RHO_MM,
-    bin_mm: float = HOUGH_BIN_MM,
-) -> Circle:
-    """Eq. 13 voted without eq. 18's normals, each vote spread by a Gaussian of `width_mm` in r.
-
-    For every centre cell (s, t) of the grid (`bin_mm`) in a window of +-half_mm about a first circle,
-    each point votes exp(-(|x_i - c| - r)^2 / 2 w^2) for the radius r, and r is where that
-    cell's votes peak (three mean-shift steps from the median distance). The best cell wins; a
-    winner on the window's edge moves the window there (at most 4 times). Hard 1 mm votes are
-    degenerate on a short arc (every centre along the arc's axis gathers all the votes within one
-    radius bin, and the tie rule then picks the smallest radius); spread votes are not. With
-    votes spread this is a redescending M-estimate of the circle: an outlier far from the circle
-    casts no vote.
-    """
-    xz = _check_points(xz_mm, "Hough transform")
-    b = float(bin_mm)
-    half = round(half_mm / b)
-    moves = 4
-    # every cell a walk of `moves` window shifts can reach (each shift moves the window's centre at
-    # most `half`), scored at most once: the windows overlap
-    reach = half * (moves + 1)
-    i0, j0 = round(around.s_mm / b), round(around.t_mm / b)
-    shape = (2 * reach + 1, 2 * reach + 1)
-    r_of = np.zeros(shape)
-    score_of = np.full(shape, -np.inf)  # the exact (float64) scores, -inf until voted exactly
-    screen_of = np.full(shape, np.nan)  # the float32 screen's scores
-    w2 = 2.0 * width_mm**2
-    best = around
-    i, j = i0, j0
-    for _ in range(moves + 1):
-        win = np.s_[
-            i - i0 + reach - half : i - i0 + reach + half + 1,
-            j - j0 + reach - half : j - j0 + reach + half + 1,
-        ]
-        new = np.isnan(screen_of[win])
-        if new.any():
-            ii, jj = np.nonzero(new)
-            r32, s32 = _kernel_votes(xz, (ii + i - half) * b, (jj + j - half) * b, w2, np.float32)
-            s32[(r32 < b - SCREEN_R_MM) | (r32 > rho_mm + SCREEN_R_MM)] = -1.0
-            screen_of[win][new] = s32
-        _vote_exactly(xz, win, (i - half, j - half), b, rho_mm, w2, r_of, score_of, screen_of)
-        c = int(np.argmax(score_of[win]))  # row-major over (s, t): the first maximum
-        ci, cj = divmod(c, 2 * half + 1)
-        s, t = i - half + ci, j - half + cj
-        best = Circle(float(r_of[win][ci, cj]), float(s * b), float(t * b), float(score_of[win][ci, cj]))
-        if max(abs(s - i), abs(t - j)) < half:
-            break
-        i, j = s, t
-    return best
-
-
-SCREEN_MARGIN = 1e-3  # cells screened within this share of the best are voted exactly
-SCREEN_R_MM = 1e-3  # the screen's radius is this close to the float64 one (measured: 2e-4 mm)
-
-
-def _vote_exactly(
-    xz: np.ndarray,
-    win: tuple[slice, slice],
-    corner: tuple[int, int],
-    b: float,
-    rho_mm: float,
-    w2: float,
-    r_of: np.ndarray,
-    score_of: np.ndarray,
-    screen_of: np.ndarray,
-) -> None:
-    """Vote in float64 every cell of the window that may win, by the float32 screen.
-
-    The screen's scores are within about 1e-5 of the exact ones (relative; measured on the
-    bench's arcs), so cells screened more than SCREEN_MARGIN below the best cannot win. That is
-    checked on every window: the largest screen error seen on the cells voted exactly, times 10,
-    must keep every cell left out below the best exact score, or those cells are voted too. The
-    winner and its radius are therefore the float64 vote's, as if every cell had been voted.
-    """
-    screen = screen_of[win]
-    exact = np.isfinite(score_of[win])
-    top = float(screen.max())
-    todo = ~exact & (screen >= top - SCREEN_MARGIN * abs(top) - 1e-9)
-    while todo.any():
-        ii, jj = np.nonzero(todo)
-        r, score = _kernel_votes(xz, (ii + corner[0]) * b, (jj + corner[1]) * b, w2, np.float64)
-        score[(r < b) | (r > rho_mm)] = -1.0
-        r_of[win][ii, jj], score_of[win][ii, jj] = r, score
-        exact = np.isfinite(score_of[win])
-        err = float(np.abs(screen[exact] - score_of[win][exact]).max())
-        todo = ~exact & (screen + 10.0 * err + 1e-9 >= float(score_of[win].max()))
-
-
-def _kernel_votes(
-    xz: np.ndarray, s_mm: np.ndarray, t_mm: np.ndarray, w2: float, dtype: type = np.float64
-) -> tuple[np.ndarray, np.ndarray]:
-    """(r, score) of centres (s, t): three mean-shift steps of the spread votes from the median distance.
-
-    In float32 it is the screen (three times faster); the scores that decide are float64.
-    """
-    xz, s_mm, t_mm = (np.asarray(v, dtype=dtype) for v in (xz, s_mm, t_mm))
-    d = np.hypot(xz[None, :, 0] - s_mm[:, None], xz[None, :, 1] - t_mm[:, None])
-    n = d.shape[1]
-    srt = np.sort(d, axis=1)  # the median, as np.median takes it, without its overhead per call
-    r = srt[:, n // 2] if n % 2 else (srt[:, n // 2 - 1] + srt[:, n // 2]) / 2.0
-    k = np.empty_like(d)
-    tiny = 1e-300 if d.dtype == np.float64 else 1e-30  # no vote at all: no division by zero
-    for _ in range(3):
-        _spread(d, r, w2, k)
-        r = np.einsum("cn,cn->c", k, d) / np.maximum(k.sum(axis=1), tiny)
-    return r, _spread(d, r, w2, k).sum(axis=1)
-
-
-def _spread(d: np.ndarray, r: np.ndarray, w2: float, out: np.ndarray) -> np.ndarray:
-    """exp(-(d - r)^2 / w2) per cell and point, in place."""
-    np.subtract(d, r[:, None], out=out)
-    np.square(out, out=out)
-    out *= out.dtype.type(-1.0 / w2)
-    return np.exp(out, out=out)
-
-
 def circle_covariance(
     xz_mm: np.ndarray, circle: Circle, band_mm: float | None = None
 ) -> tuple[np.ndarray, np.ndarray, float]:
@@ -309,8 +188,6 @@ def circle_covariance(
     fit's), so a systematic misfit (a path that is not one circle) widens it. With `band_mm`
     only the points within that distance of the circle count (HT's supporters).
     """
-    from dummyarm.estimate.joint import correlation_time  # one definition of tau for every method
-
     xz = np.asarray(xz_mm, dtype=float)
     e = xz - np.array([circle.s_mm, circle.t_mm])
     dist = np.hypot(e[:, 0], e[:, 1])
@@ -338,6 +215,25 @@ def median(a: np.ndarray) -> float:
         return float(np.partition(a, k)[k])
     p = np.partition(a, (k - 1, k))
     return float((p[k - 1] + p[k]) / 2.0)
+
+
+def correlation_time(r: np.ndarray) -> tuple[float, float]:
+    """(integrated autocorrelation time tau in samples, lag-1 autocorrelation) of residuals in time order.
+
+    tau = 1 + 2 sum_k acf(k), summed up to the first non-positive lag (Geyer's initial positive
+    sequence, simplified); 1 for independent errors. Capped at n / 10.
+    """
+    n = r.size
+    d = r - r.mean()
+    if n < 4 or not np.any(d):
+        return 1.0, 0.0
+    f = np.fft.rfft(d, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n]
+    acf = acf / acf[0]
+    stop = np.flatnonzero(acf[1:] <= 0.0)
+    k = int(stop[0]) if stop.size else n - 1
+    tau = 1.0 + 2.0 * float(acf[1 : k + 1].sum())
+    return min(max(tau, 1.0), n / 10.0), float(acf[1])
 
 
 def thin_path(xz_mm: np.ndarray, min_step_mm: float = 2.0) -> np.ndarray:

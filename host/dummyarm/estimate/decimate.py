@@ -3,7 +3,7 @@
 The estimators weight every sample alike, so a path decimated by time would weight each place
 by how long the robot stayed there: a pause before the lift, or a slow stretch, would outweigh
 the lift itself. Here every output point stands for the same length of path, whatever the
-time spent on it, as HT's own resampling of the elbow path does (`paper.elbow_arc`).
+time spent on it, as HT's own resampling of the elbow path does (`elbow.elbow_arc`).
 
 1. Consecutive samples are averaged in small time blocks (about PRE_BLOCKS_PER_BIN per output
    point), so the per-point work below runs over tens of thousands of blocks, not millions of

@@ -22,6 +22,7 @@ from scipy import optimize, stats
 from dummyarm.arm.path import GraspPath
 from dummyarm.arm.pose import joint_angles
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.circle import correlation_time
 from dummyarm.estimate.decimate import unwrapped_span
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip, fault_covariance
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, shoulder_radius_mm
@@ -202,25 +203,6 @@ def fit_joint_model(
     span = hi - lo
     at_bound = bool(np.any((theta - lo < 1e-3 * span) | (hi - theta < 1e-3 * span)))
     return JointModel(theta, cov, float(np.sqrt(np.mean(r**2))), inliers, rho, tau, at_bound, play)
-
-
-def correlation_time(r: np.ndarray) -> tuple[float, float]:
-    """(integrated autocorrelation time tau in samples, lag-1 autocorrelation) of residuals in time order.
-
-    tau = 1 + 2 sum_k acf(k), summed up to the first non-positive lag (Geyer's initial positive
-    sequence, simplified); 1 for independent errors. Capped at n / 10.
-    """
-    n = r.size
-    d = r - r.mean()
-    if n < 4 or not np.any(d):
-        return 1.0, 0.0
-    f = np.fft.rfft(d, 2 * n)
-    acf = np.fft.irfft(f * np.conj(f))[:n]
-    acf = acf / acf[0]
-    stop = np.flatnonzero(acf[1:] <= 0.0)
-    k = int(stop[0]) if stop.size else n - 1
-    tau = 1.0 + 2.0 * float(acf[1 : k + 1].sum())
-    return min(max(tau, 1.0), n / 10.0), float(acf[1])
 
 
 def _ci(value: float, var: float, dof: int) -> tuple[float, float]:

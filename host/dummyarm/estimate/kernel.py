@@ -1,0 +1,135 @@
+"""The elbow circle's refining vote: eq. 13 voted without eq. 18's normals, each vote spread in r.
+
+Algorithm 1 with chord normals gives a first circle on the elbow path; with normals a degree or
+two off, 1 mm cells rarely gather more than a handful of votes, so the circle is refined here by
+a kernel vote over a window of centre cells about it (docs/method.md, "Ambiguities" and "The fast
+Hough transform"). The costliest step of Upsilon_HT: a float32 screen picks the cells that may
+win, and only those are voted in float64, which decides.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dummyarm.estimate.circle import HOUGH_BIN_MM, RHO_MM, Circle, check_points
+
+
+def hough_circle_kernel(
+    xz_mm: np.ndarray,
+    around: Circle,
+    width_mm: float,
+    half_mm: float = 30.0,
+    rho_mm: float = RHO_MM,
+    bin_mm: float = HOUGH_BIN_MM,
+) -> Circle:
+    """Eq. 13 voted without eq. 18's normals, each vote spread by a Gaussian of `width_mm` in r.
+
+    For every centre cell (s, t) of the grid (`bin_mm`) in a window of +-half_mm about a first circle,
+    each point votes exp(-(|x_i - c| - r)^2 / 2 w^2) for the radius r, and r is where that
+    cell's votes peak (three mean-shift steps from the median distance). The best cell wins; a
+    winner on the window's edge moves the window there (at most 4 times). Hard 1 mm votes are
+    degenerate on a short arc (every centre along the arc's axis gathers all the votes within one
+    radius bin, and the tie rule then picks the smallest radius); spread votes are not. With
+    votes spread this is a redescending M-estimate of the circle: an outlier far from the circle
+    casts no vote.
+    """
+    xz = check_points(xz_mm, "Hough transform")
+    b = float(bin_mm)
+    half = round(half_mm / b)
+    moves = 4
+    # every cell a walk of `moves` window shifts can reach (each shift moves the window's centre at
+    # most `half`), scored at most once: the windows overlap
+    reach = half * (moves + 1)
+    i0, j0 = round(around.s_mm / b), round(around.t_mm / b)
+    shape = (2 * reach + 1, 2 * reach + 1)
+    r_of = np.zeros(shape)
+    score_of = np.full(shape, -np.inf)  # the exact (float64) scores, -inf until voted exactly
+    screen_of = np.full(shape, np.nan)  # the float32 screen's scores
+    w2 = 2.0 * width_mm**2
+    best = around
+    i, j = i0, j0
+    for _ in range(moves + 1):
+        win = np.s_[
+            i - i0 + reach - half : i - i0 + reach + half + 1,
+            j - j0 + reach - half : j - j0 + reach + half + 1,
+        ]
+        new = np.isnan(screen_of[win])
+        if new.any():
+            ii, jj = np.nonzero(new)
+            r32, s32 = _kernel_votes(xz, (ii + i - half) * b, (jj + j - half) * b, w2, np.float32)
+            s32[(r32 < b - SCREEN_R_MM) | (r32 > rho_mm + SCREEN_R_MM)] = -1.0
+            screen_of[win][new] = s32
+        _vote_exactly(xz, win, (i - half, j - half), b, rho_mm, w2, r_of, score_of, screen_of)
+        c = int(np.argmax(score_of[win]))  # row-major over (s, t): the first maximum
+        ci, cj = divmod(c, 2 * half + 1)
+        s, t = i - half + ci, j - half + cj
+        best = Circle(float(r_of[win][ci, cj]), float(s * b), float(t * b), float(score_of[win][ci, cj]))
+        if max(abs(s - i), abs(t - j)) < half:
+            break
+        i, j = s, t
+    return best
+
+
+SCREEN_MARGIN = 1e-3  # cells screened within this share of the best are voted exactly
+SCREEN_R_MM = 1e-3  # the screen's radius is this close to the float64 one (measured: 2e-4 mm)
+
+
+def _vote_exactly(
+    xz: np.ndarray,
+    win: tuple[slice, slice],
+    corner: tuple[int, int],
+    b: float,
+    rho_mm: float,
+    w2: float,
+    r_of: np.ndarray,
+    score_of: np.ndarray,
+    screen_of: np.ndarray,
+) -> None:
+    """Vote in float64 every cell of the window that may win, by the float32 screen.
+
+    The screen's scores are within about 1e-5 of the exact ones (relative; measured on the
+    bench's arcs), so cells screened more than SCREEN_MARGIN below the best cannot win. That is
+    checked on every window: the largest screen error seen on the cells voted exactly, times 10,
+    must keep every cell left out below the best exact score, or those cells are voted too. The
+    winner and its radius are therefore the float64 vote's, as if every cell had been voted.
+    """
+    screen = screen_of[win]
+    exact = np.isfinite(score_of[win])
+    top = float(screen.max())
+    todo = ~exact & (screen >= top - SCREEN_MARGIN * abs(top) - 1e-9)
+    while todo.any():
+        ii, jj = np.nonzero(todo)
+        r, score = _kernel_votes(xz, (ii + corner[0]) * b, (jj + corner[1]) * b, w2, np.float64)
+        score[(r < b) | (r > rho_mm)] = -1.0
+        r_of[win][ii, jj], score_of[win][ii, jj] = r, score
+        exact = np.isfinite(score_of[win])
+        err = float(np.abs(screen[exact] - score_of[win][exact]).max())
+        todo = ~exact & (screen + 10.0 * err + 1e-9 >= float(score_of[win].max()))
+
+
+def _kernel_votes(
+    xz: np.ndarray, s_mm: np.ndarray, t_mm: np.ndarray, w2: float, dtype: type = np.float64
+) -> tuple[np.ndarray, np.ndarray]:
+    """(r, score) of centres (s, t): three mean-shift steps of the spread votes from the median distance.
+
+    In float32 it is the screen (three times faster); the scores that decide are float64.
+    """
+    xz, s_mm, t_mm = (np.asarray(v, dtype=dtype) for v in (xz, s_mm, t_mm))
+    d = np.hypot(xz[None, :, 0] - s_mm[:, None], xz[None, :, 1] - t_mm[:, None])
+    n = d.shape[1]
+    srt = np.sort(d, axis=1)  # the median, as np.median takes it, without its overhead per call
+    r = srt[:, n // 2] if n % 2 else (srt[:, n // 2 - 1] + srt[:, n // 2]) / 2.0
+    k = np.empty_like(d)
+    tiny = 1e-300 if d.dtype == np.float64 else 1e-30  # no vote at all: no division by zero
+    for _ in range(3):
+        _spread(d, r, w2, k)
+        r = np.einsum("cn,cn->c", k, d) / np.maximum(k.sum(axis=1), tiny)
+    return r, _spread(d, r, w2, k).sum(axis=1)
+
+
+def _spread(d: np.ndarray, r: np.ndarray, w2: float, out: np.ndarray) -> np.ndarray:
+    """exp(-(d - r)^2 / w2) per cell and point, in place."""
+    np.subtract(d, r[:, None], out=out)
+    np.square(out, out=out)
+    out *= out.dtype.type(-1.0 / w2)
+    return np.exp(out, out=out)

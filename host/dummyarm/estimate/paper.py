@@ -274,7 +274,7 @@ def estimate_ht(
     elbow path, each documented in docs/method.md ("Ambiguities"): the path is made time-aware
     and resampled by length (`elbow_arc`), its normals come from symmetric chords, Algorithm 1's
     winner is refined by eq. 13 voted without normals with each vote spread in r
-    (`circle.hough_circle_kernel`), and the shoulder is the winning circle's centre. The plain
+    (`kernel.hough_circle_kernel`), and the shoulder is the winning circle's centre. The plain
     Algorithm 1 is kept in tests/support/reference_ht.py. Flags and intervals: `flags`; the
     intervals allow for a grasp slip of `grasp_slip_mm` along the forearm (faults.py).
     """

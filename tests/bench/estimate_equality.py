@@ -32,6 +32,7 @@ from dummyarm.errors import DummyarmError
 from dummyarm.estimate import estimate
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[1]))  # the repository root: the trust cases use tests/support
 sys.path.insert(0, str(HERE))
 from estimate_trust import cases  # noqa: E402  (the trust family's own perturbations and seeds)
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import sys
 import warnings
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 from dummyarm.errors import DummyarmError
@@ -24,6 +25,7 @@ from dummyarm.estimate import estimate
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.twin.paths import family_specs, twin_path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository root, for tests/support
 from tests.support.perturb import add_noise, add_outliers, backlash, drop_gap, slip, truncate_to_lift
 
 METHODS = ("ht", "ls", "fit")

@@ -3,7 +3,8 @@
 import pytest
 from dummyarm.errors import DummyarmError
 from dummyarm.session import msgs
-from dummyarm.session.mcapfile import McapSessionWriter, read
+from dummyarm.session.mcapfile import McapSessionWriter
+from dummyarm.session.mcapread import read
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

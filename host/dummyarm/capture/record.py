@@ -70,7 +70,7 @@ def prepare_out_dir(out_dir: str | Path, force: bool = False, create: bool = Tru
         return p
     try:
         p.mkdir(parents=True, exist_ok=True)
-        for name in (MCAP_NAME, META_NAME, RRD_NAME, TRUTH_NAME):
+        for name in (MCAP_NAME, META_NAME, META_NAME + ".reserve", RRD_NAME, TRUTH_NAME):
             (p / name).unlink(missing_ok=True)
     except OSError as e:
         raise DummyarmError(f"cannot create session directory {p}: {e.strerror}") from None
@@ -214,7 +214,7 @@ def record(
     problems = ([write_error] if write_error else []) + session.problems()
     doc = session.meta(not problems, problems)
     try:
-        session.writer.meta(doc)
+        session.writer.meta(doc, last=True)
     except OSError as e:
         problems.append(f"meta.json could not be written ({e.strerror}); the last periodic one stays")
     if write_error is not None:

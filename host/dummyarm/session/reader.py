@@ -29,7 +29,7 @@ from dummyarm.session import meta as metafile
 from dummyarm.session import msgs
 from dummyarm.session.align import poses_at, values_at
 from dummyarm.session.layout import MCAP_NAME, META_NAME, TRUTH_NAME
-from dummyarm.session.mcapfile import McapContents, read
+from dummyarm.session.mcapread import McapContents, read
 
 Q1_JOINT = "shoulder_flexion"  # q_h1 of the paper
 Q2_JOINT = "elbow_flexion"  # q_h2
@@ -81,6 +81,7 @@ class Session:
     grasp_time_ns: int | None
     complete: bool  # the MCAP has its footer
     problem: str | None  # why reading stopped early (a crash cut the last chunk)
+    damage: tuple[str, ...] = ()  # what of the MCAP was lost or ignored (`McapContents.damage`)
 
     @property
     def host_to_unix_ns(self) -> int:
@@ -163,16 +164,13 @@ def _grasp(contents: McapContents, offset_ns: int) -> GraspPoses | None:
 
 def load(path: str | Path) -> Session:
     """Read a session directory. A file a crash cut short loads up to its last complete chunk
-    when meta.json agrees the session did not end cleanly; otherwise truncation is an error."""
+    when meta.json agrees the session did not end cleanly; otherwise truncation is an error.
+    A damaged chunk inside the file costs that chunk only, and bytes after its end are ignored:
+    both are listed in `Session.damage`."""
     p = Path(path)
     _check_dir(p)
     meta = metafile.read(p / META_NAME)
-    try:
-        offset_ns = int(meta["host_to_unix_ns"])
-    except (KeyError, TypeError, ValueError):
-        raise DummyarmError(
-            f"{p / META_NAME} has no host_to_unix_ns; not a session this version wrote"
-        ) from None
+    offset_ns = meta["host_to_unix_ns"]  # checked by metafile.read, as every field used here
     contents = read(p / MCAP_NAME)
     if not contents.complete and meta.get("ended_cleanly"):
         raise DummyarmError(
@@ -195,7 +193,19 @@ def load(path: str | Path) -> Session:
         frame = frame_at_grasp(robot.position_m[0], robot.quaternion_wxyz[0], axis)
         grasp_ns = int(robot.t_ns[0])
     grasp = _grasp(contents, offset_ns)
-    return Session(p, meta, dummy, robot, grasp, raw, frame, grasp_ns, contents.complete, contents.problem)
+    return Session(
+        p,
+        meta,
+        dummy,
+        robot,
+        grasp,
+        raw,
+        frame,
+        grasp_ns,
+        contents.complete,
+        contents.problem,
+        tuple(contents.damage()),
+    )
 
 
 def consistency_warning(meta: dict[str, Any]) -> str | None:

@@ -14,7 +14,8 @@ import numpy as np
 from dummyarm.arm.path import GraspPath
 from dummyarm.arm.pose import forward
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.joint import MAX_L1_HALFWIDTH_MM, jacobian
+from dummyarm.estimate.joint import MAX_L1_HALFWIDTH_MM
+from dummyarm.estimate.model import jacobian
 from dummyarm.estimate.result import EstimateResult
 
 Z95 = 1.959964

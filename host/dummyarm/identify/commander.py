@@ -46,6 +46,9 @@ class Commander:
         self.s_max = 0.0  # the furthest point commanded
         self.held = False  # lowering paused: the grasp force is over its limit
 
+    def observe(self, sample: object, snapshot: object, force_base_n: np.ndarray) -> None:
+        """The line is planned once, before the lift: what the robot measures does not change it."""
+
     def stop(self, reason: str, detail: str = "") -> None:
         """Brake and lower; the first stop decides the reason."""
         if self.stopped is None:

@@ -195,8 +195,7 @@ class _Loop:
                 self.snapshot = new
                 if self.cfg.view is not None:
                     self.cfg.view.estimate(new, self.path.frame, self.rules.target_mm)
-            if hasattr(cmd, "observe"):  # the active motion plans from the measured grasp and estimate
-                cmd.observe(sample, self.snapshot, force_vec)
+            cmd.observe(sample, self.snapshot, force_vec)  # the active motion plans from these
             reason = self._check(force, xyz, t_s, sample.joints_rad, sample.position_m)
             if reason is not None:
                 cmd.stop(*reason)

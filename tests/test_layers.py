@@ -29,11 +29,6 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("__main__",),
 )
 SIDEWAYS: frozenset[tuple[str, str]] = frozenset()
-# Circles being taken apart on another branch (the estimator interface, issue #18 item 5); an entry
-# here is a known defect, listed so that no new circle can join it unseen. Remove it with the fix.
-KNOWN_CIRCLES: tuple[tuple[str, ...], ...] = (
-    ("dummyarm.estimate.circle", "dummyarm.estimate.joint", "dummyarm.estimate.paper"),
-)
 
 
 def _modules() -> dict[str, Path]:
@@ -106,7 +101,6 @@ def test_no_module_imports_one_that_imports_it_back() -> None:
     for v in sorted(graph):
         if v not in index:
             visit(v)
-    circles = [c for c in circles if tuple(c) not in KNOWN_CIRCLES]
     assert not circles, "import circles: " + "; ".join(" <-> ".join(c) for c in circles)
 
 

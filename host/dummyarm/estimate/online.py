@@ -59,7 +59,7 @@ LINEAR_HALFWIDTH_MM = 50.0
 MAX_REJECTED = 20
 REJECTED_RESEED_GROWTH = 1.05  # a re-solve after MAX_REJECTED misfits waits for this growth
 TIGHT_MM = 2.0  # below this l_h1 half-width and shoulder radius, re-solves go back to doubling
-TIGHT_RESEED_GROWTH = 1.10
+CLOSED_LOOP_RESEED_GROWTH = 1.10  # identify's loop: re-solve after 10 % more samples while loose
 
 
 class _RunningCircle:
@@ -122,9 +122,16 @@ class OnlineEstimator:
     """Feed samples with `update` (cheap, every sample); `result()` is the batch fit on all of them."""
 
     def __init__(
-        self, tolerance_mm: float = DEFAULT_TOLERANCE_MM, grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM
+        self,
+        tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+        grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
+        loose_reseed_growth: float | None = None,
     ) -> None:
+        """`loose_reseed_growth`: while l_h1 or the shoulder is wider than TIGHT_MM, re-solve once
+        the samples grow by this factor (a closed loop that stops once both are tight wants the
+        interval's shrinking seen soon); None keeps the doubling, which ends at the batch fit."""
         self.tolerance_mm = tolerance_mm
+        self._loose_growth = loose_reseed_growth
         # the slip along the forearm the intervals allow for, as the batch fit's (faults.py)
         self.grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
         self._slip_cov = np.zeros((4, 4))  # its consider covariance at the last re-solve
@@ -248,11 +255,11 @@ class OnlineEstimator:
         self._linear = bool(np.all(hw < LINEAR_HALFWIDTH_MM)) and not solution.at_bound and plausible
         self._at_bound = solution.at_bound
         self._rejected = 0
-        if self._linear and self._loose():
+        if self._loose_growth is not None and self._linear and self._loose():
             # the budgeted slip's share (kept from this solve) still widens l_h1 or the shoulder:
             # only a re-solve sees how the arc has grown, so look again after 10 % more samples
             # (a closed-loop lift stops as soon as both are tight; still O(N) in all)
-            self._next_seed = int(np.ceil(TIGHT_RESEED_GROWTH * n))
+            self._next_seed = int(np.ceil(self._loose_growth * n))
         if not self._linear:  # l_h1 still loose: look again after 25 % more samples, not 100 %,
             # and after 5 % once a humerus shows (the lift is under way, perhaps in its last samples)
             growth = REJECTED_RESEED_GROWTH if plausible and not solution.at_bound else 1.25

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
-from dummyarm.estimate.online import OnlineEstimator
+from dummyarm.estimate.online import CLOSED_LOOP_RESEED_GROWTH, OnlineEstimator
 from dummyarm.estimate.result import EstimateResult
 
 
@@ -43,7 +43,9 @@ class OnlineFit:
     """Feed with `update(t, x, z, psi)`; it returns a Snapshot once the estimator has lengths."""
 
     def __init__(self, grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM) -> None:
-        self.estimator = OnlineEstimator(grasp_slip_mm=grasp_slip_mm)
+        self.estimator = OnlineEstimator(
+            grasp_slip_mm=grasp_slip_mm, loose_reseed_growth=CLOSED_LOOP_RESEED_GROWTH
+        )
         self._first: tuple[float, float, float] | None = None
 
     def update(self, t_s: float, x_mm: float, z_mm: float, psi_rad: float) -> Snapshot | None:

@@ -2,7 +2,6 @@
 
 import re
 import subprocess
-import time
 
 import can
 import cantools
@@ -17,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from tests.support.ports import worker_port
 from tests.support.robot_helpers import wait_until
 
 PIPER = cantools.database.load_file(str(PROFILES["piper"].dbc))
@@ -149,24 +149,43 @@ def test_can_spec_parsing_and_bad_specs():
         CanStream("virtual:x", profile="ur5")
 
 
-def run_emulated_piper(tx_bus, stream, seconds=0.4, rate_hz=200):
+# On a real wire the stream stamps frames as they arrive, and a loaded host can hand over one
+# cycle's frames far apart: the wire tests give sets a span no stall reaches, so what they count
+# is the transport's doing. The span rule itself is tested above on stamped frames.
+WIRE_SET_SPAN_S = 60.0
+EVENT_WAIT_S = 30.0  # a ceiling on waiting for frames that must come, never a judgement
+CYCLES = 12
+
+
+def take_poses(stream, n):
+    samples = []
+    while len(samples) < n and (s := stream.recv(EVENT_WAIT_S)) is not None:
+        samples.append(s)
+    return samples
+
+
+def run_emulated_piper(tx_bus, stream, paced=False, rate_hz=200):
+    """The emulated PiPER's cycles through `stream`: one at a time, each waited for (a wire that
+    can drop what a starved reader does not take in time), or paced by its own thread."""
     taps = []
     stream.raw_tap = taps.append
     piper = EmulatedPiper(tx_bus, lambda: STATE, rate_hz=rate_hz)
-    piper.start()
-    samples, deadline = [], time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        s = stream.recv(0.05)
-        if s is not None:
-            samples.append(s)
-    piper.stop()
-    while (s := stream.recv(0.2)) is not None:
-        samples.append(s)
+    samples = []
+    if paced:
+        piper.start()
+        assert wait_until(lambda: piper.stats["cycles"] >= CYCLES, timeout_s=EVENT_WAIT_S)
+        piper.stop()
+        samples = take_poses(stream, piper.stats["cycles"])
+    else:
+        for _ in range(CYCLES):
+            piper.send_once()
+            samples += take_poses(stream, 1)
+    assert stream.recv(0.05) is None  # nothing more than the cycles sent
     return piper, samples, taps
 
 
 def check_run(piper, samples, taps, stream):
-    assert piper.stats["cycles"] >= 10
+    assert piper.stats["cycles"] >= CYCLES and piper.stats["send_errors"] == 0
     assert stream.stats["frames"] == len(taps) == piper.stats["frames"]
     assert stream.stats["poses"] == len(samples) == piper.stats["cycles"]
     assert stream.stats["partial_pose_sets"] == 0
@@ -176,10 +195,10 @@ def check_run(piper, samples, taps, stream):
 
 
 def test_emulated_piper_over_the_virtual_bus():
-    with open_robot("can", interface="virtual:piper-test") as stream:
+    with open_robot("can", interface="virtual:piper-test", max_set_span_s=WIRE_SET_SPAN_S) as stream:
         tx = can.Bus(interface="virtual", channel="piper-test")
         try:
-            check_run(*run_emulated_piper(tx, stream), stream)
+            check_run(*run_emulated_piper(tx, stream, paced=True), stream)
         finally:
             tx.shutdown()
 
@@ -204,8 +223,8 @@ def test_emulated_piper_over_slcan_on_a_pty(pty_pair):
     _, (adapter_side, host_side) = pty_pair
     tx = can.Bus(interface="slcan", channel=adapter_side, bitrate=1_000_000, sleep_after_open=0)
     try:
-        with CanStream("slcan", host_side, sleep_after_open=0) as stream:
-            check_run(*run_emulated_piper(tx, stream, rate_hz=100), stream)
+        with CanStream("slcan", host_side, sleep_after_open=0, max_set_span_s=WIRE_SET_SPAN_S) as stream:
+            check_run(*run_emulated_piper(tx, stream), stream)
     finally:
         tx.shutdown()
 
@@ -224,9 +243,9 @@ def test_slcan_line_cut_is_counted_and_the_stream_survives(pty_pair):
 
 
 def test_emulated_piper_over_udp_multicast_on_loopback():
-    group = "239.74.163.17"
-    with CanStream("udp_multicast", group, port=43117) as stream:
-        tx = can.Bus(interface="udp_multicast", channel=group, port=43117)
+    group, port = "239.74.163.17", worker_port(43117)
+    with CanStream("udp_multicast", group, port=port, max_set_span_s=WIRE_SET_SPAN_S) as stream:
+        tx = can.Bus(interface="udp_multicast", channel=group, port=port)
         try:
             check_run(*run_emulated_piper(tx, stream), stream)
         finally:

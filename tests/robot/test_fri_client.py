@@ -2,6 +2,7 @@
 
 import socket
 import struct
+import threading
 import time
 
 import numpy as np
@@ -18,6 +19,9 @@ from dummyarm.robot.stream import open_robot
 from tests.support.robot_helpers import Q0, valid_monitoring, wait_until
 
 RESTART_REPLY_TIMEOUT_S = 30.0  # as long as the stream itself waits for a reply process to start
+# A ceiling on waits for an event that must come (a datagram, a reply): never a judgement, only
+# how long a test hangs before it says which event never came.
+EVENT_WAIT_S = 30.0
 
 
 def drain(client, seconds):
@@ -26,6 +30,14 @@ def drain(client, seconds):
         s = client.recv(0.05)
         if s is not None:
             samples.append(s)
+    return samples
+
+
+def take_all(client, n):
+    """The client's first `n` poses, however long a loaded machine takes to hand them over."""
+    samples = []
+    while len(samples) < n and (s := client.recv(EVENT_WAIT_S)) is not None:
+        samples.append(s)
     return samples
 
 
@@ -47,7 +59,9 @@ def test_session_runs_to_commanding_active_and_the_client_echoes_the_interpolato
     assert wait_until(lambda: controller.session_state == SessionState.COMMANDING_ACTIVE)
     assert wait_until(lambda: len(commands) > 20)
     controller.stop()
-    samples = drain(fri_client, 0.3)
+    # every datagram the controller sent reaches the client: count them, however long it takes
+    assert wait_until(lambda: fri_client.stats["datagrams"] == controller.stats["sent"], EVENT_WAIT_S)
+    samples = take_all(fri_client, controller.stats["sent"])
     # the commands a non-moving client sends are the interpolator's positions, unchanged
     for command in commands:
         assert np.max(np.abs(command - Q0)) <= 0.1 + 1e-12
@@ -101,10 +115,10 @@ def test_receive_multiplier_is_honoured(fri_client):
         for _ in range(90):
             ctl.step(wait_reply_s=0.0)
             time.sleep(0.001)
-        assert wait_until(lambda: fri_client.stats["datagrams"] == 90)
+        assert wait_until(lambda: fri_client.stats["datagrams"] == 90, EVENT_WAIT_S)
         assert fri_client.stats["replies"] == 30
-        time.sleep(0.05)
-        ctl.step()  # takes in the replies still waiting (the message it sends is the 91st)
+        ctl.close_session()  # one IDLE message (the 91st, not answered); steps now only take in replies
+        assert wait_until(lambda: ctl.step() or ctl.stats["replies"] >= 30, EVENT_WAIT_S)
         assert ctl.stats["replies"] == 30 and ctl.stats["bad_reflected"] == 0
 
 
@@ -159,8 +173,8 @@ def test_wrong_reply_identifier_and_stale_counters_are_rejected_by_the_controlle
             cmd.header.sequenceCounter = 0
             cmd.header.reflectedSequenceCounter = reflected
             udp_probe.sendto(cmd.SerializeToString(), ctl.address)
-        time.sleep(0.05)
-        ctl.step()
+        judged = ("rejected_wrong_identifier", "bad_reflected", "replies")
+        assert wait_until(lambda: ctl.step() or sum(ctl.stats[k] for k in judged) >= 2, EVENT_WAIT_S)
         assert ctl.stats["rejected_wrong_identifier"] == 1
         assert ctl.stats["bad_reflected"] == 1
         assert ctl.stats["replies"] == 0
@@ -233,26 +247,47 @@ def test_lost_and_reordered_controller_messages_are_counted(fri_client, udp_prob
 
 
 def test_late_replies_degrade_quality_and_abort_commanding(udp_probe):
-    """A hand-driven client that answers each message one period late."""
-    ctl = EmulatedFriController(lambda: JointState(Q0), client=udp_probe.getsockname(), quality_window=20)
-    with ctl:
-        ctl.open_session()
-        previous = None
-        for _ in range(40):  # on time: the session becomes ready
-            ctl.step()
+    """A hand-driven client that answers each message one period late.
+
+    Replies are judged on a simulated clock that advances one send period per step, so on time
+    and late are decided by the order of the messages, not by how fast this machine runs.
+    """
+    sim_ns = [0]
+    ctl = EmulatedFriController(
+        lambda: JointState(Q0),
+        client=udp_probe.getsockname(),
+        quality_window=20,
+        judge_clock_ns=lambda: sim_ns[0],
+    )
+    on_time = 40
+
+    def answer_at_once():  # the client's side while the controller waits for each reply
+        for _ in range(on_time):
             mon = fri_pb2.FRIMonitoringMessage.FromString(udp_probe.recvfrom(2048)[0])
             udp_probe.sendto(_reply(mon), ctl.address)
-            time.sleep(0.002)
-        assert ctl.quality == fri_pb2.EXCELLENT
+
+    with ctl:
+        ctl.open_session()
+        udp_probe.settimeout(EVENT_WAIT_S)
+        client = threading.Thread(target=answer_at_once)
+        client.start()
+        for _ in range(on_time):  # on time: each reply is in before the clock moves on
+            ctl.step(wait_reply_s=EVENT_WAIT_S)
+            sim_ns[0] += 1_000_000
+        client.join()
+        assert ctl.stats["replies"] == on_time and ctl.stats["late_replies"] == 0
         ctl.step()
+        sim_ns[0] += 1_000_000
+        assert ctl.quality == fri_pb2.EXCELLENT
         ctl.start_commanding()
+        previous = None
         for _ in range(60):
             ctl.step()
+            sim_ns[0] += 1_000_000
             mon = fri_pb2.FRIMonitoringMessage.FromString(udp_probe.recvfrom(2048)[0])
-            if previous is not None:  # answer the message before this one: late
+            if previous is not None:  # answer the message before this one: a period late at least
                 udp_probe.sendto(_reply(previous), ctl.address)
             previous = mon
-            time.sleep(0.002)
         assert ctl.stats["late_replies"] >= 50
         assert ctl.stats["aborts"] == 1
         assert ctl.session_state == SessionState.MONITORING_WAIT

@@ -249,17 +249,48 @@ def run_for(link, device_s: float) -> list:
     return got
 
 
-def test_power_cycle_replug_counts_one_reset_and_keeps_time_monotonic(emu, link):
-    before = run_for(link, 1.0)[-1]
-    emu.unplug()
-    wait_for(lambda: link.state == "disconnected", what="unplug")
-    emu.replug(power_cycle=True)  # its boot INFO goes out before the host opens the port
-    wait_for(lambda: link.state == "connected", what="reconnection")
-    after = take(link, 3)
+class PausableClock:
+    """The emulated device's clock: the host's, except that it stands still while paused.
+
+    Paused from the unplug until the link has reconnected, the device takes no sample in
+    between, so what it sends first after a power cycle does not depend on how long a loaded
+    host takes to reopen the port.
+    """
+
+    def __init__(self) -> None:
+        self._t0_s, self._paused_at_s, self._paused_for_s = time.monotonic(), None, 0.0
+
+    def __call__(self) -> float:
+        now_s = time.monotonic() if self._paused_at_s is None else self._paused_at_s
+        return now_s - self._t0_s - self._paused_for_s
+
+    def pause(self) -> None:
+        self._paused_at_s = time.monotonic()
+
+    def resume(self) -> None:
+        self._paused_for_s += time.monotonic() - self._paused_at_s
+        self._paused_at_s = None
+
+
+def test_power_cycle_replug_counts_one_reset_and_keeps_time_monotonic(tmp_path):
+    clock = PausableClock()
+    device = DummyDevice(still(COUNTS), device_id=23)
+    emu = EmulatedDummy(device, link=tmp_path / "ttyDUMMY", clock=clock)
+    with emu, SerialDummyLink(emu.port) as link:
+        before = run_for(link, 1.0)[-1]
+        clock.pause()
+        emu.unplug()
+        wait_for(lambda: link.state == "disconnected", what="unplug")
+        last = [before, *drain(link)][-1]  # what was still queued when the cable went
+        emu.replug(power_cycle=True)  # its boot INFO goes out before the host opens the port
+        wait_for(lambda: link.state == "connected", timeout_s=60, what="reconnection")
+        clock.resume()
+        after = take(link, 3, timeout_s=60)
     assert link.stats["device_resets"] == 1 and link.stats["reconnects_unverified"] == 0
     assert link.stats["lost_samples"] == 0  # a restart is reported as such, not as a loss
-    assert after[0].seq < 100  # the device's count started again (from when the host spoke)
-    assert before.t_device_us < after[0].t_device_us < after[1].t_device_us
+    assert [s.seq for s in after] == [0, 1, 2]  # the device's count started again
+    assert last.t_device_us < after[0].t_device_us  # the link's time runs on across the restart
+    assert after[0].t_device_us < after[1].t_device_us < after[2].t_device_us
 
 
 def test_a_board_that_resets_on_the_open_is_judged_by_its_boot_info(emu, link):

@@ -6,10 +6,13 @@ path and method: l_h1's error at the twin's own rate with the same noise (no dec
 the estimators' decimation by arc length, and after the former decimation by time blocks (means
 of consecutive samples, the baseline, run here side by side); `det` is the l_h1 flag. Also the
 point counts and how many points the first rest got. Run:
-`python tests/bench/estimate_decimation_bench.py` (about a minute).
+`python tests/bench/estimate_decimation_bench.py [--quick]` (about a minute; --quick: one path,
+recorded 4x as often, resting 6 s, the suite's smallest size).
 """
 
 from __future__ import annotations
+
+import sys
 
 import numpy as np
 from dummyarm.estimate import estimate
@@ -17,12 +20,13 @@ from dummyarm.estimate.path import MAX_ESTIMATION_SAMPLES, GraspPath, gap_mask, 
 from dummyarm.estimate.perturb import add_noise, record_slowly
 from dummyarm.twin.paths import TwinPathSpec, twin_path
 
-REST_S = 60.0
+QUICK = "--quick" in sys.argv[1:]
+REST_S, LIFT_S, SLOWER = (6.0, 3.0, 4) if QUICK else (60.0, 30.0, 40)
 SPECS = (
     TwinPathSpec(300.0, 200.0, 130.0),
     TwinPathSpec(330.0, 180.0, 160.0),
     TwinPathSpec(270.0, 190.0, 100.0),
-)
+)[: 1 if QUICK else None]
 
 
 def time_blocks(path: GraspPath, max_samples: int = MAX_ESTIMATION_SAMPLES) -> GraspPath:
@@ -44,7 +48,7 @@ def main() -> None:
     for spec in SPECS:
         path, truth = twin_path(spec)
         native, _ = add_noise(path, truth, np.random.default_rng(0), 0.3, 0.002)
-        slow, slow_truth = record_slowly(path, truth, 40, ((0.0, REST_S), (0.6, 30.0)))
+        slow, slow_truth = record_slowly(path, truth, SLOWER, ((0.0, REST_S), (0.6, LIFT_S)))
         slow, _ = add_noise(slow, slow_truth, np.random.default_rng(1), 0.3, 0.002)
         arc, blocks = reduce_path(slow), time_blocks(slow)
         in_rest = int(np.sum(arc.t_s < slow.t_s[0] + REST_S - 1.0))

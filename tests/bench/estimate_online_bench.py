@@ -5,12 +5,13 @@ sample by sample into `OnlineEstimator.update` and times every call; the batch f
 path, which a naive live view would re-run per sample, is timed in the same process, and
 batch/mean is how many updates cost as much as one batch fit. dl1: the final online l_h1 minus
 the batch fit's.
-Run: `python tests/bench/estimate_online_bench.py`.
+Run: `python tests/bench/estimate_online_bench.py [--quick]` (--quick: the 300-sample path alone).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 import time
 
 import numpy as np
@@ -34,8 +35,9 @@ def feed(path) -> tuple[np.ndarray, object]:
 def main() -> None:
     cases = {
         "synthetic, 300 samples": synthetic_path(PathSpec(lift_end_deg=35.0), seed=1),
-        "twin 300/200, K 130": twin_path(TwinPathSpec(300.0, 200.0, 130.0)),
     }
+    if "--quick" not in sys.argv[1:]:
+        cases["twin 300/200, K 130"] = twin_path(TwinPathSpec(300.0, 200.0, 130.0))
     print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores, shared)")
     head = ("path", "n", "mean ms", "median", "p99", "max", "batch ms", "batch/mean", "dl1 mm")
     print("{:24} {:>5} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>7}".format(*head))

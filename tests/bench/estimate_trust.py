@@ -9,7 +9,8 @@ the mean |error|, the share flagged determined, the false-determined rate (deter
 more than the tolerance; target <= 1 %) and the 95 % intervals' coverage, then the disagreement
 between methods, and per condition the share determined, the false-determined rate and the
 coverage beside their targets. Run:
-`python tests/bench/estimate_trust.py [--quick] [--grasp-slip-mm S]` (S: the fit's slip budget).
+`python tests/bench/estimate_trust.py [--quick | --paths N] [--grasp-slip-mm S]` (S: the fit's slip
+budget; --quick: a quarter of the family; --paths N: its first N paths, N = 1 the smallest run).
 """
 
 from __future__ import annotations
@@ -59,10 +60,11 @@ def cases(rng: np.random.Generator, path, truth) -> Iterator[tuple[str, object, 
         yield (f"slip{mm:.0f}", *noisy(*slip(path, truth, mm)))
 
 
-def family(quick: bool = False) -> Iterator[tuple[str, object, object]]:
+def family(quick: bool = False, n_paths: int | None = None) -> Iterator[tuple[str, object, object]]:
     specs = family_specs()
     if quick:
         specs = specs[::4]
+    specs = specs[:n_paths]
     for i, spec in enumerate(specs):
         path, truth = twin_path(spec)
         rng = np.random.default_rng(i)
@@ -225,7 +227,7 @@ def _andrews_lags(r: np.ndarray) -> int:
     return int(np.ceil(1.1447 * (alpha * r.size) ** (1.0 / 3.0)))
 
 
-def diagnosis(quick: bool = True) -> None:
+def diagnosis(quick: bool = True, n_paths: int | None = None) -> None:
     """What the fit's l_h1 intervals miss: correlated noise (HAC) or the grasp's faults (faults.py)."""
     from dummyarm.estimate import joint
     from dummyarm.estimate.faults import fault_covariance
@@ -233,7 +235,7 @@ def diagnosis(quick: bool = True) -> None:
 
     variants = ("HC1", "HC1*tau", "NW Andrews", "NW 20", "NW 100", "faults")
     by: dict[str, list] = {}
-    for name, p, t in family(quick):
+    for name, p, t in family(quick, n_paths):
         w = reduce_path(p)
         try:
             m = joint.fit_joint_model(w.xz_mm, w.normal)
@@ -289,11 +291,12 @@ def main() -> None:
     slip_mm = DEFAULT_GRASP_SLIP_MM
     if "--grasp-slip-mm" in sys.argv:
         slip_mm = check_grasp_slip(float(sys.argv[sys.argv.index("--grasp-slip-mm") + 1]))
-    rows = run(quick, slip_mm=slip_mm)
+    n_paths = int(sys.argv[sys.argv.index("--paths") + 1]) if "--paths" in sys.argv else None
+    rows = run(paths=family(quick, n_paths), slip_mm=slip_mm)
     targets(rows)
     calibration(rows)
     by_condition(rows)
-    diagnosis(quick=quick or "--diagnose-all" not in sys.argv)
+    diagnosis(quick=quick or "--diagnose-all" not in sys.argv, n_paths=n_paths)
     if "--worst" in sys.argv:
         for m in METHODS:
             bad = [

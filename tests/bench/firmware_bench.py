@@ -31,6 +31,8 @@ RUN_S = 10.0
 SWEEP_S = 2.0
 SWEEP_RATES = (500, 700, 800, 850, 900, 950, 1000)
 BAUDS = (250_000, 500_000, 1_000_000)
+if "--quick" in sys.argv[1:]:  # the suite's smallest size: every row, from short runs
+    RUN_S, SWEEP_S, SWEEP_RATES, BAUDS = 1.0, 0.5, (500, 1000), (500_000,)
 
 
 @dataclass

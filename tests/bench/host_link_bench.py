@@ -3,18 +3,21 @@
 Both decode the same stream of SAMPLE frames (1 in 100 corrupted) fed in chunks the size a
 serial port hands over (64 B: one USB full-speed packet; 4096 B: a backlog). The naive baseline
 is the obvious first version: a loop over every byte, COBS decoded in Python, the same CRC and
-unpacking. "headroom" is frames/s divided by the dummy's top rate, 1000 frames/s.
+unpacking. "headroom" is frames/s divided by the dummy's top rate, 1000 frames/s. `--quick`:
+2000 frames, one round (the suite's smallest size).
 """
 
 from __future__ import annotations
 
 import binascii
 import struct
+import sys
 import time
 
 from dummyarm.dummy import protocol as p
 
-N_FRAMES = 20_000
+QUICK = "--quick" in sys.argv[1:]
+N_FRAMES = 2_000 if QUICK else 20_000
 TOP_RATE_HZ = 1000
 
 
@@ -102,7 +105,7 @@ def main() -> None:
     for chunk in (64, 4096):
         # Alternate the two, best of five each: a shared machine's load then hits both alike.
         results = {"Deframer": float("inf"), "naive": float("inf")}
-        for _ in range(5):
+        for _ in range(1 if QUICK else 5):
             for name, fn in (("Deframer", run_deframer), ("naive", run_naive)):
                 seconds, good, bad = fn(data, chunk)
                 if (good, bad) != (N_FRAMES - N_FRAMES // 100, N_FRAMES // 100):

@@ -1,10 +1,11 @@
 """`dummyarm identify --twin` on the paper's six sizes: accuracy, lift and time at the stop.
 
-Run: python tests/bench/identify_bench.py [SPEED_FRACTION] (default 0.1; the paper's 0.025 takes
-about four times longer). Each size runs the CLI's code path (`identify.twin.run_twin`) over the
-real wires. The table gives the estimate at the stop against the built lengths, the stop's
-reason, the lift and time used against the whole eq. 3 line, the peak grasp force and joint
-speed, and the paper's HT estimate (whole line) beside ours.
+Run: python tests/bench/identify_bench.py [SPEED_FRACTION] [--quick] (default 0.1; the paper's
+0.025 takes about four times longer; --quick: the first size alone, the suite's smallest run).
+Each size runs the CLI's code path (`identify.twin.run_twin`) over the real wires. The table gives
+the estimate at the stop against the built lengths, the stop's reason, the lift and time used
+against the whole eq. 3 line, the peak grasp force and joint speed, and the paper's HT estimate
+(whole line) beside ours.
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ from dummyarm.reproduce.table import paper_rows
 
 
 def main() -> None:
-    speed = float(sys.argv[1]) if len(sys.argv) > 1 else 0.1
+    args = [a for a in sys.argv[1:] if a != "--quick"]
+    speed = float(args[0]) if args else 0.1
+    experiments = EXPERIMENTS[:1] if "--quick" in sys.argv[1:] else EXPERIMENTS
     sys.setswitchinterval(2e-4)  # as the CLI does for the lock-step twin
     paper = {int(r["exp"]): r for r in paper_rows() if r["method"] == "HT"}
     print(f"identify --twin at {speed:g} of joint speed (the paper: 0.025)")
@@ -34,7 +37,7 @@ def main() -> None:
     )
     errors1, errors2 = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        for exp, l1, l2 in EXPERIMENTS:
+        for exp, l1, l2 in experiments:
             icfg = IdentifyConfig(
                 speed_fraction=speed, capture=CaptureConfig(write_rrd=False), view_rrd=False
             )

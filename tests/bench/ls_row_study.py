@@ -10,10 +10,13 @@ lifts), prints the path features of
 span, how far psi turns during the lift, the share of samples before it), LS (eq. 28 over every
 sample, as the paper) beside the paper's, and LS's l_h1 over the lift samples alone with the true
 l_h2 and its sensitivity d l_h1 / d l_h2 there, which is what turns LS's forearm error into its
-humerus error. Run: `python tests/bench/ls_row_study.py`.
+humerus error. Run: `python tests/bench/ls_row_study.py [--quick]` (--quick: one arm, one variant).
 """
 
 from __future__ import annotations
+
+import itertools
+import sys
 
 import numpy as np
 from dummyarm.estimate import estimate
@@ -48,11 +51,13 @@ def main() -> None:
         "l1 lift",
         "dl1/dl2",
     )
-    for name, extra in VARIANTS.items():
+    quick = "--quick" in sys.argv[1:]
+    arms = ARMS[:1] if quick else ARMS
+    for name, extra in itertools.islice(VARIANTS.items(), 1 if quick else None):
         print(f"\n{name}")
         print("{:8} {:>8} {:>5} {:>5} {:>6} {:>7} {:>8} {:>7} {:>8} {:>8} {:>8}".format(*head))
         errors = []
-        for l1, l2 in ARMS:
+        for l1, l2 in arms:
             path, truth = twin_path(TwinPathSpec(l1, l2, **{"stiffness_n_m": 100.0, **extra}))
             f = features(path.x_mm, path.z_mm, path.psi_rad, truth.q1_rad, l2)
             ls = estimate(path, "ls")

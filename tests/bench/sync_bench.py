@@ -4,16 +4,20 @@ A device clock drifting by ±1000 ppm streams at 100 Hz for 120 s; each frame re
 after a latency floor of 1 ms plus jitter (exponential, mean J/3, capped at J) for J from 1 to
 16 ms; the device answers a PING every second over the same jittery link. The naive baseline
 takes each frame's host receive time as its sampling time. Errors are measured against the known
-true host time of each sampling instant over the last 60 s (after the first fit has settled).
+true host time of each sampling instant over the second half, 60 s (after the first fit settled).
+`--quick`: one scenario of 20 s (the suite's smallest size).
 """
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from dummyarm.timeline.sync import ClockSync
 
+QUICK = "--quick" in sys.argv[1:]
 RATE_HZ = 100
-SECONDS = 120
+SECONDS = 20 if QUICK else 120
 FLOOR_S = 0.001
 
 
@@ -31,7 +35,7 @@ def scenario(drift_ppm: float, jitter_s: float, pings: bool, seed: int = 7) -> t
             send = true_host[k] + 0.002
             up, down = FLOOR_S + rng.exponential(jitter_s / 3, 2).clip(0, jitter_s)
             sync.observe_round_trip(send, (send + up - 50.0) * rate, send + up + down)
-    tail = t_dev > SECONDS - 60
+    tail = t_dev > SECONDS / 2  # the second half: after the first fit has settled
     ours = np.array([sync.to_host(d) for d in t_dev[tail]]) - true_host[tail]
     return ours, received[tail] - true_host[tail]
 
@@ -51,8 +55,8 @@ def main() -> None:
     header += "  ratio"
     print(header)
     print("-" * len(header))
-    for drift in (-1000, 0, 1000):
-        for jitter_ms in (1, 4, 16):
+    for drift in (1000,) if QUICK else (-1000, 0, 1000):
+        for jitter_ms in (4,) if QUICK else (1, 4, 16):
             ours, naive = scenario(drift, jitter_ms * 1e-3, pings=True)
             one_way, _ = scenario(drift, jitter_ms * 1e-3, pings=False)
             ratio = np.percentile(np.abs(naive), 99) / np.percentile(np.abs(ours), 99)

@@ -16,11 +16,13 @@ a round that another process slowed says nothing about our cost. (The wire row's
 FRI client's reply process run in other threads and processes, so its row is this thread's share.)
 The target (issue 14) is physics + controller at most 2x the bare physics, >= 25x real time. The
 last lines give the controller's own cost per 1 ms cycle: physics + controller less the physics of
-the same motion, against the bare physics' step.
+the same motion, against the bare physics' step. `--quick`: one round of 0.1 s (the suite's
+smallest size).
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 
@@ -31,8 +33,7 @@ from dummyarm.twin import lbr, mjcf
 from dummyarm.twin.bench import BenchOptions, EmulatedBench
 from dummyarm.twin.sim import Twin
 
-CHUNK_S = 1.0
-ROUNDS = 7
+CHUNK_S, ROUNDS = (0.1, 1) if "--quick" in sys.argv[1:] else (1.0, 7)
 
 
 def _motors_only(twin: Twin) -> tuple[mujoco.MjModel, mujoco.MjData]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -95,7 +96,7 @@ def twin_path(spec: TwinPathSpec, cache_dir: Path | None = CACHE_DIR) -> tuple[G
         arrays = _simulate(spec)
         if file is not None:
             file.parent.mkdir(parents=True, exist_ok=True)
-            tmp = file.with_suffix(".part.npz")
+            tmp = file.with_suffix(f".{os.getpid()}.part.npz")  # parallel test workers
             np.savez(tmp, **arrays)
             tmp.replace(file)
     path = GraspPath(arrays["t_s"], arrays["x_mm"], arrays["z_mm"], arrays["psi_rad"])

@@ -60,12 +60,13 @@ format: venv
 	$(VENV)/bin/ruff format $(PYTHON_DIRS)
 	clang-format -i $(C_SOURCES)
 
-# The suite runs on PYTEST_WORKERS processes (pytest-xdist), a test file to a worker: tests that
-# share a port or a pty are in one file, and the rest wait on sockets, ptys and child processes
-# as much as they compute. `make pytest PYTEST_WORKERS=0` runs it in this process alone.
+# The suite runs on PYTEST_WORKERS processes (pytest-xdist), a test file to a worker (the groups
+# of tests/conftest.py): tests that share a port or a pty are in one file, and the rest wait on
+# sockets, ptys and child processes as much as they compute, so two workers on two cores nearly
+# halve its time. `make pytest PYTEST_WORKERS=0` runs it in this process alone.
 PYTEST_WORKERS ?= 2
 pytest: venv firmware sim
-	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile --durations=15
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --durations=15
 
 test: lint native-test fuzz pytest
 

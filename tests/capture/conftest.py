@@ -2,11 +2,11 @@
 
 import pytest
 
-from tests.support.capture_helpers import capture
+from tests.support.capture_helpers import at_least, capture
 
 
 @pytest.fixture(scope="module")
 def fri_session(tmp_path_factory):
     out = tmp_path_factory.mktemp("fri") / "session"
-    result = capture(out, "fri", duration_s=2.0)
+    result = capture(out, "fri", at_least(dummy_samples=200, robot_samples=200))
     return out, result

@@ -18,7 +18,7 @@ from dummyarm.robot.fri.fri_pb2 import FRIMonitoringMessage
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from tests.support.capture_helpers import capture
+from tests.support.capture_helpers import at_least, capture
 
 STANDARD_TYPES = {
     msgs.RAW_TOPICS["serial"]: "std_msgs/msg/UInt8MultiArray",
@@ -35,7 +35,7 @@ def test_meta_counts_every_unit_and_ends_cleanly(fri_session):
     meta = json.loads((out / "meta.json").read_text())
     assert meta["ended_cleanly"] and result.ended_cleanly and meta["problems"] == []
     c = meta["counts"]
-    assert 170 <= c["dummy_samples"] <= 230  # 100 Hz for 2 s
+    assert c["dummy_samples"] > 100  # of the 200 the capture waited for, less a backlog at the open
     # Every SAMPLE frame and every PONG of the sync's round trips, nothing else once capturing.
     assert c["pongs"] >= 1
     timeline = meta["dummy"]["timeline"]  # a backlog at open is recorded raw, drained, never stamped
@@ -46,7 +46,7 @@ def test_meta_counts_every_unit_and_ends_cleanly(fri_session):
     # once or counted lost on the wire: how many it sent depends on the machine's speed, not this.
     fri = load(out).raw["fri"]
     seqs = np.array([FRIMonitoringMessage.FromString(d).header.sequenceCounter for _, d in fri])
-    assert c["raw_fri"] == c["robot_samples"] == seqs.size > 50 and (np.diff(seqs) > 0).all()
+    assert c["raw_fri"] == c["robot_samples"] == seqs.size > 100 and (np.diff(seqs) > 0).all()
     assert seqs[-1] - seqs[0] + 1 - seqs.size <= meta["robot"]["stats"].get("seq_lost", 0)
     assert meta["dummy"]["info"]["device_id"] == 0xDA0001
     assert meta["dummy"]["stats"]["samples"] >= c["dummy_samples"]
@@ -80,7 +80,8 @@ def test_mcap_opens_with_mcaps_reader_as_ros2_with_standard_types(fri_session):
     assert (tf.header.frame_id, tf.child_frame_id) == (msgs.BASE_FRAME, msgs.SAGITTAL_FRAME)
     # log_time is the receive time on the UNIX epoch: within the capture's wall-clock span.
     started_ns = result.meta["started_unix_s"] * 1e9
-    assert started_ns <= joints[0][0] <= joints[-1][0] <= started_ns + 3e9
+    span_ns = (result.meta["duration_s"] + 1.0) * 1e9  # the session and its end drain
+    assert started_ns <= joints[0][0] <= joints[-1][0] <= started_ns + span_ns
     raw = by_topic[msgs.RAW_TOPICS["serial"]][0][1]
     assert raw.layout.dim[0].label == "serial" and raw.data[-1:] == b"\x00"
 
@@ -188,7 +189,7 @@ def test_truth_pairs_truth_json_with_the_dummys_sensor_angles(fri_session, tmp_p
 
 
 def test_can_session_replays_exactly(tmp_path):
-    result = capture(tmp_path / "can", "can", duration_s=1.2)
+    result = capture(tmp_path / "can", "can", at_least(dummy_samples=50, robot_samples=120))
     assert result.ended_cleanly
     assert result.meta["counts"]["raw_can"] >= 3 * result.meta["counts"]["robot_samples"] >= 250
     report = replay(tmp_path / "can")
@@ -211,7 +212,7 @@ def test_cli_replay_and_export(fri_session, tmp_path, capsys):
 def test_the_devices_eeprom_table_is_applied_and_kept(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path))  # no per-device calibration file here
     table = tuple((0.004 + 0.0001 * i, -1.0 + 0.1 * i) for i in range(6))
-    result = capture(tmp_path / "cal", None, duration_s=0.6, cal_table=table)
+    result = capture(tmp_path / "cal", None, at_least(dummy_samples=60), cal_table=table)
     cal = result.meta["dummy"]["calibration"]
     assert cal["source"] == "eeprom" and cal["device_id"] == 0xDA0001
     np.testing.assert_allclose(cal["gain_rad_per_count"], [g for g, _ in table], rtol=1e-6)  # f32 in EEPROM

@@ -19,7 +19,7 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from mcap_ros2.decoder import DecoderFactory
 
-from tests.support.capture_helpers import capture
+from tests.support.capture_helpers import SessionWatch, at_least, capture
 
 HERE = Path(__file__).parent
 
@@ -35,26 +35,39 @@ def start(out, *args):
     return proc
 
 
-def wait_for_meta(out, min_duration_s, timeout_s=20.0):
-    deadline = time.monotonic() + timeout_s
+# A ceiling on waiting for what must come (a child process up on a loaded machine, a periodic
+# meta.json): never a judgement, only how long a test hangs before it names what never came.
+EVENT_WAIT_S = 120.0
+
+
+def wait_for_meta(out, until, what):
+    """The periodic meta.json, once `until(meta)` holds."""
+    deadline = time.monotonic() + EVENT_WAIT_S
     while time.monotonic() < deadline:
         try:
             meta = json.loads((out / "meta.json").read_text())
-            if meta["duration_s"] >= min_duration_s:
+            if until(meta):
                 return meta
         except (FileNotFoundError, json.JSONDecodeError):
             pass
         time.sleep(0.05)
-    raise AssertionError("the capture never got going")
+    raise AssertionError(f"the capture never got {what}")
 
 
-def test_sigkill_loses_at_most_one_second_and_the_file_stays_readable(tmp_path):
+def recorded(meta, kind):
+    return meta["counts"].get(f"{kind}_samples", 0)
+
+
+def test_sigkill_keeps_every_sample_of_the_last_meta_period_but_one_and_the_file_stays_readable(tmp_path):
     out = tmp_path / "killed"
     proc = start(out, "record")
-    wait_for_meta(out, 2.0)
-    t_kill_unix_ns = time.time_ns()
+    # Samples are flushed every 0.5 s and meta.json written every 1 s, after the flush of its
+    # turn: by the time the next meta.json is out, every sample the previous one counted has
+    # been flushed. Counted so, the claim holds however slowly a loaded machine runs.
+    counted = wait_for_meta(out, lambda m: recorded(m, "dummy") >= 100, "100 joint states")
+    wait_for_meta(out, lambda m: m["duration_s"] > counted["duration_s"], "a second meta.json")
     proc.kill()
-    proc.wait(timeout=10)
+    proc.wait(timeout=EVENT_WAIT_S)
     # mcap's own reader streams every flushed chunk, then reports the missing footer.
     log_times = []
     with open(out / "session.mcap", "rb") as f:
@@ -63,8 +76,7 @@ def test_sigkill_loses_at_most_one_second_and_the_file_stays_readable(tmp_path):
             for _, channel, message, _ in reader.iter_decoded_messages(log_time_order=False):
                 if channel.topic == msgs.JOINTS_TOPIC:
                     log_times.append(message.log_time)
-    assert len(log_times) >= 150
-    assert t_kill_unix_ns - max(log_times) < 1.0e9
+    assert len(log_times) >= recorded(counted, "dummy") >= 100
     session = load(out)  # meta.json (periodic) says it did not end cleanly, so the cut is expected
     assert not session.complete and not session.meta["ended_cleanly"]
     assert session.dummy.t_ns.size == len(log_times)
@@ -73,57 +85,68 @@ def test_sigkill_loses_at_most_one_second_and_the_file_stays_readable(tmp_path):
 
 def test_a_file_size_limit_stops_cleanly_and_keeps_what_was_written(tmp_path):
     out = tmp_path / "full"
-    limit = 120_000
-    proc = start(out, "record", str(limit))
-    _, stderr = proc.communicate(timeout=60)
+    proc = start(out, "record", "60000")  # the limit: 60 kB more once 50 joint states are flushed
+    stdout, stderr = proc.communicate(timeout=EVENT_WAIT_S)
     assert proc.returncode == 3, stderr
     assert "writing the session failed" in stderr and "is kept" in stderr
     meta = json.loads((out / "meta.json").read_text())
     assert not meta["ended_cleanly"] and "File too large" in meta["problems"][0]
+    limit, flushed = (int(v) for v in stdout.split("limit ")[1].split()[:2])
     assert (out / "session.mcap").stat().st_size <= limit
     session = load(out)
-    assert session.dummy.t_ns.size > 50 and session.robot.t_ns.size > 200
+    assert session.dummy.t_ns.size >= flushed >= 50 and session.robot.t_ns.size > 0
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_sigint_and_sigterm_finalise_the_session(tmp_path, signum):
     out = tmp_path / "stopped"
     proc = start(out, "cli")
-    wait_for_meta(out, 1.0)
+    counted = wait_for_meta(out, lambda m: recorded(m, "robot") >= 200, "200 robot poses")
     proc.send_signal(signum)
-    stdout, stderr = proc.communicate(timeout=20)
+    stdout, stderr = proc.communicate(timeout=EVENT_WAIT_S)
     assert proc.returncode == 0, stderr
     assert "ended cleanly" in stdout
     session = load(out)
     assert session.complete and session.meta["ended_cleanly"]
-    assert session.robot.t_ns.size > 200
+    assert session.robot.t_ns.size >= recorded(counted, "robot")
 
 
 def test_a_robot_that_stops_sending_is_reported_and_the_dummy_goes_on(tmp_path):
-    def stop_robot(bench):
-        time.sleep(0.6)
-        bench.controller.stop()
+    out, stopped_at = tmp_path / "s", []
 
-    result = capture(tmp_path / "s", "fri", duration_s=1.8, during=stop_robot, silence_s=0.3)
+    def stop_robot(bench):
+        counts = SessionWatch(out).wait(at_least(dummy_samples=30, robot_samples=100), "its first samples")
+        bench.controller.stop()
+        stopped_at.append(counts["dummy_samples"])
+
+    def until(c):  # the robot reported silent, and the dummy 100 samples on since it stopped
+        silent = c.get("silences_robot", 0) >= 1
+        return stopped_at and silent and c.get("dummy_samples", 0) >= stopped_at[0] + 100
+
+    result = capture(out, "fri", until, during=stop_robot, silence_s=0.3)
     meta = result.meta
     assert result.ended_cleanly
     assert meta["counts"]["silences_robot"] >= 1
     assert any("robot: nothing received" in e for e in meta["events"])
-    assert meta["counts"]["dummy_samples"] >= 150  # the dummy kept streaming after the robot went quiet
-    assert meta["last_host_ns"]["dummy"] - meta["last_host_ns"]["robot"] > 0.8e9
+    session = load(out)  # the dummy kept streaming after the robot went quiet
+    assert np.sum(session.dummy.t_host_ns > session.robot.t_host_ns.max()) >= 100
 
 
 def test_the_dummy_unplugged_mid_session_is_reported_and_recovered(tmp_path):
-    emulated = []
+    out, emulated, replugged_at = tmp_path / "u", [], []
 
     def unplug(bench):
         emulated.append(bench.emulated_dummy)
-        time.sleep(0.5)
+        SessionWatch(out).wait(at_least(dummy_samples=50), "its first samples")
         bench.emulated_dummy.unplug()
-        time.sleep(0.7)
+        time.sleep(0.7)  # at least 70 samples the device takes with the cable out
         bench.emulated_dummy.replug()
+        replugged_at.append(SessionWatch(out).counts().get("dummy_samples", 0))
 
-    result = capture(tmp_path / "u", "fri", duration_s=3.0, during=unplug, silence_s=0.3)
+    def until(c):  # the link back, and 50 samples on since the replug
+        return replugged_at and c.get("dummy_samples", 0) >= replugged_at[0] + 50
+
+    result = capture(out, "fri", until, during=unplug, silence_s=0.3)
     meta = result.meta
     assert result.ended_cleanly
     assert meta["dummy"]["stats"]["disconnects"] >= 1
@@ -140,14 +163,20 @@ def test_the_dummy_unplugged_mid_session_is_reported_and_recovered(tmp_path):
 
 
 def test_bytes_flipped_on_the_line_are_counted_and_recorded_raw(tmp_path):
+    out = tmp_path / "n"
+
     def noise(bench):
-        time.sleep(0.4)
+        SessionWatch(out).wait(at_least(dummy_samples=20), "its first samples")
         for _ in range(5):
             bench.emulated_dummy.inject(b"\x05\xff\x13\x37garbage\x00")
             time.sleep(0.05)
 
     statuses = []
-    result = capture(tmp_path / "n", None, duration_s=1.2, during=noise, on_status=statuses.append)
+
+    def until(c):  # all five counted, and a status line since
+        return c.get("rejected_serial", 0) >= 5 and statuses and "bad frames 5" in statuses[-1].line()
+
+    result = capture(out, None, until, during=noise, on_status=statuses.append, status_period_s=0.1)
     assert result.meta["counts"]["rejected_serial"] == 5
     assert "bad frames 5" in statuses[-1].line()  # the live status line shows them
     report = replay(tmp_path / "n")
@@ -181,7 +210,7 @@ def test_bad_sessions_are_rejected_with_the_problem_named(tmp_path, fri_session)
 
 
 def test_a_session_without_a_robot_has_no_grasp_path(tmp_path):
-    capture(tmp_path / "d", None, duration_s=0.5)
+    capture(tmp_path / "d", None, at_least(dummy_samples=20))
     with pytest.raises(DummyarmError, match="no robot poses"):
         load_grasp_path(tmp_path / "d")
 

@@ -4,6 +4,12 @@ pty, FRI over loopback UDP), with every stamp compared with the true instant it 
 Truth: the emulated dummy's clock is the host's monotonic clock since the emulator started
 (`EmulatedDummy.clock`, through the device's own drift); the emulated controller's timestamp is
 the monotonic clock on another epoch (`CONTROLLER_EPOCH_NS`).
+
+Nothing here waits for a time to pass: a capture ends once it has recorded so many samples, and
+each fault comes after so many messages of the session, so a loaded machine runs the same
+sessions, only slower. The stamps' errors on the real wires include the host's scheduling
+delays; how small they are is measured by tests/bench/soak_bench.py. Here a stamp counts as
+unmoved by a fault while it is far nearer the truth than the fault would have put it.
 """
 
 from __future__ import annotations
@@ -17,7 +23,6 @@ import time
 
 import numpy as np
 import pytest
-from dummyarm.capture.record import CaptureConfig, record
 from dummyarm.capture.session import consistency_warning, load
 from dummyarm.dummy.emulated_port import EmulatedDummy
 from dummyarm.dummy.emulator import DummyDevice, sine_sweep
@@ -29,9 +34,19 @@ from dummyarm.robot.fri.decoder import FriPoseDecoder
 from dummyarm.robot.fri.emulator import EmulatedFriController, JointState
 from dummyarm.robot.fri.messages import LBR_MONITORING_MESSAGE_ID, FriRejected, decode
 
-from tests.support.capture_helpers import CONTROLLER_EPOCH_NS, LiftingArm, device_us_of
+from tests.support.capture_helpers import (
+    CONTROLLER_EPOCH_NS,
+    EVENT_WAIT_S,
+    LiftingArm,
+    SessionWatch,
+    at_least,
+    device_us_of,
+    record_until,
+)
 
-P99_MS = 2.0
+# The faults below would move a stamp by 0.6 s (a repeated timestamp) to 197 s (a stale
+# replay); an idle machine's p99 is under 0.5 ms (tests/bench/soak_bench.py).
+P99_MS = 50.0
 
 
 def p99(err_ms: np.ndarray) -> float:
@@ -82,22 +97,22 @@ def dummy_on_pty(clock=None):
         yield emu
 
 
-def capture(out, emu, robot=None, duration_s=2.5, **config):
+def capture(out, emu, robot=None, dummy_samples=250, robot_samples=0):
     with SerialDummyLink(emu.port) as link:
-        return record(link, robot, out, CaptureConfig(write_rrd=False, **config), duration_s=duration_s)
+        return record_until(link, robot, out, at_least(dummy_samples, robot_samples))
 
 
 # ---- FRI: a hostile sender, a stale replay, bit flips; the dummy: a jumped t_us ----
 
 
-def capture_with_controller(out, arm, duration_s: float):
+def capture_with_controller(out, arm, robot_samples: int):
     """A capture of the emulated dummy and a controller whose joint states come from `arm`."""
     with dummy_on_pty() as emu, FriStream(port=0, host="127.0.0.1") as fri:
         controller = EmulatedFriController(arm, client=fri.address, send_period_ms=2)
         controller.open_session()
         controller.start()
         try:
-            return capture(out, emu, fri, duration_s=duration_s)
+            return capture(out, emu, fri, dummy_samples=100, robot_samples=robot_samples)
         finally:
             controller.close()
 
@@ -162,8 +177,13 @@ def hostile_session(tmp_path_factory):
 
         emu.device._queue = jump_once
 
-        def attack():
-            time.sleep(1.2)
+        def attack():  # once the session has taken 600 messages (1.2 s at 2 ms), in its stream
+            deadline = time.monotonic() + EVENT_WAIT_S
+            while not SessionWatch(out).started() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            sent = controller.stats["sent"]
+            while controller.stats["sent"] < sent + 600 and time.monotonic() < deadline:
+                time.sleep(0.01)
             tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             for d in junk + stale + bits:
                 tx.sendto(d, fri.address)
@@ -173,7 +193,7 @@ def hostile_session(tmp_path_factory):
         attacker = threading.Thread(target=attack, daemon=True)
         attacker.start()
         try:
-            result = capture(out, emu, fri, duration_s=3.0)
+            result = capture(out, emu, fri, dummy_samples=300, robot_samples=1500)
         finally:
             controller.close()
         attacker.join(5)
@@ -226,10 +246,10 @@ def test_a_second_capture_after_a_gap_drains_the_backlog_and_keeps_its_stamps(tm
     skip_s = [0.0]
     t0 = time.monotonic()
     with dummy_on_pty(clock=lambda: time.monotonic() - t0 + skip_s[0]) as emu:
-        capture(tmp_path / "first", emu, duration_s=1.0)
+        capture(tmp_path / "first", emu, dummy_samples=100)
         skip_s[0] = gap_s
         time.sleep(0.3)
-        result = capture(tmp_path / "second", emu, duration_s=2.5)
+        result = capture(tmp_path / "second", emu, dummy_samples=250)
         err = dummy_errors_ms(tmp_path / "second", emu, t0_s=t0 - skip_s[0])
         whole = dummy_errors_ms(tmp_path / "second", emu, after_s=0.0, t0_s=t0 - skip_s[0])
     timeline = result.meta["dummy"]["timeline"]
@@ -259,22 +279,24 @@ def test_repeated_controller_timestamps_are_quarantined_and_the_clock_that_runs_
     # not a second reading taken after it (a loaded machine can run other threads in between)
     sent: dict[int, int] = {}
     state = {"calls": 0, "frozen": None, "lag": None}
+    out = tmp_path / "s"
 
     def waiting_then_running() -> JointState:
         js = arm()
-        state["calls"] += 1
+        # counted from the session's start
+        state["calls"] += state["calls"] > 0 or SessionWatch(out).started()
         ts = js.timestamp_ns
-        if state["calls"] <= 300:  # 0.6 s on one timestamp, as the twin's controller does
+        if 0 < state["calls"] <= 300:  # 0.6 s on one timestamp, as the twin's controller does
             state["frozen"] = state["frozen"] or ts
             ts = state["frozen"]
-        else:  # then its clock runs on from where it stood
+        elif state["calls"] > 300:  # then its clock runs on from where it stood
             if state["lag"] is None:
                 state["lag"] = ts - state["frozen"] - 2_000_000
             ts -= state["lag"]
         sent.setdefault(ts, from_epoch(js.timestamp_ns))
         return JointState(position_rad=js.position_rad, timestamp_ns=ts)
 
-    result = capture_with_controller(tmp_path / "s", waiting_then_running, duration_s=2.5)
+    result = capture_with_controller(out, waiting_then_running, robot_samples=1250)
     err = robot_errors_ms(tmp_path / "s", lambda ts: sent[ts], after_s=1.0)
     timeline = result.meta["robot"]["timeline"]
     print(
@@ -305,19 +327,21 @@ def test_repeated_controller_timestamps_are_quarantined_and_the_clock_that_runs_
 
 def test_a_controller_restart_is_a_new_segment_and_every_reader_is_told(tmp_path):
     arm = LiftingArm(2)
-    restart_at_ns = time.monotonic_ns() + 1_500_000_000
+    out = tmp_path / "s"
+    state = {"calls": 0}
 
     def restarting() -> JointState:
         js = arm()
+        state["calls"] += state["calls"] > 0 or SessionWatch(out).started()
         ts = js.timestamp_ns
-        if time.monotonic_ns() >= restart_at_ns:  # the clock started again, 60 s back
+        if state["calls"] > 750:  # 1.5 s into the session the clock started again, 60 s back
             ts -= 60_000_000_000
         return JointState(position_rad=js.position_rad, timestamp_ns=ts)
 
-    result = capture_with_controller(tmp_path / "s", restarting, duration_s=3.5)
+    result = capture_with_controller(out, restarting, robot_samples=1750)
 
     def truth_ns(ts: int) -> int:  # a timestamp from after the restart reads 60 s less
-        restarted = ts < CONTROLLER_EPOCH_NS + restart_at_ns - 30_000_000_000
+        restarted = ts < CONTROLLER_EPOCH_NS + time.monotonic_ns() - 30_000_000_000
         return from_epoch(ts + (60_000_000_000 if restarted else 0))
 
     err = robot_errors_ms(tmp_path / "s", truth_ns)

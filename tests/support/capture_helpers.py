@@ -1,12 +1,21 @@
-"""Test helpers: an emulated bench on the real wire paths (dummy on a pty, robot over FRI/UDP or CAN)."""
+"""Test helpers: an emulated bench on the real wire paths (dummy on a pty, robot over FRI/UDP or CAN).
+
+A capture here ends on counts, not on a duration: `record_until` stops once the session holds
+what the test needs, so a loaded machine records the same session, only slower. Faults are
+placed the same way (`SessionWatch`: the session's periodic meta.json).
+"""
 
 from __future__ import annotations
 
 import collections
 import contextlib
+import json
 import tempfile
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from dummyarm.capture.record import CaptureConfig, record
@@ -16,6 +25,91 @@ from dummyarm.dummy.emulator import DummyDevice, sine_sweep
 
 # A bent, non-singular LBR pose; the emulated controller lifts A2/A4 slowly around it.
 Q0 = np.array([0.1, 0.5, 0.0, -1.4, 0.0, 0.8, 0.0])
+
+
+# A ceiling on waiting for what must come (samples, a session's start): never a judgement, only
+# how long a test hangs before it names what never came.
+EVENT_WAIT_S = 120.0
+# On a real wire the CAN stream stamps frames as it reads them, and a loaded host can hand over
+# one cycle's frames far apart: the bench's sets get a span no stall reaches.
+WIRE_SET_SPAN_S = 60.0
+
+
+class SessionWatch:
+    """A capture's progress as its periodic meta.json tells it."""
+
+    def __init__(self, out: str | Path) -> None:
+        self.out = Path(out)
+
+    def counts(self) -> dict[str, int]:
+        try:
+            return json.loads((self.out / "meta.json").read_text())["counts"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            return {}
+
+    def started(self) -> bool:
+        return (self.out / "meta.json").exists()  # written as the session starts
+
+    def wait(
+        self, until: Callable[[dict[str, int]], bool], what: str, stop: threading.Event | None = None
+    ) -> dict[str, int]:
+        deadline = time.monotonic() + EVENT_WAIT_S
+        while time.monotonic() < deadline and not (stop is not None and stop.is_set()):
+            counts = self.counts()
+            if self.started() and until(counts):
+                return counts
+            time.sleep(0.02)
+        raise AssertionError(f"the capture never got {what}")
+
+
+def _delivered(stream) -> int:
+    if stream is None:
+        return 0
+    stats = stream.stats  # the dummy link's samples; the FRI client's datagrams; the CAN stream's poses
+    return stats.get("samples") or stats.get("poses") or stats.get("datagrams") or 0
+
+
+def record_until(dummy, robot, out, until: Callable[[dict[str, int]], bool], **config):
+    """`record` until `until(counts)` holds: the session's meta.json counts, with `dummy_samples`
+    and `robot_samples` counted live from what the links delivered since the session started
+    (meta.json is written once a second, and a loaded disk can take seconds to sync it)."""
+    stop = threading.Event()
+    failure: list[AssertionError] = []
+    watch = SessionWatch(out)
+
+    def counts_since(start: tuple[int, int]) -> dict[str, int]:
+        return {
+            **watch.counts(),
+            "dummy_samples": _delivered(dummy) - start[0],
+            "robot_samples": _delivered(robot) - start[1],
+        }
+
+    def run() -> None:
+        try:
+            watch.wait(lambda _: True, "its start", stop)
+            start = (_delivered(dummy), _delivered(robot))
+            deadline = time.monotonic() + EVENT_WAIT_S
+            while not stop.is_set() and not until(counts_since(start)):
+                if time.monotonic() > deadline:
+                    raise AssertionError(f"the capture never got what it waited for: {counts_since(start)}")
+                time.sleep(0.02)
+        except AssertionError as e:
+            failure.append(e)
+        stop.set()
+
+    watcher = threading.Thread(target=run, daemon=True)
+    watcher.start()
+    try:
+        return record(dummy, robot, out, CaptureConfig(**{"write_rrd": False, **config}), stop=stop)
+    finally:
+        stop.set()
+        watcher.join()
+        if failure:
+            raise failure[0]
+
+
+def at_least(dummy_samples: int = 0, robot_samples: int = 0) -> Callable[[dict[str, int]], bool]:
+    return lambda c: c.get("dummy_samples", 0) >= dummy_samples and c.get("robot_samples", 0) >= robot_samples
 
 
 # The emulated controller's clock: the host's monotonic clock on another epoch, so the true host
@@ -84,7 +178,7 @@ def emulated_bench(robot: str | None = "fri", send_period_ms: int = 2, cal_table
             from dummyarm.robot.can.stream import CanStream
 
             channel = f"capture-{time.monotonic_ns()}"
-            stream = stack.enter_context(CanStream("virtual", channel))
+            stream = stack.enter_context(CanStream("virtual", channel, max_set_span_s=WIRE_SET_SPAN_S))
             tx = can.Bus(interface="virtual", channel=channel)
             stack.callback(tx.shutdown)
             t0 = time.monotonic()
@@ -99,18 +193,17 @@ def emulated_bench(robot: str | None = "fri", send_period_ms: int = 2, cal_table
         yield Bench(emu, link, stream, controller)
 
 
-def capture(out_dir, robot="fri", duration_s=1.5, during=None, cal_table=None, **config):
-    """Capture `duration_s` from an emulated bench; `during(bench)` runs in parallel (faults)."""
-    import threading
-
+def capture(out_dir, robot="fri", until=None, during=None, cal_table=None, **config):
+    """Capture from an emulated bench until `until(counts)` holds (see `at_least`); `during(bench)`
+    runs in parallel (faults). The rerun recording is written unless `write_rrd=False`."""
     with emulated_bench(robot, cal_table=cal_table) as bench:
         worker = None
         if during is not None:
             worker = threading.Thread(target=during, args=(bench,), daemon=True)
             worker.start()
-        result = record(bench.dummy, bench.robot, out_dir, CaptureConfig(**config), duration_s=duration_s)
+        result = record_until(bench.dummy, bench.robot, out_dir, until, **{"write_rrd": True, **config})
         if worker is not None:
-            worker.join(timeout=5)
+            worker.join(timeout=EVENT_WAIT_S)
     return result
 
 

@@ -3,6 +3,7 @@ that commands joint positions as the vendor's default client does (it echoes the
 
 from __future__ import annotations
 
+import itertools
 import socket
 import threading
 import time
@@ -169,6 +170,8 @@ def test_a_hold_applies_the_active_patient_from_the_start_of_commanding():
 def test_the_dummy_keeps_sampling_while_the_controller_waits_for_a_client():
     from dummyarm.dummy.links.serial import SerialDummyLink
 
+    from tests.support.link_helpers import drain, take
+
     nobody = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     nobody.bind(("127.0.0.1", 0))  # a client address where nobody answers
     lines: list[str] = []
@@ -186,12 +189,13 @@ def test_the_dummy_keeps_sampling_while_the_controller_waits_for_a_client():
             time.sleep(0.01)
         with SerialDummyLink(lines[0].removeprefix("dummy: ")) as link:
             time.sleep(1.5)  # past the grasp's settling, into the wait for a client
-            before = link.stats["samples"]
-            time.sleep(1.0)
-            during = link.stats["samples"] - before
+            drain(link)
+            # a frozen simulation would send none: 100 in a row, one per device period, however
+            # long a loaded machine takes to hand them over (their rate is the benches' concern)
+            during = take(link, 100, timeout_s=60.0)
     finally:
         stop.set()
         session.join(10)
         nobody.close()
-    assert 80 <= during <= 120  # 100 Hz, on the wall clock
+    assert {b.t_device_us - a.t_device_us for a, b in itertools.pairwise(during)} == {10_000}
     assert lines[-1] == "FRI session closed: stopped"

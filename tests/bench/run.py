@@ -33,7 +33,6 @@ QUICK_ARGS: dict[str, list[str]] = {
     "identify_bench": ["0.4", "--quick"],
     "ls_row_study": ["--quick"],
     "soak_bench": ["--minutes", "0.1", "--fault-every-s", "2"],
-    "sync_bench": ["--quick"],
     "twin_bench": ["--quick"],
 }
 

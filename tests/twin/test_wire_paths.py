@@ -47,7 +47,7 @@ def session(request, tmp_path_factory):
 def test_a_complete_session_with_nothing_lost(session):
     _, options, result = session
     meta = json.loads((result.out_dir / "meta.json").read_text())
-    assert meta["ended_cleanly"] and not meta["problems"]
+    assert meta["ended_cleanly"] and not meta["problems"], (meta["problems"], meta["events"][-5:])
     sim_s = result.trajectories.t_s[-1]
     counts = meta["counts"]
     assert counts["dummy_samples"] == pytest.approx(sim_s * 100, abs=3)  # every 100 Hz sample

@@ -7,14 +7,21 @@
 3. Whole identifications (HT, LS, fit) on synthetic paths shaped like the paper's six experiments
    (noise 0.5 mm, 0.003 rad, 10-bit truth), Table 1's metrics beside the paper's
    (dummyarm/reproduce/paper_table1.json).
-4. Runtime for 300 points beside the paper's (HT 1.7334 s, LS 0.0051 s; MATLAB on an i7-3630).
+4. Runtime for 300 points beside the paper's (HT 1.7334 s, LS 0.0051 s; MATLAB on an i7-3630),
+   and the ratios issue #22 asks for against baselines timed beside them, round by round: HT's whole
+   identification <= 1/20 of the plain Algorithm 1 on one circle, the fit's <= 1/4 of it, LS's
+   <= 3 x scikit-image's CircleModel.
 5. The trust table (mean |error|, share determined, false-determined rate, coverage) on twin
    paths beside the paper's mean errors, and the coverage per condition beside the 90-98 %
    target (tests/bench/estimate_trust.py; a quarter of the family).
+
+`python tests/bench/estimate_bench.py [SIZE]`: SIZE 5 (default) is the full run; SIZE 1 the
+smallest (one seed per experiment, the trust table on one family path's conditions).
 """
 
 from __future__ import annotations
 
+import itertools
 import sys
 import time
 import warnings
@@ -149,28 +156,71 @@ def table1(seeds: int = 5) -> dict[str, list[float]]:
     return runtimes
 
 
-def runtime_table(runtimes: dict[str, list[float]]) -> None:
+# issue #22's bounds: (baseline, the most ours may take as a multiple of it)
+TARGETS = {
+    "ht": ("HT, plain Algorithm 1", 1 / 20),
+    "fit": ("HT, plain Algorithm 1", 1 / 4),
+    "ls": ("skimage CircleModel", 3.0),
+}
+
+
+def _interleaved_ratios(rounds: int) -> dict[str, list[float]]:
+    """Per round: each baseline timed, then each method on the six experiments' paths (median).
+
+    On a shared machine the load moves between sections; timing the baselines right beside our
+    estimators, round after round, and taking the median ratio keeps that out of the ratio.
+    """
+    pts, nor, _, _ = _turn_arc(0)
+    paths = [synthetic_path(PathSpec(l1_mm=l1, l2_mm=l2), seed=100 * e)[0] for e, l1, l2 in EXPERIMENTS]
+    baselines = {
+        "HT, plain Algorithm 1": lambda: _time(lambda: hough_reference(pts, nor), 1),
+        "skimage CircleModel": lambda: _time(lambda: _skimage(pts), 50),
+    }
+    ratios: dict[str, list[float]] = {m: [] for m in TARGETS}
+    for _ in range(rounds):
+        base = {name: fn() for name, fn in baselines.items()}
+        for method, (name, _) in TARGETS.items():
+            ours = float(np.median([estimate(p, method).runtime_s for p in paths]))
+            ratios[method].append(ours / base[name])
+    return ratios
+
+
+def runtime_table(runtimes: dict[str, list[float]], rounds: int = 3) -> None:
     print("\n4. whole identification, 300 points (the estimator's own compute time)")
-    print(f"{'method':6} {'ours, median':>13} {'paper':>9} {'paper / ours':>13}")
+    ratios = _interleaved_ratios(rounds)
+    print(
+        f"{'method':6} {'ours, median':>13} {'paper':>9} {'paper / ours':>13}   "
+        f"{f'ours / baseline (median of {rounds} rounds)':44} {'target':>8}"
+    )
     for method, ts in runtimes.items():
         t = float(np.median(ts))
         p = PAPER_S.get(method)
         ratio = f"{p / t:>13.0f}" if p else f"{'-':>13}"
-        print(f"{method.upper():6} {_fmt_s(t):>13} {(f'{p:.4f} s' if p else '-'):>9} {ratio}")
+        base, bound = TARGETS[method]
+        got = float(np.median(ratios[method]))
+        mark = "ok" if got <= bound else "MISSED"
+        print(
+            f"{method.upper():6} {_fmt_s(t):>13} {(f'{p:.4f} s' if p else '-'):>9} {ratio}   "
+            f"{f'{got:.3g} x {base}':44} {f'<= {bound:.3g}':>8} {mark}"
+        )
 
 
-def main() -> None:
+def main(size: int = 5) -> None:
     warnings.simplefilter("ignore", FutureWarning)
     circle_table()
     scaling_table()
-    runtime_table(table1())
-    print("\n5. the trust table on a quarter of the twin family (all 450: tests/bench/estimate_trust.py)")
-    from estimate_trust import coverage_by_case, run, targets
+    runtime_table(table1(seeds=size), rounds=max(3, size))
+    from estimate_trust import by_condition, family, run, targets
 
-    rows = run(quick=True)
+    if size >= 5:
+        print("\n5. the trust table on a quarter of the twin family (all 540: tests/bench/estimate_trust.py)")
+        rows = run(quick=True)
+    else:
+        print("\n5. the trust table on one twin family path's conditions (all 540: estimate_trust.py)")
+        rows = run(paths=itertools.islice(family(quick=True), 12))
     targets(rows)
-    coverage_by_case(rows)
+    by_condition(rows)
 
 
 if __name__ == "__main__":
-    main()
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 5)

@@ -12,7 +12,29 @@ from collections.abc import Iterator
 from typing import Any
 
 from dummyarm.cli_numbers import number, parse_forearm_axis, parse_fri_address, parse_vector
+from dummyarm.dummy.sampling import RATE_RANGE_HZ
 from dummyarm.errors import DummyarmError
+
+CONTROLLER_HELP = (
+    "the FRI controller's address (the Sunrise cabinet's KONI IP, as in its project); only its "
+    "datagrams are answered and used. Default: the first controller that sends, and no other"
+)
+
+
+def _controller_address(text: str | None) -> str | None:
+    """--controller HOST[:PORT], checked; None when not given."""
+    if text is None:
+        return None
+    from dummyarm.robot.fri.senders import parse_address
+
+    try:
+        parse_address(text)
+    except (OSError, ValueError):
+        raise DummyarmError(
+            "--controller takes HOST[:PORT] (an IPv4 address), e.g. 192.170.10.2 or "
+            f"192.170.10.2:30200; got {text!r}"
+        ) from None
+    return text
 
 
 @contextlib.contextmanager
@@ -33,10 +55,12 @@ def _open_robot(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         from dummyarm.robot.kinematics import TcpTransform
 
         host, port = parse_fri_address(args.fri)
-        kwargs: dict[str, Any] = {"port": port, "host": host}
+        controller = _controller_address(args.controller)
+        kwargs: dict[str, Any] = {"port": port, "host": host, "controller": controller}
         if args.tcp:
             kwargs["tcp"] = TcpTransform(tuple(v / 1000.0 for v in parse_vector(args.tcp, "--tcp")))
-        return open_robot("fri", **kwargs), {"link": "fri", "listen": [host, port], "tcp_mm": args.tcp}
+        config = {"link": "fri", "listen": [host, port], "controller": controller, "tcp_mm": args.tcp}
+        return open_robot("fri", **kwargs), config
     if args.can:
         return open_robot("can", interface=args.can), {"link": "can", "channel": args.can}
     return None, {}
@@ -54,6 +78,9 @@ def cmd_capture(args: argparse.Namespace) -> int:
     # every option is checked before a port is opened: a typo costs no wait for the dummy
     if args.fri:
         parse_fri_address(args.fri)
+        _controller_address(args.controller)
+    elif args.controller:
+        raise DummyarmError("--controller names the FRI controller: use it with --fri")
     if args.tcp:
         parse_vector(args.tcp, "--tcp")
     forearm_axis = parse_forearm_axis(args.forearm_axis)
@@ -70,6 +97,8 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
     with contextlib.ExitStack() as stack:
         dummy = stack.enter_context(open_dummy("serial", port=args.serial))
+        if args.rate_hz is not None:
+            dummy.set_rate(int(args.rate_hz))  # the firmware's SET_RATE, checked at its oversampling
         robot, robot_config = _open_robot(args)
         if robot is not None:
             stack.enter_context(robot)
@@ -111,12 +140,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
         f"max angle difference {report.max_angle_diff_rad:g} rad, position {report.max_position_diff_m:g} m"
     )
     print(f"recording: {report.rrd}")
+    for d in report.damage:
+        print(f"DAMAGED: {d}", file=sys.stderr)
     if not report.ok:
         for m in report.mismatches:
             print(f"MISMATCH: {m}", file=sys.stderr)
         return 1
-    print("replay matches the recorded channels")
-    return 0
+    print("replay matches the recorded channels" + (" that survive" if report.damage else ""))
+    return 1 if report.damage else 0
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -141,10 +172,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--fri", metavar="[HOST:]PORT", help="listen for KUKA FRI on this UDP port (default host all)"
     )
+    p.add_argument("--controller", metavar="HOST[:PORT]", help=CONTROLLER_HELP)
     p.add_argument(
         "--can", metavar="INTERFACE:CHANNEL", help="a CAN arm's pose frames, e.g. slcan:/dev/ttyUSB0"
     )
     p.add_argument("--out", required=True, metavar="DIR", help="session directory to create")
+    p.add_argument(
+        "--rate-hz",
+        type=number(*RATE_RANGE_HZ, integer=True, unit="Hz"),
+        metavar="HZ",
+        help="set the dummy's sample rate (the firmware's SET_RATE, "
+        f"{RATE_RANGE_HZ[0]}..{RATE_RANGE_HZ[1]} Hz, "
+        "lower with oversampling; default: keep the device's, 100 as shipped)",
+    )
     p.add_argument(
         "--duration",
         type=number(0.0, above=True, unit="s"),

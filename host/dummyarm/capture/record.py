@@ -1,7 +1,7 @@
 """The capture engine: already-opened streams in, a session directory out.
 
 One receiver thread per stream only receives and queues typed events; the calling thread is
-the one writer (`Session`: the timeline, the frame of S, the files), so a slow disk never stalls
+the one writer (`CaptureState`: the timeline, the frame of S, the files), so a slow disk never stalls
 a receiver, and a receiver's trouble (a port that vanished, a robot gone quiet) is reported
 without stopping the others. The twin calls `record()` with its emulated devices; `dummyarm
 capture` with the bench's.
@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from dummyarm import clock
-from dummyarm.capture.state import CaptureConfig, Session, Status
+from dummyarm.capture.state import CaptureConfig, CaptureState, Status
 from dummyarm.dummy.link import DummyLink, DummySample
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.stream import RobotSample, RobotStream
@@ -70,7 +70,7 @@ def prepare_out_dir(out_dir: str | Path, force: bool = False, create: bool = Tru
         return p
     try:
         p.mkdir(parents=True, exist_ok=True)
-        for name in (MCAP_NAME, META_NAME, RRD_NAME, TRUTH_NAME):
+        for name in (MCAP_NAME, META_NAME, META_NAME + ".reserve", RRD_NAME, TRUTH_NAME):
             (p / name).unlink(missing_ok=True)
     except OSError as e:
         raise DummyarmError(f"cannot create session directory {p}: {e.strerror}") from None
@@ -106,7 +106,7 @@ def _pinger(dummy: DummyLink, period_s: float, out: queue.SimpleQueue, stop: thr
         stop.wait(period_s)
 
 
-def _dispatch(session: Session, event: object) -> None:
+def _dispatch(session: CaptureState, event: object) -> None:
     match event:
         case RawRecord():
             session.raw(event)
@@ -160,7 +160,7 @@ def record(
     for s, _ in streams:
         s.raw_tap = items.put
     try:
-        session = Session(out, dummy, robot, config)
+        session = CaptureState(out, dummy, robot, config)
     except (OSError, DummyarmError) as e:
         for s, _ in streams:
             s.raw_tap = None
@@ -214,7 +214,7 @@ def record(
     problems = ([write_error] if write_error else []) + session.problems()
     doc = session.meta(not problems, problems)
     try:
-        session.writer.meta(doc)
+        session.writer.meta(doc, last=True)
     except OSError as e:
         problems.append(f"meta.json could not be written ({e.strerror}); the last periodic one stays")
     if write_error is not None:
@@ -226,7 +226,7 @@ def record(
 
 
 def _run(
-    session: Session,
+    session: CaptureState,
     items: queue.SimpleQueue,
     stop: threading.Event,
     end_ns: int | None,

@@ -17,7 +17,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Literal, TypeVar
 
 import serial
 
@@ -51,18 +51,25 @@ from dummyarm.stream import RawRecord
 F = TypeVar("F", bound=Frame)
 
 
+LinkState = Literal["connected", "disconnected", "closed"]
+
+
 class SerialDummyLink(DummyCommands, DummyLink):
     """Samples from the dummy on `port`, commands to it, and reconnection after unplugging.
 
     `stats` counts samples, gaps, lost_samples, rx_bytes, rejected frames (and one entry per error code,
     e.g. BAD_CRC), discarded_bytes (a fragment at connect), device_errors (unsolicited ERROR
-    frames), device_resets, device_changed (another id after a reconnect), timeouts,
-    disconnects, reconnects and reconnects_unverified (no PONG to tell a restart from a gap).
+    frames), samples the firmware cannot send (impossible_adc_bits, impossible_counts: refused,
+    `dummyarm.dummy.protocol.plausible`), seq_discontinuities (seq jumps longer than the time
+    since the last sample allows: not counted as loss), device_resets, device_changed (another
+    id after a reconnect), timeouts, disconnects, reconnects and reconnects_unverified (no PONG
+    to tell a restart from a gap).
 
     After a reconnect, seq is the truth about loss only if the device kept running: its boot
     INFO is sent while the port is closed and lost. So the link PINGs it and holds the samples
     back until the PONG shows whether its clock ran on (`SampleAssembler.continues_run`).
-    `state` is "connected" or "disconnected" (then "closed").
+    `state` (`LinkState`) says whether the port is open now: "connected", "disconnected" while it
+    waits for the device to come back, "closed" after `close()`.
     """
 
     supports_ping = True
@@ -94,7 +101,7 @@ class SerialDummyLink(DummyCommands, DummyLink):
         self._check: ReconnectCheck | None = None  # owned by the reader thread
         self._port: serial.Serial | None = open_port(port, baudrate)
         self._port.reset_input_buffer()  # stale bytes would carry stale receive times
-        self.state = "connected"
+        self.state: LinkState = "connected"
         self._reader = threading.Thread(target=self._read_loop, daemon=True, name=f"dummy-link {port}")
         self._reader.start()
         if handshake:
@@ -171,6 +178,8 @@ class SerialDummyLink(DummyCommands, DummyLink):
 
     def _deliver(self, seq: int, frame: Sample, t_host_ns: int) -> None:
         sample = self._assembler.sample(seq, frame, t_host_ns)
+        if sample is None:  # content the firmware cannot send: counted, kept raw only
+            return
         self._samples.put(sample)
 
     def _reply(self, seq: int, frame: Frame, t_host_ns: int) -> None:

@@ -21,6 +21,7 @@ PKGS=(
     python3-venv       # python3 and the .venv
     git                # the firmware's build id; cloning
     prusa-slicer       # the printed parts' masses checked against a real slicer (tests/hardware)
+    chromium           # headless, software GL: the served rerun web viewer renders (tests/view)
 )
 
 if [ "${1:-}" = "--list" ]; then

@@ -174,7 +174,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--fri", metavar="[HOST:]PORT", help="listen for KUKA FRI on this UDP port (default host all)"
     )
     p.add_argument(
-        "--can", metavar="INTERFACE:CHANNEL", help="a CAN arm's pose frames, e.g. slcan:/dev/ttyUSB0"
+        "--can",
+        metavar="INTERFACE:CHANNEL",
+        help="a CAN arm's pose frames, e.g. slcan:/dev/ttyUSB0 (default: no robot, or --fri)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="session directory to create")
     p.add_argument(
@@ -195,7 +197,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the TCP-frame axis along the forearm, elbow to hand (default 1,0,0)",
     )
     p.add_argument(
-        "--view", choices=("spawn", "serve"), help="live rerun viewer: spawn one, or serve over gRPC"
+        "--view",
+        choices=("spawn", "serve"),
+        help="live rerun viewer: spawn the native one beside this Python, or serve the web viewer "
+        "and print its address (default: none)",
     )
     p.add_argument(
         "--calibration",
@@ -211,12 +216,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_capture)
 
     p = sub.add_parser("replay", help="re-decode a session's raw data into a fresh rerun recording")
-    p.add_argument("dir", metavar="DIR")
-    p.add_argument("--out", metavar="PATH", help="the .rrd to write (default DIR/replay.rrd)")
+    p.add_argument("dir", metavar="DIR", help="a session directory written by capture, twin run or identify")
+    p.add_argument("--out", metavar="PATH", help="the .rrd to write (default: DIR/replay.rrd)")
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("export", help="write a session's joints, robot poses and grasp path as tables")
-    p.add_argument("dir", metavar="DIR")
-    p.add_argument("--format", choices=("csv", "parquet"), default="csv")
-    p.add_argument("--out", metavar="PATH", help="directory for the tables (default DIR/export)")
+    p.add_argument("dir", metavar="DIR", help="a session directory written by capture, twin run or identify")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="table file format")
+    p.add_argument("--out", metavar="PATH", help="directory for the tables (default: DIR/export)")
     p.set_defaults(func=cmd_export)

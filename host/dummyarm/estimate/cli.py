@@ -37,8 +37,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(Ruiz-Ruiz et al. 2021). INPUT is a session directory or a CSV with header t,x,z,psi "
         "(s, mm, mm, rad); a CSV with t,x,y,z,ux,uy,uz (unit forearm axis) is fitted in 3D.",
     )
-    p.add_argument("input", metavar="INPUT", type=Path)
-    p.add_argument("--method", choices=(*METHODS, "all"), default="all")
+    p.add_argument("input", metavar="INPUT", type=Path, help="a session directory or a grasp-path CSV")
+    p.add_argument(
+        "--method",
+        choices=(*METHODS, "all"),
+        default="all",
+        help="the estimator; all: every 2-D method side by side",
+    )
     p.add_argument("--json", action="store_true", help="print a JSON array, one object per method")
     p.add_argument("--psi-unit", choices=tuple(PSI_UNITS_RAD), default="rad", help="unit of the CSV's psi")
     p.add_argument(

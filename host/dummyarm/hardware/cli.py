@@ -32,9 +32,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=number(0.0, above=True, unit="mm"),
         help="grasp distance, elbow axis to ring centre, mm (default: params file)",
     )
-    b.add_argument("--out", type=Path, help="output folder")
+    b.add_argument("--out", type=Path, help="output folder (default: none; required unless --paper-set)")
     b.add_argument(
-        "--paper-set", type=Path, metavar="DIR", help="write the paper's six configurations' STL set into DIR"
+        "--paper-set",
+        type=Path,
+        metavar="DIR",
+        help="write the paper's six configurations' STL set into DIR (default: no)",
     )
     b.add_argument(
         "--params",
@@ -45,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--slicer",
         choices=["prusa"],
         help="also slice every part (prusa: PrusaSlicer's CLI, with the print.ini beside params.toml): "
-        "one G-code per part, and masses, filament and print times from the slicer",
+        "one G-code per part, and masses, filament and print times from the slicer (default: no slicing)",
     )
     b.set_defaults(func=run_build)
 

@@ -26,7 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "identify", help="lift the arm over FRI, estimate online, stop once it is determined, lower"
     )
     link = p.add_mutually_exclusive_group(required=True)
-    link.add_argument("--fri", metavar="[HOST:]PORT", help="the FRI client's UDP port (the robot sends here)")
+    link.add_argument(
+        "--fri", metavar="[HOST:]PORT", help="the FRI client's UDP port (the robot sends here); or --twin"
+    )
     link.add_argument(
         "--twin", action="store_true", help="run against the twin (FRI over UDP, dummy on a pty)"
     )
@@ -34,37 +36,46 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--serial",
         metavar="PORT",
         help="the dummy's serial port: recorded beside the robot as the ground truth (optional: "
-        "the estimate is the robot's path alone)",
+        "the estimate is the robot's path alone; default: none)",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="session directory to create")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
     p.add_argument("--target-mm", type=float, default=5.0, help="stop at this 95 %% half-width of l_h1 (mm)")
-    p.add_argument(
-        "--max-force", type=float, default=40.0, metavar="N", help="force limit at the grasp (N, 40)"
-    )
+    p.add_argument("--max-force", type=float, default=40.0, metavar="N", help="force limit at the grasp (N)")
     p.add_argument(
         "--grasp-slip-mm",
         type=float,
         default=DEFAULT_GRASP_SLIP_MM,
         metavar="S",
-        help="the grasp's slip along the forearm the estimate allows for "
-        f"(default {DEFAULT_GRASP_SLIP_MM:g}; as `dummyarm estimate`)",
+        help="the grasp's slip along the forearm the estimate allows for, mm (as `dummyarm estimate`)",
     )
     p.add_argument(
-        "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum (0.025)"
+        "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum"
     )
     p.add_argument("--tcp", metavar="X,Y,Z", help="flange-to-TCP offset in mm (default 0,0,150)")
-    p.add_argument("--forearm-axis", default="1,0,0", metavar="X,Y,Z", help="TCP axis along the forearm")
-    p.add_argument("--view", choices=("spawn", "serve"), help="live rerun viewer")
+    p.add_argument(
+        "--forearm-axis",
+        default="1,0,0",
+        metavar="X,Y,Z",
+        help="the TCP-frame axis along the forearm, elbow to hand",
+    )
+    p.add_argument(
+        "--view",
+        choices=("spawn", "serve"),
+        help="live rerun viewer: spawn the native one beside this Python, or serve the web viewer "
+        "and print its address (default: none)",
+    )
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recordings")
     p.add_argument("--params", metavar="FILE", help="hardware parameter file (default hardware/params.toml)")
     twin = p.add_argument_group("with --twin")
     twin.add_argument("--l1", type=float, default=300.0, metavar="MM", help="the twin's humerus l_h1")
     twin.add_argument("--l2", type=float, default=200.0, metavar="MM", help="the twin's grasp distance l_h2")
-    twin.add_argument("--seed", type=int, default=0)
-    twin.add_argument("--fri-period-ms", type=int, default=10)
+    twin.add_argument("--seed", type=int, default=0, help="the twin's noise seed")
+    twin.add_argument("--fri-period-ms", type=int, default=10, help="the twin's FRI send period (ms)")
     twin.add_argument(
-        "--active-patient", metavar="resist:NM|help:NM", help="the twin's arm resists or helps at the elbow"
+        "--active-patient",
+        metavar="resist:NM|help:NM",
+        help="the twin's arm resists or helps at the shoulder and elbow (default: passive)",
     )
     twin.add_argument(
         "--no-dummy",

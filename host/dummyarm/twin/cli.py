@@ -24,9 +24,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     run = sub.add_parser("run", help="run one identification in the twin and record it as a session")
     _common(run)
-    run.add_argument("--out", required=True, type=Path, help="session directory to create")
-    run.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    run.add_argument("--out", required=True, type=Path, metavar="DIR", help="session directory to create")
+    run.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
     run.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
+    run.add_argument(
+        "--view",
+        choices=("spawn", "serve"),
+        help="live rerun viewer: spawn the native one beside this Python, or serve the web viewer "
+        "and print its address (default: none)",
+    )
     run.add_argument(
         "--pot-gain-error", type=number(-0.5, 0.5), default=0.0, help="per-pot gain error (fraction)"
     )
@@ -46,7 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     serve.add_argument(
         "--active-patient",
         metavar="resist:NM|help:NM",
-        help="the arm resists or helps the lift (docs/identify.md)",
+        help="the arm resists or helps the lift (docs/identify.md; default: a passive arm)",
     )
     serve.add_argument(
         "--fri-client", default="127.0.0.1:30200", metavar="HOST:PORT", help="where FRI messages go"
@@ -65,7 +71,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "joint commands (robot/sunrise's application, for dummyarm identify)",
     )
     serve.add_argument(
-        "--hold-s", type=number(0.0, above=True, unit="s"), metavar="S", help="end a hold after S seconds"
+        "--hold-s",
+        type=number(0.0, above=True, unit="s"),
+        metavar="S",
+        help="end a hold after S seconds (default: Ctrl-C)",
     )
     serve.set_defaults(func=_serve)
 
@@ -85,8 +94,18 @@ def _common(p: argparse.ArgumentParser) -> None:
         metavar="MM",
         help="elbow to ring l_h2 (mm)",
     )
-    p.add_argument("--robot-link", choices=ROBOT_LINKS, default="fri")
-    p.add_argument("--dummy-link", choices=DUMMY_LINKS, default="emulated")
+    p.add_argument(
+        "--robot-link",
+        choices=ROBOT_LINKS,
+        default="fri",
+        help="how the twin's robot talks to the host: KUKA FRI over UDP, or a CAN arm's pose frames",
+    )
+    p.add_argument(
+        "--dummy-link",
+        choices=DUMMY_LINKS,
+        default="emulated",
+        help="the dummy's serial side: the Python emulator, or the real firmware in simavr",
+    )
     p.add_argument(
         "--fri-period-ms",
         type=number(1, 10, integer=True, unit="ms"),

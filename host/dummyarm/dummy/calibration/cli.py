@@ -38,7 +38,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=3,
         help="angles per joint, spread over its range (default 3)",
     )
-    p.add_argument("--angles-deg", help="comma-separated angles to hold every chosen joint at, instead")
+    p.add_argument(
+        "--angles-deg",
+        help="comma-separated angles to hold every chosen joint at, instead (default: the stepped sweep)",
+    )
     p.add_argument(
         "--seconds",
         type=number(0.0, 600.0, above=True, unit="s"),
@@ -50,7 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--set-device-id",
         type=number(0, 0xFFFFFFFE, integer=True),
         metavar="N",
-        help="give the dummy this id first (kept in EEPROM)",
+        help="give the dummy this id first (kept in EEPROM; default: keep its id)",
     )
     p.add_argument(
         "--params",

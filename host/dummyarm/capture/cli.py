@@ -75,6 +75,7 @@ def _open_robot(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
 
 
 def cmd_capture(args: argparse.Namespace) -> int:
+    from dummyarm.capture.live import LiveViewer
     from dummyarm.capture.record import CaptureConfig, Status, prepare_out_dir, record
     from dummyarm.dummy.link import open_dummy
     from dummyarm.params import load as load_params
@@ -93,6 +94,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
         raise DummyarmError(f"calibration file not found: {args.calibration}")
     params = load_params(args.params)
     out = prepare_out_dir(args.out, force=args.force, create=False)  # refuse before opening ports
+    live = LiveViewer(args.view) if args.view else None  # no viewer to spawn: refused here too
     stop = threading.Event()
     tty = sys.stderr.isatty()
 
@@ -109,14 +111,12 @@ def cmd_capture(args: argparse.Namespace) -> int:
             params=params,
             robot_config=robot_config,
             forearm_axis=forearm_axis,
-            view=args.view,
+            view=live,
             calibration_file=args.calibration,
             on_status=show,
         )
         prepare_out_dir(out, force=args.force)
         print(f"capturing into {out}; Ctrl-C to stop", file=sys.stderr)
-        if args.view == "serve":
-            print("live view: rerun --connect rerun+http://127.0.0.1:9876/proxy", file=sys.stderr)
         with _stop_on_signals(stop):
             result = record(dummy, robot, out, config, stop=stop, duration_s=args.duration)
     if tty:

@@ -75,7 +75,8 @@ class CaptureConfig:
     robot_config: dict[str, Any] = field(default_factory=dict)  # e.g. {"link": "fri", "tcp_m": [...]}
     forearm_axis: tuple[float, float, float] = DEFAULT_FOREARM_AXIS
     grasp_time_ns: int | None = None  # host time that sets S; None: the first robot pose
-    view: str | None = None  # None, "spawn" or "serve"
+    view: Any = None  # None, "spawn", "serve" or a LiveViewer (capture.live) the command made
+    rerun: Any = None  # a capture.view.SharedRecording: session.rrd joins another recording
     write_rrd: bool = True
     flush_period_s: float = 0.5  # wall clock; crash safety needs <= 1 s
     meta_period_s: float = 1.0
@@ -119,6 +120,7 @@ class Session:
             self.session_id,
             config.write_rrd,
             config.view,
+            config.rerun,
         )
         self.timeline = SessionTimeline(self.started_host_ns, dummy.latency_floor_s if dummy else None)
         self.frame = FrameOfS(self.writer, config.forearm_axis, config.grasp_time_ns)

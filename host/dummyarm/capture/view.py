@@ -5,24 +5,35 @@ calls per flush rather than one per sample at 1 kHz. Entities:
 
 - `robot/tcp`: the TCP path in the robot base frame (m); `robot/sagittal`: the S frame's axes.
 - `dummy/skeleton`: the dummy's arm from its sensors (mm, `capture.skeleton`).
-- `joints/<name>` (deg), `counts/<name>` (10-bit ADC counts), `grasp/{x_mm,z_mm,psi_deg}`:
-  time series on the `time` timeline (s since the session started, host clock).
+- `s/true_arm`: the dummy's arm in S by its own joints, from the grasp (eq. 30; mm).
+- `joints` (deg) and `counts` (10-bit ADC counts), one series per joint, and `grasp` (x_mm, z_mm,
+  psi_deg): time series on the `time` timeline (s since the session started, host clock).
 """
 
 from __future__ import annotations
 
 import os
 from collections import defaultdict
+from dataclasses import dataclass
+from datetime import timedelta
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from dummyarm.capture.live import LiveViewer
 from dummyarm.capture.skeleton import skeleton_mm
 from dummyarm.params import HardwareParams
 from dummyarm.timeline.sagittal import SagittalFrame
 
 TIMELINE = "time"
+APP_ID = "dummyarm"
+# The rows logged one at a time (static entities, events) are gathered for up to 0.25 s; the
+# samples go in columns at each flush anyway. Fewer, larger chunks are what lets a software-
+# rendered viewer keep up (one chunk per row had left it minutes behind).
+BATCHER = rr.ChunkBatcherConfig(flush_tick=timedelta(seconds=0.25), flush_num_rows=4096)
+TRUE_ARM_COLOR = (40, 170, 80)  # green: the dummy's own joints, the truth
+TRUE_ARM = "s/true_arm"
 
 
 def blueprint() -> rrb.Blueprint:
@@ -37,6 +48,7 @@ def blueprint() -> rrb.Blueprint:
                     name="Robot TCP path (base frame, m)", origin="/robot", time_ranges=history
                 ),
                 rrb.Spatial3DView(name="Dummy from its sensors (mm)", origin="/dummy"),
+                rrb.Spatial3DView(name="The dummy's arm in S, from the grasp (mm)", origin="/s"),
             ),
             rrb.Horizontal(
                 rrb.TimeSeriesView(name="Joint angles (deg)", origin="/joints"),
@@ -49,26 +61,34 @@ def blueprint() -> rrb.Blueprint:
     )
 
 
+@dataclass(frozen=True)
+class SharedRecording:
+    """What another recording of the same session takes from the first (identify.rrd's for
+    session.rrd): its recording id, its time zero, its blueprint and its live viewer."""
+
+    recording_id: str
+    t0_host_ns: int
+    blueprint: rrb.Blueprint
+    live: LiveViewer | None
+
+
 def open_recording(
-    app_id: str,
     path: str | os.PathLike[str] | None,
-    view: str | None,
+    live: LiveViewer | str | None,
     bp: rrb.Blueprint,
     recording_id: str | None = None,
 ) -> rr.RecordingStream:
-    """A rerun recording to `path` (.rrd, or none) and, with `view`, to a viewer it spawns
-    ("spawn") or serves over gRPC ("serve"); `bp` is sent to every sink.
+    """A rerun recording to `path` (.rrd, or none) and, with `live`, to the command's live viewer;
+    `bp` is sent to every sink. Every recording of a session has the application id APP_ID and
+    the session's recording id, so the viewer shows them as one recording on shared timelines.
 
     rerun's FileSink raises RuntimeError for a path it cannot write; callers turn that into
     their own message.
     """
-    rec = rr.RecordingStream(app_id, recording_id=recording_id)
+    rec = rr.RecordingStream(APP_ID, recording_id=recording_id, batcher_config=BATCHER)
     sinks: list = [] if path is None else [rr.FileSink(str(path))]
-    if view == "spawn":
-        rec.spawn(connect=False)
-        sinks.append(rr.GrpcSink())
-    elif view == "serve":
-        sinks.append(rr.GrpcServerSink())
+    if live is not None:
+        sinks.append((LiveViewer(live) if isinstance(live, str) else live).sink())
     if sinks:
         # No default_blueprint here: if a sink fails (an unwritable path), rerun would keep
         # that blueprint in its memory sink and warn about dropping it at exit.
@@ -85,15 +105,24 @@ class SessionView:
         path: str | os.PathLike[str] | None,
         params: HardwareParams,
         recording_id: str,
-        view: str | None = None,
+        view: LiveViewer | str | None = None,
+        bp: rrb.Blueprint | None = None,
     ) -> None:
         self.params = params
         self.joint_names = [j.name for j in params.joints]
-        self.rec = open_recording("dummyarm", path, view, blueprint(), recording_id)
-        self.rec.log("robot", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        self.rec.log("dummy", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self.rec = open_recording(path, view, bp or blueprint(), recording_id)
+        for origin in ("robot", "dummy", "s"):
+            self.rec.log(origin, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self.rec.log(TRUE_ARM, rr.LineStrips3D.from_fields(colors=[TRUE_ARM_COLOR], radii=[4.0]), static=True)
+        # one entity per signal, its channels as named series: a few chunks per flush
+        self.rec.log("joints", rr.SeriesLines(names=self.joint_names), static=True)
+        self.rec.log("counts", rr.SeriesLines(names=self.joint_names), static=True)
+        self.rec.log("grasp", rr.SeriesLines(names=["x_mm", "z_mm", "psi_deg"]), static=True)
+        index = {name: i for i, name in enumerate(self.joint_names)}
+        self._q1, self._q2 = index["shoulder_flexion"], index["elbow_flexion"]
         self._t0_ns: int | None = None
         self._buf: dict[str, list] = defaultdict(list)
+        self._grasp_tail: np.ndarray = np.empty((0, 3))  # (t, x, z) of the last grasp points
 
     def _t(self, t_ns: int) -> float:
         if self._t0_ns is None:
@@ -103,6 +132,27 @@ class SessionView:
     def start_at(self, t0_ns: int) -> None:
         """Put the timeline's zero at t0_ns (the session start)."""
         self._t0_ns = t0_ns
+
+    def _true_arm(self, t: np.ndarray, q: np.ndarray, grasp_txz: np.ndarray) -> None:
+        """The dummy's arm in S by its own joints (eq. 30) from the grasp, at the dummy's times
+        within the robot's span (never extrapolated): what the estimate should find."""
+        g = np.vstack([self._grasp_tail, grasp_txz])
+        self._grasp_tail = g[-2:]
+        inside = (t >= g[0, 0]) & (t <= g[-1, 0]) if len(g) > 1 else np.zeros(len(t), bool)
+        if not inside.any():
+            return
+        t, q = t[inside], q[inside]
+        ring = np.column_stack([np.interp(t, g[:, 0], g[:, 1]), np.interp(t, g[:, 0], g[:, 2])])
+        q1, psi = q[:, self._q1], q[:, self._q1] + q[:, self._q2]
+        elbow = ring - self.params.l2_mm * np.column_stack([np.cos(psi), np.sin(psi)])
+        shoulder = elbow - self.params.l1_mm * np.column_stack([np.cos(q1), np.sin(q1)])
+        xz = np.stack([shoulder, elbow, ring], axis=1)  # (N, 3 points, x z)
+        strips = np.stack([xz[..., 0], np.zeros(xz.shape[:2]), xz[..., 1]], axis=-1)
+        self.rec.send_columns(
+            TRUE_ARM,
+            [rr.TimeColumn(TIMELINE, duration=t)],
+            rr.LineStrips3D.columns(strips=list(strips)),
+        )
 
     def dummy(self, t_ns: int, angles_rad: np.ndarray, counts10: np.ndarray) -> None:
         b = self._buf
@@ -138,11 +188,8 @@ class SessionView:
             times = [rr.TimeColumn(TIMELINE, duration=np.asarray(b["dummy_t"]))]
             q = np.asarray(b["dummy_q"])
             counts = np.asarray(b["dummy_c"])
-            for i, name in enumerate(self.joint_names):
-                self.rec.send_columns(
-                    f"joints/{name}", times, rr.Scalars.columns(scalars=np.degrees(q[:, i]))
-                )
-                self.rec.send_columns(f"counts/{name}", times, rr.Scalars.columns(scalars=counts[:, i]))
+            self.rec.send_columns("joints", times, rr.Scalars.columns(scalars=np.degrees(q)))
+            self.rec.send_columns("counts", times, rr.Scalars.columns(scalars=counts))
             strips = skeleton_mm(self.params, q)
             self.rec.send_columns("dummy/skeleton", times, rr.LineStrips3D.columns(strips=list(strips)))
         if b["robot_t"]:
@@ -150,9 +197,10 @@ class SessionView:
             self.rec.send_columns("robot/tcp", times, rr.Points3D.columns(positions=np.asarray(b["robot_p"])))
         if b["grasp_t"]:
             times = [rr.TimeColumn(TIMELINE, duration=np.asarray(b["grasp_t"]))]
-            g = np.asarray(b["grasp_xzpsi"])
-            for i, name in enumerate(("x_mm", "z_mm", "psi_deg")):
-                self.rec.send_columns(f"grasp/{name}", times, rr.Scalars.columns(scalars=g[:, i]))
+            self.rec.send_columns("grasp", times, rr.Scalars.columns(scalars=np.asarray(b["grasp_xzpsi"])))
+        if b["dummy_t"]:
+            g = np.column_stack([b["grasp_t"], np.asarray(b["grasp_xzpsi"]).reshape(-1, 3)[:, :2]])
+            self._true_arm(np.asarray(b["dummy_t"]), np.asarray(b["dummy_q"]), g)
 
     def close(self) -> None:
         self.flush()

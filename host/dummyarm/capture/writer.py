@@ -15,8 +15,9 @@ import numpy as np
 from dummyarm import params as hw
 from dummyarm.capture import meta as metafile
 from dummyarm.capture import msgs
+from dummyarm.capture.live import LiveViewer
 from dummyarm.capture.mcapfile import McapSessionWriter
-from dummyarm.capture.view import SessionView
+from dummyarm.capture.view import SessionView, SharedRecording
 from dummyarm.errors import DummyarmError
 from dummyarm.timeline.sagittal import SagittalFrame
 
@@ -37,17 +38,24 @@ class SessionWriter:
         params: hw.HardwareParams,
         session_id: str,
         write_rrd: bool,
-        view: str | None,
+        view: LiveViewer | str | None,
+        shared: SharedRecording | None = None,
     ) -> None:
         self.out_dir, self.host_to_unix_ns = out_dir, host_to_unix_ns
         self.mcap = McapSessionWriter(out_dir / MCAP_NAME, host_to_unix_ns)
         self.view: SessionView | None = None
+        if shared is not None:  # one recording with another of the session (identify's)
+            view, session_id, started_host_ns = shared.live, shared.recording_id, shared.t0_host_ns
         if write_rrd or view:
+            path = out_dir / RRD_NAME if write_rrd else None
             try:
-                self.view = SessionView(out_dir / RRD_NAME if write_rrd else None, params, session_id, view)
-            except Exception as e:  # rerun's own errors (no viewer to spawn, a port in use)
+                self.view = SessionView(path, params, session_id, view, shared and shared.blueprint)
+            except DummyarmError:
                 self.mcap.abandon()
-                raise DummyarmError(f"cannot start the rerun recording or viewer ({view}): {e}") from e
+                raise
+            except Exception as e:  # rerun's own errors (a port in use)
+                self.mcap.abandon()
+                raise DummyarmError(f"cannot start the rerun recording or viewer: {e}") from e
             self.view.start_at(started_host_ns)
 
     def raw(self, source: str, data: bytes, t_recv_ns: int) -> None:

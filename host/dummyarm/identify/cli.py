@@ -15,6 +15,7 @@ from typing import Any
 
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
+from dummyarm.identify.status import length_text
 
 # The lock-step twin hands every FRI message through four threads; at Python's default 5 ms
 # switch interval each hand-over can wait that long for the GIL.
@@ -101,27 +102,35 @@ def _stop_on_signals(stop: threading.Event) -> Iterator[None]:
             signal.signal(s, h)
 
 
+def status_line(st: dict[str, Any]) -> str:
+    """One line of the online estimate: a length with its 95 % interval only where that is
+    informative (`identify.status`); the summary at the end gives the batch fit's."""
+    l1 = length_text("l_h1", st["l1_mm"], st["l1_halfwidth_mm"], st.get("l1_determined", False))
+    l2 = length_text("l_h2", st["l2_mm"], st.get("l2_halfwidth_mm"), False)
+    return (
+        f"{st['t_s']:6.1f} s  {st['phase']:<9} lift {st['lift_deg']:5.1f} deg  "
+        f"online {l1}, {l2}  force {st['force_n']:5.1f} N"
+    )
+
+
 def _status_printer() -> Any:
     tty = sys.stderr.isatty()
     shown = {"t": -math.inf, "phase": None}
 
     def show(st: dict[str, Any]) -> None:
-        if st["t_s"] - shown["t"] < 0.5 and st["phase"] == shown["phase"]:
+        # a terminal gets one line redrawn twice a second; a pipe or a log one line per second
+        if st["t_s"] - shown["t"] < (0.5 if tty else 1.0) and st["phase"] == shown["phase"]:
             return
         shown["t"], shown["phase"] = st["t_s"], st["phase"]
-        l1 = "-" if st["l1_mm"] is None else f"{st['l1_mm']:.1f} ± {st['l1_halfwidth_mm']:.1f}"
-        l2 = "-" if st["l2_mm"] is None else f"{st['l2_mm']:.1f}"
-        line = (
-            f"{st['t_s']:6.1f} s  {st['phase']:<9} lift {st['lift_deg']:5.1f} deg  "
-            f"l_h1 {l1} mm  l_h2 {l2} mm  force {st['force_n']:5.1f} N"
-        )
-        print(line.ljust(100) if tty else line, end="\r" if tty else "\n", file=sys.stderr, flush=True)
+        line = status_line(st)
+        print(line.ljust(130) if tty else line, end="\r" if tty else "\n", file=sys.stderr, flush=True)
 
     return show
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
     from dummyarm.capture.cli import _forearm_axis, _fri_address, _vector
+    from dummyarm.capture.live import LiveViewer
     from dummyarm.capture.record import CaptureConfig, prepare_out_dir
     from dummyarm.identify.limits import StopRules
     from dummyarm.identify.loop import IdentifyConfig
@@ -149,6 +158,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     address = None if args.twin else _fri_address(args.fri)
     params = load_params(args.params)
     prepare_out_dir(args.out, force=args.force, create=False)  # refused before any port opens
+    live = LiveViewer(args.view) if args.view else None  # no viewer to spawn: refused here too
     rules = StopRules.for_arm(params, target_mm=args.target_mm, max_force_n=args.max_force)
     icfg = IdentifyConfig(
         rules=rules,
@@ -157,7 +167,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         forearm_axis=forearm_axis,
         capture=CaptureConfig(params=params, forearm_axis=forearm_axis, write_rrd=not args.no_rrd),
         on_status=_status_printer(),
-        view_mode=args.view,
+        view_mode=live,
         view_rrd=not args.no_rrd,
         grasp_slip_mm=args.grasp_slip_mm,
     )

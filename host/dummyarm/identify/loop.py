@@ -53,7 +53,7 @@ class IdentifyConfig:
     silence_s: float = 2.0  # no robot sample for this long while commanding: the link is lost
     on_processed: Callable[[int], None] | None = None  # the twin's lock-step: sequenceCounter handled
     on_status: Callable[[dict[str, Any]], None] | None = None
-    view_mode: str | None = None  # None, "spawn" or "serve": a live rerun viewer
+    view_mode: Any = None  # None, "spawn", "serve" or a capture.live.LiveViewer
     view_rrd: bool = True  # write identify.rrd
     view: Any = None  # the IdentifyView while a run is on
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM  # the slip the estimate's intervals allow for
@@ -196,7 +196,7 @@ class _Loop:
             self._final_estimate()
         self.robot.command_joints(q)
         if self.cfg.view is not None:
-            self.cfg.view.sample(t_s, x, z, cmd.phase)
+            self.cfg.view.sample(t_s, sample.t_host_ns, x, z, force, cmd.phase, cmd.stopped)
         if cmd.done and self.t_rest_ns is None:
             self.t_rest_ns, self.lowered = t_ns, True
         if self.cfg.on_status is not None:
@@ -243,7 +243,9 @@ class _Loop:
             "lift_deg": self.path.lift_deg(cmd.s) if cmd and self.path else 0.0,
             "l1_mm": None if snap is None else snap.l1_mm,
             "l1_halfwidth_mm": None if snap is None else snap.l1_halfwidth_mm,
+            "l1_determined": snap is not None and snap.flagged_determined,
             "l2_mm": None if snap is None else snap.l2_mm,
+            "l2_halfwidth_mm": None if snap is None else snap.l2_halfwidth_mm,
             "force_n": force_n,
         }
 
@@ -282,7 +284,9 @@ def identify(
     if cfg.view_mode or cfg.view_rrd:
         from dummyarm.identify.view import IdentifyView
 
-        cfg.view = IdentifyView(out_dir / "identify.rrd" if cfg.view_rrd else None, cfg.view_mode)
+        path = out_dir / "identify.rrd" if cfg.view_rrd else None
+        cfg.view = IdentifyView(path, cfg.view_mode, cfg.rules.max_force_n)
+        cfg.capture.rerun = cfg.view.shared()  # session.rrd: the same recording, viewer and layout
     thread = threading.Thread(target=capture, name="identify-capture", daemon=True)
     thread.start()
     loop = _Loop(robot, cfg)

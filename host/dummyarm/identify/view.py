@@ -1,77 +1,179 @@
-"""identify.rrd and the live view: the grasp path, the estimated arm and l_h1's interval shrinking.
+"""identify.rrd and the live view: the grasp path, the estimated arm, l_h1 and l_h2 with their
+intervals, the grasp force against its limit, the phase and the stop (layout and entity paths:
+`identify.blueprint`).
 
-Entities, in the sagittal plane S (mm, x right along the forearm, z up; drawn in 3D with y = 0):
-`s/path` the measured grasp path (logged in stretches, shown with its history), `s/arm`
-shoulder-elbow-grasp of each estimate (the earlier ones stay visible: the arm converging),
-`estimate/l1_mm` with `estimate/l1_low_mm` and `estimate/l1_high_mm` (95 %), `estimate/l2_mm`, on
-the `lift` timeline (s since the lift began, robot clock).
+Rows are gathered and sent in columns (`send_columns`) every FLUSH_S of wall time, a handful of
+chunks per flush whatever the sample rate, so a software-rendered viewer keeps up at 100 Hz.
+session.rrd of the same session shares this recording's id, application id, blueprint, `time`
+timeline and live viewer (`shared()`), so the dummy's true arm is drawn beside the estimate and
+the two files scrub together.
 """
 
 from __future__ import annotations
 
+import math
 import os
+import time
+import uuid
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
-from dummyarm.capture.view import open_recording
+from dummyarm.capture.live import LiveViewer
+from dummyarm.capture.view import SharedRecording, open_recording
+from dummyarm.identify import blueprint as bp
 from dummyarm.identify.online import Snapshot
+from dummyarm.identify.status import interval_mm
+from dummyarm.timeline import clock
 from dummyarm.timeline.sagittal import SagittalFrame
 
-TIMELINE = "lift"
-FLUSH_SAMPLES = 50
+# Sent once FLUSH_ROWS samples (0.25 s at 100 Hz) are in and FLUSH_S of wall time has passed, or
+# after FLUSH_MAX_S whatever came: the live view is at most that much behind the loop, and a slow
+# run (the lock-step twin on a loaded machine) does not fill the file with tiny chunks.
+FLUSH_S, FLUSH_ROWS, FLUSH_MAX_S = 0.25, 25, 1.0
+NAN3 = [math.nan] * 3  # an undetermined length: a gap in its series, not a number
 
 
-def blueprint() -> rrb.Blueprint:
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(
-                name="Grasp path and the estimated arms so far, in S (mm)",
-                origin="/s",
-                time_ranges=rrb.VisibleTimeRange(
-                    TIMELINE,
-                    start=rrb.TimeRangeBoundary.infinite(),
-                    end=rrb.TimeRangeBoundary.cursor_relative(),
-                ),
-            ),
-            rrb.TimeSeriesView(name="l_h1 and its 95 % interval, l_h2 (mm)", origin="/estimate"),
-        ),
-        collapse_panels=True,
-    )
+def _in_s(xz: np.ndarray) -> np.ndarray:
+    """(N, 2) points of S's x-z plane as 3D points (y = 0)."""
+    return np.column_stack([xz[:, 0], np.zeros(len(xz)), xz[:, 1]])
 
 
 class IdentifyView:
-    def __init__(self, path: str | os.PathLike[str] | None, view: str | None = None) -> None:
-        self.rec = open_recording("dummyarm-identify", path, view, blueprint())
-        self.rec.log("s", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        self._points: list[tuple[float, float]] = []
-        self._pending = 0
+    def __init__(
+        self, path: str | os.PathLike[str] | None, live: LiveViewer | str | None, max_force_n: float
+    ) -> None:
+        self.recording_id = uuid.uuid4().hex
+        self.t0_host_ns = clock.now_ns()
+        self.blueprint = bp.blueprint()
+        self.live = LiveViewer(live) if isinstance(live, str) else live
+        self.max_force_n = max_force_n
+        self.rec = open_recording(path, self.live, self.blueprint, self.recording_id)
+        self._static()
+        self._rows: dict[str, list] = {k: [] for k in ("time", "lift", "xz", "force")}
+        self._arm: dict[str, list] = {k: [] for k in ("time", "lift", "strip", "l1", "l2")}
+        self._events: dict[str, list] = {k: [] for k in ("time", "lift", "text", "level")}
+        self._path_last: np.ndarray | None = None
+        self._snap: Snapshot | None = None
+        self._phase: str | None = None
+        self._stopped = False
+        self._l1_determined = False
+        self._sent_at = time.monotonic()
 
-    def sample(self, t_s: float, x_mm: float, z_mm: float, phase: str) -> None:
-        self._points.append((x_mm, z_mm))
-        self._pending += 1
-        if self._pending < FLUSH_SAMPLES:
-            return
-        self._pending = 0
-        self.rec.set_time(TIMELINE, duration=t_s)
-        # only the new stretch (joined to the last one): the view shows the whole history
-        xz = np.asarray(self._points)
-        self._points = self._points[-1:]
-        self.rec.log("s/path", rr.LineStrips3D([np.column_stack((xz[:, 0], np.zeros(len(xz)), xz[:, 1]))]))
-        self.rec.log("s/phase", rr.TextLog(phase))
+    def _static(self) -> None:
+        log = self.rec.log
+        log("s", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        log(bp.PATH, rr.LineStrips3D.from_fields(colors=[bp.PATH_COLOR], radii=[1.5]), static=True)
+        log(bp.ARM, rr.LineStrips3D.from_fields(colors=[bp.ARM_COLOR], radii=[5.0]), static=True)
+        for entity, name, main, band in (
+            (bp.L1, "l_h1", bp.L1_COLOR, bp.L1_BAND),
+            (bp.L2, "l_h2", bp.L2_COLOR, bp.L2_BAND),
+        ):
+            log(
+                entity,
+                rr.SeriesLines(
+                    colors=[main, band, band], names=[name, "95 % low", "95 % high"], widths=[2.5, 1.0, 1.0]
+                ),
+                static=True,
+            )
+        log(
+            bp.FORCE,
+            rr.SeriesLines(
+                colors=[bp.FORCE_COLOR, bp.LIMIT_COLOR], names=["grasp force", "limit"], widths=[2.0, 1.0]
+            ),
+            static=True,
+        )
+
+    def shared(self) -> SharedRecording:
+        """For session.rrd: one recording with this one."""
+        return SharedRecording(self.recording_id, self.t0_host_ns, self.blueprint, self.live)
 
     def estimate(self, snap: Snapshot, frame: SagittalFrame, target_mm: float) -> None:
-        self.rec.set_time(TIMELINE, duration=snap.t_s)
+        """The online estimate after a sample; logged with that sample (`sample`)."""
+        self._snap = snap
+
+    def _event(self, t: float, t_lift: float, text: str, level: str = "INFO") -> None:
+        for key, value in zip(self._events, (t, t_lift, text, level), strict=True):
+            self._events[key].append(value)
+
+    def sample(
+        self,
+        t_s: float,
+        t_host_ns: int,
+        x_mm: float,
+        z_mm: float,
+        force_n: float,
+        phase: str,
+        stopped: object,
+    ) -> None:
+        """One robot sample of the lift: `t_s` on the lift clock, `stopped` the commander's StopRecord."""
+        t = (t_host_ns - self.t0_host_ns) * 1e-9
+        for key, value in zip(self._rows, (t, t_s, (x_mm, z_mm), force_n), strict=True):
+            self._rows[key].append(value)
+        if phase != self._phase:
+            self._phase = phase
+            self._event(t, t_s, f"phase: {phase}")
+        if stopped is not None and not self._stopped:
+            self._stopped = True
+            self._event(t, t_s, f"stop: {stopped.reason} ({stopped.detail})", "WARN")
+        snap, self._snap = self._snap, None
+        if snap is not None:
+            self._estimate_row(t, t_s, snap)
+        waited = time.monotonic() - self._sent_at
+        if waited >= FLUSH_MAX_S or (waited >= FLUSH_S and len(self._rows["time"]) >= FLUSH_ROWS):
+            self.flush()
+
+    def _estimate_row(self, t: float, t_s: float, snap: Snapshot) -> None:
+        a = self._arm
+        a["time"].append(t)
+        a["lift"].append(t_s)
         arm = np.array([snap.shoulder_xz_mm, snap.elbow_xz_mm, snap.grasp_xz_mm])
-        if np.all(np.isfinite(arm)) and np.max(np.abs(arm)) < 5000:
-            self.rec.log("s/arm", rr.LineStrips3D([np.column_stack((arm[:, 0], np.zeros(3), arm[:, 1]))]))
-        if np.isfinite(snap.l1_halfwidth_mm) and snap.l1_halfwidth_mm < 200:
-            self.rec.log("estimate/l1_mm", rr.Scalars(snap.l1_mm))
-            self.rec.log("estimate/l1_low_mm", rr.Scalars(snap.l1_mm - snap.l1_halfwidth_mm))
-            self.rec.log("estimate/l1_high_mm", rr.Scalars(snap.l1_mm + snap.l1_halfwidth_mm))
-        if np.isfinite(snap.l2_mm):
-            self.rec.log("estimate/l2_mm", rr.Scalars(snap.l2_mm))
+        # an arm whose shoulder is not known (l_h1 undetermined) is drawn from the elbow
+        known = interval_mm(snap.l1_mm, snap.l1_halfwidth_mm) is not None
+        a["strip"].append(_in_s(arm if known else arm[1:]))
+        for key, value, half in (
+            ("l1", snap.l1_mm, snap.l1_halfwidth_mm),
+            ("l2", snap.l2_mm, snap.l2_halfwidth_mm),
+        ):
+            interval = interval_mm(value, half)
+            a[key].append(NAN3 if interval is None else [value, *interval])
+        if snap.flagged_determined and not self._l1_determined:
+            self._event(t, t_s, f"l_h1 determined: {snap.l1_mm:.1f} mm +- {snap.l1_halfwidth_mm:.1f} (95 %)")
+        self._l1_determined = snap.flagged_determined
+
+    def _times(self, rows: dict[str, list]) -> list[rr.TimeColumn]:
+        return [
+            rr.TimeColumn(bp.SESSION_TIMELINE, duration=np.asarray(rows["time"])),
+            rr.TimeColumn(bp.LIFT_TIMELINE, duration=np.asarray(rows["lift"])),
+        ]
+
+    def flush(self) -> None:
+        self._sent_at = time.monotonic()
+        rows, arm, events = self._rows, self._arm, self._events
+        send = self.rec.send_columns
+        if rows["time"]:
+            times = self._times(rows)
+            force = np.column_stack([rows["force"], np.full(len(rows["force"]), self.max_force_n)])
+            send(bp.FORCE, times, rr.Scalars.columns(scalars=force))
+            xz = np.asarray(rows["xz"])
+            stretch = xz if self._path_last is None else np.vstack([self._path_last, xz])
+            self._path_last = xz[-1:]
+            self.rec.set_time(bp.SESSION_TIMELINE, duration=rows["time"][-1])
+            self.rec.set_time(bp.LIFT_TIMELINE, duration=rows["lift"][-1])
+            self.rec.log(bp.PATH, rr.LineStrips3D([_in_s(stretch)]))
+        if arm["time"]:
+            times = self._times(arm)
+            send(bp.ARM, times, rr.LineStrips3D.columns(strips=arm["strip"]))
+            send(bp.L1, times, rr.Scalars.columns(scalars=np.asarray(arm["l1"])))
+            send(bp.L2, times, rr.Scalars.columns(scalars=np.asarray(arm["l2"])))
+        if events["time"]:
+            send(
+                bp.EVENTS, self._times(events), rr.TextLog.columns(text=events["text"], level=events["level"])
+            )
+        for d in (rows, arm, events):
+            for v in d.values():
+                v.clear()
 
     def close(self) -> None:
+        self.flush()
         self.rec.flush()
         self.rec.disconnect()

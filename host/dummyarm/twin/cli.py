@@ -136,6 +136,7 @@ def _options(args: argparse.Namespace) -> BenchOptions:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from dummyarm.capture.live import LiveViewer
     from dummyarm.twin.run import RunConfig, run
 
     if args.pot_gain_error < 0 or args.pot_offset_counts < 0 or args.backlash_deg < 0:
@@ -149,18 +150,24 @@ def _run(args: argparse.Namespace) -> int:
         pot_offset_error_counts=args.pot_offset_counts,
         backlash_deg=args.backlash_deg,
         write_rrd=not args.no_rrd,
+        view=LiveViewer(args.view) if args.view else None,  # no viewer to spawn: refused here
     )
-
+    tty = sys.stderr.isatty()
     shown = [-1]
 
     def progress(f: float) -> None:
-        percent = int(100 * f)
-        if percent != shown[0]:  # whole percents: a log of the run stays readable
+        # a terminal: one line redrawn at whole percents; a pipe or a log: a line every 10 %
+        percent = int(100 * f) if tty else 10 * int(10 * f)
+        if percent != shown[0]:
             shown[0] = percent
-            print(f"\rtwin: {percent:3d} %", end="", file=sys.stderr, flush=True)
+            if tty:
+                print(f"\rtwin: {percent:3d} %", end="", file=sys.stderr, flush=True)
+            else:
+                print(f"twin: {percent:3d} %", file=sys.stderr, flush=True)
 
     result = run(cfg, args.out, force=args.force, on_progress=progress)
-    print(file=sys.stderr)
+    if tty:
+        print(file=sys.stderr)
     counts = result.capture.meta.get("counts", {})
     print(
         f"{result.out_dir}: {result.trajectories.t_s[-1]:.1f} s simulated, "

@@ -45,6 +45,7 @@ class RunConfig:
     pot_offset_error_counts: float = 0.0
     backlash_deg: float = 0.0
     write_rrd: bool = True
+    view: Any = None  # a capture.live.LiveViewer for a live view of the run
     params_path: str | None = None
 
 
@@ -92,6 +93,7 @@ def run(
             params=params,
             robot_config={"link": cfg.bench.robot_link, "tcp_m": [0.0, 0.0, lbr.TOOL_LENGTH_M], "twin": True},
             write_rrd=cfg.write_rrd,
+            view=cfg.view,
             extra_meta={"twin": _twin_meta(cfg)},
         )
         # The capture stops a moment (wall time) after the twin, once the last units are written.

@@ -1,0 +1,90 @@
+"""The live viewer of one command: rerun's web viewer served from this process, or the native one spawned.
+
+A command may write several recordings (identify: identify.rrd and session.rrd, one recording id);
+they share one viewer: the first recording opens it (`--view serve`: it hosts the gRPC relay, and
+rerun's web viewer is served beside it; `--view spawn`: the native viewer is started), the others
+connect to it. Everything that can fail for a reason the user can fix is checked when the
+LiveViewer is made, before the command creates its session directory.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+from urllib.parse import quote
+
+import rerun as rr
+
+from dummyarm.errors import DummyarmError
+
+MODES = ("spawn", "serve")
+GRPC_PORT = 9876  # rerun's own defaults; a free port when they are taken
+WEB_PORT = 9090
+HOST = "127.0.0.1"  # loopback: a lab machine's viewer is not offered to the network
+
+
+def _port(preferred: int) -> int:
+    """`preferred` if it is free on HOST, else one the system picks."""
+    for port in (preferred, 0):
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind((HOST, port))
+            except OSError:
+                continue
+            return s.getsockname()[1]
+    raise DummyarmError(f"no free TCP port on {HOST} for the live viewer")
+
+
+def viewer_executable() -> str | None:
+    """The `rerun` viewer beside this interpreter (a venv's bin/, activated or not), else on PATH."""
+    beside = Path(sys.executable).parent / ("rerun.exe" if sys.platform == "win32" else "rerun")
+    if beside.is_file():
+        return str(beside)
+    return shutil.which("rerun")
+
+
+def _print(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+class LiveViewer:
+    """One viewer for a command's recordings; `sink()` gives each recording its way there."""
+
+    def __init__(self, mode: str, announce: Callable[[str], None] = _print) -> None:
+        if mode not in MODES:
+            raise DummyarmError(f"--view must be one of {', '.join(MODES)}; got {mode!r}")
+        self.mode, self.announce = mode, announce
+        self.grpc_uri: str | None = None
+        self.web_url: str | None = None
+        self.executable: str | None = None
+        if mode == "spawn":
+            self.executable = viewer_executable()
+            if self.executable is None:
+                raise DummyarmError(
+                    "--view spawn: no rerun viewer beside this Python "
+                    f"({Path(sys.executable).parent}/rerun) or on PATH; install rerun-sdk into this "
+                    "environment, or use --view serve and open the address it prints"
+                )
+
+    def sink(self) -> Any:
+        """A sink for one more recording: the first opens the viewer, the later ones connect to it."""
+        if self.grpc_uri is not None:
+            return rr.GrpcSink(self.grpc_uri)
+        port = _port(GRPC_PORT)
+        if self.mode == "spawn":
+            assert self.executable is not None
+            rr.spawn(port=port, connect=False, executable_path=self.executable)
+            self.grpc_uri = f"rerun+http://{HOST}:{port}/proxy"
+            self.announce(f"live view: the rerun viewer ({self.executable}) on {self.grpc_uri}")
+            return rr.GrpcSink(self.grpc_uri)
+        relay = rr.RelayServerSink(HOST, port)
+        self.grpc_uri = relay.uri
+        web_port = _port(WEB_PORT)
+        rr.serve_web_viewer(bind_ip=HOST, web_port=web_port, open_browser=False, connect_to=self.grpc_uri)
+        self.web_url = f"http://{HOST}:{web_port}/?url={quote(self.grpc_uri, safe='')}"
+        self.announce(f"live view: {self.web_url}  (native viewer: rerun --connect {self.grpc_uri})")
+        return relay

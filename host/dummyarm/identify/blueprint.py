@@ -1,0 +1,58 @@
+"""The live view's layout for identify (identify.rrd with session.rrd, one recording): the arm in
+the sagittal plane S beside l_h1, l_h2, the grasp force and the phase.
+
+Entity paths and colours are named here, so the view that logs them and the blueprint that shows
+them cannot disagree. Timelines: `time` (s since the session started, host clock; shared with
+session.rrd, so the dummy's true arm scrubs with the estimate) and `lift` (s since the lift
+began, robot clock: identify.json's times).
+"""
+
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+from dummyarm.capture.view import TIMELINE as SESSION_TIMELINE
+
+LIFT_TIMELINE = "lift"
+PATH = "s/path"  # the measured grasp path, in stretches; drawn with its whole history
+ARM = "s/arm"  # the current estimated arm: shoulder, elbow, grasp; one entity, replaced each update
+L1, L2 = "estimate/l_h1", "estimate/l_h2"  # three series each: estimate, 95 % low, 95 % high
+FORCE = "force"  # two series: the grasp force and its limit
+EVENTS = "events"  # the phase as it changes, "determined", the stop
+
+PATH_COLOR = (120, 120, 120)
+ARM_COLOR = (235, 120, 0)  # orange
+L1_COLOR, L1_BAND = (30, 90, 220), (140, 175, 240)
+L2_COLOR, L2_BAND = (150, 40, 170), (205, 150, 215)
+FORCE_COLOR, LIMIT_COLOR = (200, 30, 30), (40, 40, 40)
+
+
+def _history() -> list[rrb.VisibleTimeRange]:
+    return [
+        rrb.VisibleTimeRange(
+            timeline, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
+        )
+        for timeline in (SESSION_TIMELINE, LIFT_TIMELINE)
+    ]
+
+
+def blueprint() -> rrb.Blueprint:
+    """The arm in S (left, large); l_h1, l_h2, force and the events stacked on the right."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(
+                name="The arm in S (mm): estimate orange, the dummy green, grasp path grey",
+                origin="/s",
+                overrides={PATH: _history()},
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="l_h1 (mm), 95 % interval; gaps: undetermined", origin=f"/{L1}"),
+                rrb.TimeSeriesView(name="l_h2 (mm), 95 % interval; gaps: undetermined", origin=f"/{L2}"),
+                rrb.TimeSeriesView(name="Grasp force and its limit (N)", origin=f"/{FORCE}"),
+                rrb.TextLogView(name="Phase, determined, stop", origin=f"/{EVENTS}"),
+                row_shares=[3, 3, 2, 2],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=SESSION_TIMELINE),
+        collapse_panels=True,
+    )

@@ -1,0 +1,145 @@
+"""How far behind the live view is at the end of an identify at 100 Hz, in headless Chromium
+with software GL (the web viewer `--view serve` prints).
+
+A grasp path of S seconds at 100 Hz (`estimate.synthetic`, the paper's shape) goes through the
+online estimator first (not timed); its samples and estimates are then logged in real time, 100 a
+second, as identify logs them, to a served web viewer that Chromium has open. At the end a marker
+(a magenta box in the arm's view) is logged; the lag is the time until Chromium's screenshot
+shows it: the viewer has ingested and drawn everything before it. Two ways of logging side by
+side in the same process: the view before (a row per sample and entity, every estimated arm kept
+in the 3D view) and `identify.view.IdentifyView` (columns, chunk batching, the current arm only).
+
+    python tests/bench/live_view_bench.py            # 60 s, the issue's case
+    python tests/bench/live_view_bench.py --seconds 10   # quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from tempfile import TemporaryDirectory
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from dummyarm.capture.live import LiveViewer
+from dummyarm.capture.view import open_recording
+from dummyarm.estimate.synthetic import PathSpec, synthetic_path
+from dummyarm.identify.online import OnlineFit
+from dummyarm.identify.view import IdentifyView
+
+from tests.support import chromium
+
+RATE_HZ = 100.0
+MARKER = (255, 0, 255)
+WAIT_S = 600.0
+
+
+def _samples(seconds: float) -> list[tuple]:
+    path, _ = synthetic_path(PathSpec(n_points=int(seconds * RATE_HZ), rate_hz=RATE_HZ))
+    fit = OnlineFit()
+    out = []
+    for t, x, z, psi in zip(path.t_s, path.x_mm, path.z_mm, path.psi_rad, strict=True):
+        out.append((float(t), float(x), float(z), fit.update(float(t), float(x), float(z), float(psi))))
+    return out
+
+
+class Before:
+    """The live view as it was: a row per sample and entity, the arms' whole history drawn."""
+
+    def __init__(self, live: LiveViewer) -> None:
+        history = rrb.VisibleTimeRange(
+            "lift", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
+        )
+        layout = rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin="/s", time_ranges=history),
+                rrb.TimeSeriesView(origin="/estimate"),
+            )
+        )
+        self.rec = open_recording(None, live, layout)
+        self.points: list = []
+
+    def sample(self, t_s: float, x: float, z: float, snap: object) -> None:
+        self.rec.set_time("lift", duration=t_s)
+        self.points.append((x, 0.0, z))
+        if len(self.points) >= 50:
+            self.rec.log("s/path", rr.LineStrips3D([self.points]))
+            self.points = self.points[-1:]
+        if snap is not None:
+            arm = [(p[0], 0.0, p[1]) for p in (snap.shoulder_xz_mm, snap.elbow_xz_mm, snap.grasp_xz_mm)]
+            self.rec.log("s/arm", rr.LineStrips3D([arm]))
+            self.rec.log("estimate/l1_mm", rr.Scalars(snap.l1_mm))
+            self.rec.log("estimate/l2_mm", rr.Scalars(snap.l2_mm))
+
+    def marker(self) -> None:
+        self.rec.log("s/marker", rr.Boxes3D(half_sizes=[[300, 300, 300]], colors=[MARKER], fill_mode="solid"))
+        self.rec.flush()
+
+
+class After:
+    """identify's view now."""
+
+    def __init__(self, live: LiveViewer) -> None:
+        self.view = IdentifyView(None, live, 40.0)
+        self.t0 = time.monotonic_ns()
+
+    def sample(self, t_s: float, x: float, z: float, snap: object) -> None:
+        if snap is not None:
+            self.view.estimate(snap, None, 5.0)  # type: ignore[arg-type]
+        self.view.sample(t_s, self.view.t0_host_ns + int(t_s * 1e9), x, z, 20.0, "lifting", None)
+
+    def marker(self) -> None:
+        self.view.flush()
+        self.view.rec.log(
+            "s/marker", rr.Boxes3D(half_sizes=[[300, 300, 300]], colors=[MARKER], fill_mode="solid")
+        )
+        self.view.rec.flush()
+
+
+def _run(kind: type, samples: list[tuple], shot: Path) -> tuple[float, float]:
+    """(seconds of logging, seconds from the end until the marker is drawn; inf: not within WAIT_S)."""
+    urls: list[str] = []
+    live = LiveViewer("serve", announce=urls.append)
+    view = kind(live)
+    url = urls[0].split()[2]
+    with chromium.Browser() as browser:
+        browser.open(url)
+        start = time.monotonic()
+        for i, (t, x, z, snap) in enumerate(samples):
+            ahead = start + i / RATE_HZ - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
+            view.sample(t, x, z, snap)
+        logged_s = time.monotonic() - start
+        view.marker()
+        end = time.monotonic()
+        while time.monotonic() - end < WAIT_S:
+            if chromium.pixels_near(browser.screenshot(shot), MARKER, 20) > 500:
+                return logged_s, time.monotonic() - end
+            time.sleep(0.2)
+    return logged_s, float("inf")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seconds", type=float, default=60.0, help="length of the identify (default: 60)")
+    args = parser.parse_args()
+    samples = _samples(args.seconds)
+    print(f"{len(samples)} samples, {args.seconds:g} s at {RATE_HZ:g} Hz; Chromium headless, SwiftShader")
+    print("| logging | logged in (s) | viewer behind at the end (s) |")
+    print("|---|---|---|")
+    with TemporaryDirectory() as tmp:
+        for name, kind in (("before: a row per sample, arms' history", Before), ("IdentifyView", After)):
+            logged_s, lag_s = _run(kind, samples, Path(tmp) / "shot.png")
+            print(f"| {name} | {logged_s:.1f} | {lag_s:.2f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

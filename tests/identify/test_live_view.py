@@ -1,0 +1,156 @@
+"""The live view as a lab user meets it: `identify --twin --view serve` prints an address, and
+Debian's headless Chromium (software GL) opening it renders the recording (the estimated arm,
+the dummy's arm, the lengths and the force in their colours), not a blank page or an error."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+from dummyarm.capture.live import LiveViewer, viewer_executable
+from dummyarm.capture.view import TRUE_ARM_COLOR
+from dummyarm.errors import DummyarmError
+from dummyarm.identify import blueprint as bp
+from dummyarm.identify.status import length_text
+
+from tests.support import chromium
+
+RENDER_WAIT_S = 600.0  # wasm start-up and software GL on a loaded 2-core machine; a wait, not a bound
+# pixels of each colour that count as drawn: a line a few pixels wide over tens of pixels
+MIN_PIXELS = 40
+
+
+def _watch(url: str, shot: Path) -> dict[str, int]:
+    """Screenshots every few seconds until every colour is drawn or the wait is over (the page
+    keeps what it received when the run, and so the server, ends)."""
+    colours = {
+        "estimated arm": bp.ARM_COLOR,
+        "dummy's arm": TRUE_ARM_COLOR,
+        "l_h2": bp.L2_COLOR,
+        "grasp force": bp.FORCE_COLOR,
+    }
+    counts: dict[str, int] = {}
+    with chromium.Browser() as browser:
+        browser.open(url)
+        deadline = time.monotonic() + RENDER_WAIT_S
+        while time.monotonic() < deadline:
+            time.sleep(5.0)
+            rgb = browser.screenshot(shot)
+            counts = {name: chromium.pixels_near(rgb, c) for name, c in colours.items()}
+            if min(counts.values()) >= MIN_PIXELS:
+                break
+        counts["page title is the viewer"] = int(browser.text("document.title") == "Rerun Viewer")
+    return counts
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(chromium.executable() is None, reason="chromium missing: run tools/deps.sh")
+def test_identify_view_serve_prints_an_address_whose_page_renders_the_recording(tmp_path):
+    out = tmp_path / "s"
+    cmd = [sys.executable, "-m", "dummyarm.cli", "identify", "--twin", "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--speed-fraction", "0.1", "--view", "serve"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        url = None
+        for line in proc.stderr:
+            if line.startswith("live view: "):
+                url = line.split()[2]
+                break
+        assert url is not None and url.startswith("http://127.0.0.1:"), "no address printed"
+        rest: list[str] = []
+        threading.Thread(target=lambda: rest.extend(proc.stderr), daemon=True).start()
+        page = urllib.request.urlopen(url, timeout=60).read().decode()
+        assert "<html" in page.lower()
+        shot = tmp_path / "live_view.png"
+        counts = _watch(url, shot)
+        assert counts.pop("page title is the viewer") == 1
+        assert min(counts.values()) >= MIN_PIXELS, f"not drawn: {counts} (screenshot {shot})"
+        assert proc.wait(timeout=1200) == 0, "".join(rest[-20:])
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    # the session's two recordings are one: same application and recording id
+    ids = [_store_id(out / name) for name in ("identify.rrd", "session.rrd")]
+    assert ids[0] == ids[1] and ids[0][0] == "dummyarm"
+
+
+def _store_id(path: Path) -> tuple[str, str]:
+    rerun = Path(sys.executable).parent / "rerun"
+    text = subprocess.run(
+        [str(rerun), "rrd", "print", str(path)], capture_output=True, text=True, timeout=300
+    ).stdout
+    start = text.index("StoreId(")
+    fields = [f.strip().strip('",') for f in text[start:].split("\n")[1:4]]
+    assert fields[0] == "Recording"
+    return fields[1], fields[2]
+
+
+def test_spawn_finds_the_viewer_beside_the_interpreter_with_the_venv_not_activated():
+    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV",)}
+    env["PATH"] = "/usr/bin:/bin"  # as a shell that never activated the venv
+    found = subprocess.run(
+        [sys.executable, "-c", "from dummyarm.capture.live import viewer_executable as v; print(v())"],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    ).stdout.strip()
+    assert found == str(Path(sys.executable).parent / "rerun") and Path(found).is_file()
+
+
+def test_spawn_without_a_viewer_is_one_line_saying_what_to_do(monkeypatch, tmp_path):
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "python"))
+    monkeypatch.setenv("PATH", str(tmp_path))
+    assert viewer_executable() is None
+    with pytest.raises(DummyarmError) as e:
+        LiveViewer("spawn")
+    message = str(e.value)
+    assert "\n" not in message and "--view serve" in message and "install rerun-sdk" in message
+
+
+def _venv_without_the_viewer(root: Path) -> Path:
+    """A venv sharing this one's packages whose bin/ has no `rerun`: a viewer binary that did not
+    install, or was deleted. Returns its python."""
+    here = Path(sys.prefix)
+    (root / "bin").mkdir(parents=True)
+    (root / "pyvenv.cfg").write_text((here / "pyvenv.cfg").read_text())
+    (root / "bin" / "python").symlink_to(Path(sys.executable).resolve())
+    lib = root / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    lib.mkdir(parents=True)
+    (lib / "site-packages").symlink_to(here / lib.relative_to(root) / "site-packages")
+    return root / "bin" / "python"
+
+
+def test_spawn_without_a_viewer_is_refused_before_the_session_directory_exists(tmp_path):
+    python = _venv_without_the_viewer(tmp_path / "venv")
+    out = tmp_path / "never"
+    run = subprocess.run(
+        [str(python), "-m", "dummyarm.cli", "identify", "--twin", "--out", str(out), "--view", "spawn"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PATH": "/usr/bin:/bin"},
+        timeout=300,
+    )
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
+    assert "--view serve" in run.stderr
+    assert not out.exists()
+
+
+def test_a_length_is_shown_with_its_interval_only_when_the_interval_says_something():
+    assert length_text("l_h1", 183.0, 1775122335055180.8, False) == "l_h1 undetermined"
+    assert length_text("l_h2", float("nan"), float("inf"), False) == "l_h2 undetermined"
+    assert length_text("l_h1", None, None, False) == "l_h1 undetermined"
+    assert length_text("l_h1", 312.4, 42.3, False) == "l_h1 312.4 [270.1, 354.7] mm"
+    assert length_text("l_h1", 299.0, 4.8, True) == "l_h1 299.0 [294.2, 303.8] mm determined"

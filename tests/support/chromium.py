@@ -1,0 +1,107 @@
+"""Debian's Chromium, headless with software GL (SwiftShader), driven over the DevTools protocol:
+open a page, take screenshots, read the DOM. For the live view's test: a real browser running
+rerun's web viewer, as a lab user would open the address the command prints.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shutil
+import subprocess
+import tempfile
+import threading
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+from matplotlib import image
+from websockets.sync.client import connect
+
+FLAGS = (
+    "--headless",
+    "--no-sandbox",  # the suite runs as root
+    "--use-gl=angle",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",  # WebGL on the CPU: no GPU here, as on many lab servers
+    "--window-size=1280,800",
+    "--remote-debugging-port=0",
+)
+
+
+def executable() -> str | None:
+    return shutil.which("chromium")
+
+
+class Browser:
+    """One headless Chromium with one page; a context manager that always ends the browser."""
+
+    def __init__(self) -> None:
+        exe = executable()
+        if exe is None:
+            raise RuntimeError("chromium is missing: tools/deps.sh installs it")
+        self._profile = tempfile.TemporaryDirectory()
+        self.proc = subprocess.Popen(
+            [exe, *FLAGS, f"--user-data-dir={self._profile.name}", "about:blank"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:  # it names its DevTools port on stderr
+            found = re.search(r"DevTools listening on ws://[^:]+:(\d+)/", line)
+            if found:
+                break
+        else:
+            raise RuntimeError("chromium ended before its DevTools port opened")
+        port = found.group(1)
+        # the rest of its stderr is read in the background, so the pipe never fills
+        threading.Thread(target=self.proc.stderr.read, daemon=True).start()
+        targets = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=30))
+        page = next(t for t in targets if t["type"] == "page")
+        self.ws = connect(page["webSocketDebuggerUrl"], max_size=None, open_timeout=30)
+        self._id = 0
+
+    def call(self, method: str, **params: object) -> dict:
+        self._id += 1
+        self.ws.send(json.dumps({"id": self._id, "method": method, "params": params}))
+        while True:
+            reply = json.loads(self.ws.recv(timeout=120))
+            if reply.get("id") == self._id:
+                if "error" in reply:
+                    raise RuntimeError(f"{method}: {reply['error']}")
+                return reply["result"]
+
+    def open(self, url: str) -> None:
+        self.call("Page.enable")
+        self.call("Page.navigate", url=url)
+
+    def screenshot(self, path: Path) -> np.ndarray:
+        """The page as it is now, written to `path` (PNG) and returned as (H, W, 3) uint8."""
+        data = base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
+        path.write_bytes(data)
+        return (image.imread(path)[..., :3] * 255).round().astype(np.uint8)
+
+    def text(self, expression: str) -> str:
+        return str(self.call("Runtime.evaluate", expression=expression)["result"].get("value", ""))
+
+    def __enter__(self) -> Browser:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            self.ws.close()
+        finally:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+            self._profile.cleanup()
+
+
+def pixels_near(rgb: np.ndarray, color: tuple[int, int, int], tolerance: int = 30) -> int:
+    """How many pixels are within `tolerance` of `color` in every channel."""
+    return int(np.all(np.abs(rgb.astype(int) - np.array(color)) <= tolerance, axis=-1).sum())

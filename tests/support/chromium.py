@@ -6,6 +6,7 @@ rerun's web viewer, as a lab user would open the address the command prints.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import re
 import shutil
@@ -27,6 +28,10 @@ FLAGS = (
     "--enable-unsafe-swiftshader",  # WebGL on the CPU: no GPU here, as on many lab servers
     "--window-size=1280,800",
     "--remote-debugging-port=0",
+    # a headless page counts as hidden for some schedulers; the viewer draws and ingests per frame
+    "--disable-renderer-backgrounding",
+    "--disable-background-timer-throttling",
+    "--disable-backgrounding-occluded-windows",
 )
 
 
@@ -60,7 +65,10 @@ class Browser:
         threading.Thread(target=self.proc.stderr.read, daemon=True).start()
         targets = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=30))
         page = next(t for t in targets if t["type"] == "page")
-        self.ws = connect(page["webSocketDebuggerUrl"], max_size=None, open_timeout=30)
+        self._stack = contextlib.ExitStack()
+        self.ws = self._stack.enter_context(
+            connect(page["webSocketDebuggerUrl"], max_size=None, open_timeout=30)
+        )
         self._id = 0
 
     def call(self, method: str, **params: object) -> dict:
@@ -91,7 +99,7 @@ class Browser:
 
     def __exit__(self, *exc: object) -> None:
         try:
-            self.ws.close()
+            self._stack.close()
         finally:
             self.proc.terminate()
             try:

@@ -18,13 +18,13 @@ import uuid
 
 import numpy as np
 import rerun as rr
+from dummyarm import clock
+from dummyarm.arm.frame import SagittalFrame
 from dummyarm.capture.live import LiveViewer
 from dummyarm.capture.view import SharedRecording, open_recording
 from dummyarm.identify import blueprint as bp
 from dummyarm.identify.online import Snapshot
 from dummyarm.identify.status import interval_mm
-from dummyarm.timeline import clock
-from dummyarm.timeline.sagittal import SagittalFrame
 
 # Sent once FLUSH_ROWS samples (0.25 s at 100 Hz) are in and FLUSH_S of wall time has passed, or
 # after FLUSH_MAX_S whatever came: the live view is at most that much behind the loop, and a slow

@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
+import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -101,7 +102,13 @@ class After:
         self.view.rec.flush()
 
 
-def _run(kind: type, samples: list[tuple], shot: Path) -> tuple[float, float]:
+def _magenta(rgb: np.ndarray) -> int:
+    """Pixels of the marker's hue, whatever the 3D view's shading made of its brightness."""
+    r, g, b = (rgb[..., k].astype(int) for k in range(3))
+    return int(((r > 170) & (b > 170) & (g < 50) & (abs(r - b) < 40)).sum())  # not l_h2 (150, 40, 170)
+
+
+def _run(kind: type, samples: list[tuple], shot: Path, keep: Path | None = None) -> tuple[float, float]:
     """(seconds of logging, seconds from the end until the marker is drawn; inf: not within WAIT_S)."""
     urls: list[str] = []
     live = LiveViewer("serve", announce=urls.append)
@@ -116,10 +123,13 @@ def _run(kind: type, samples: list[tuple], shot: Path) -> tuple[float, float]:
                 time.sleep(ahead)
             view.sample(t, x, z, snap)
         logged_s = time.monotonic() - start
+        if keep is not None:  # the view as the run ends, before the marker covers it
+            time.sleep(20.0)
+            browser.screenshot(keep)
         view.marker()
         end = time.monotonic()
         while time.monotonic() - end < WAIT_S:
-            if chromium.pixels_near(browser.screenshot(shot), MARKER, 20) > 500:
+            if _magenta(browser.screenshot(shot)) > 2000:
                 return logged_s, time.monotonic() - end
             time.sleep(0.2)
     return logged_s, float("inf")
@@ -130,6 +140,7 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--seconds", type=float, default=60.0, help="length of the identify (default: 60)")
+    parser.add_argument("--screenshot", type=Path, help="keep IdentifyView's page at the end here (PNG)")
     args = parser.parse_args()
     samples = _samples(args.seconds)
     print(f"{len(samples)} samples, {args.seconds:g} s at {RATE_HZ:g} Hz; Chromium headless, SwiftShader")
@@ -137,7 +148,8 @@ def main() -> None:
     print("|---|---|---|")
     with TemporaryDirectory() as tmp:
         for name, kind in (("before: a row per sample, arms' history", Before), ("IdentifyView", After)):
-            logged_s, lag_s = _run(kind, samples, Path(tmp) / "shot.png")
+            keep = args.screenshot if kind is After else None
+            logged_s, lag_s = _run(kind, samples, Path(tmp) / "shot.png", keep)
             print(f"| {name} | {logged_s:.1f} | {lag_s:.2f} |", flush=True)
 
 

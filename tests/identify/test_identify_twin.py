@@ -98,8 +98,9 @@ def test_ctrl_c_mid_lift_lowers_the_arm_and_leaves_a_readable_session(tmp_path):
             break
     assert lifted
     proc.send_signal(signal.SIGINT)
-    stdout, _ = proc.communicate(timeout=300.0)
+    stdout, stderr = proc.communicate(timeout=300.0)
     assert proc.returncode == 0, stdout
+    assert "Warning" not in stderr, stderr  # a numpy RuntimeWarning with its source path had leaked
     doc = _check_session(out)
     assert doc["stop"]["reason"] == "operator" and doc["lowered"], doc["stop"]
     assert 20.0 <= doc["stop"]["commanded_lift_deg"] < 60.0

@@ -81,8 +81,7 @@ class LiveViewer:
             self.grpc_uri = f"rerun+http://{HOST}:{port}/proxy"
             self.announce(f"live view: the rerun viewer ({self.executable}) on {self.grpc_uri}")
             return rr.GrpcSink(self.grpc_uri)
-        # newest first: a page opened mid-run shows the arm now, then fills in the history
-        relay = rr.RelayServerSink(HOST, port, newest_first=True)
+        relay = rr.RelayServerSink(HOST, port)
         self.grpc_uri = relay.uri
         web_port = _port(WEB_PORT)
         rr.serve_web_viewer(bind_ip=HOST, web_port=web_port, open_browser=False, connect_to=self.grpc_uri)

@@ -200,7 +200,9 @@ def fit_joint_model(
     # infinite variance, not be projected away
     bread = np.linalg.inv(jtj) if np.linalg.cond(jtj) < 1e12 else np.full(jtj.shape, np.inf)
     meat = (jac * (r**2)[:, None]).T @ jac
-    cov = bread @ meat @ bread * (n / (n - p))  # HC1 sandwich
+    # HC1 sandwich; an infinite bread stays infinite (its product would be inf * 0 = NaN, with a
+    # RuntimeWarning that reached the terminal when identify was stopped before the elbow lifted)
+    cov = bread @ meat @ bread * (n / (n - p)) if np.isfinite(bread).all() else bread
     tau, rho = correlation_time(r)
     cov = cov * tau  # n samples carry the information of n / tau independent ones
     play = 0.0

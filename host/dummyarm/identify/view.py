@@ -128,13 +128,13 @@ class IdentifyView:
         a["lift"].append(t_s)
         arm = np.array([snap.shoulder_xz_mm, snap.elbow_xz_mm, snap.grasp_xz_mm])
         # an arm whose shoulder is not known (l_h1 undetermined) is drawn from the elbow
-        known = interval_mm(snap.l1_mm, snap.l1_halfwidth_mm) is not None
+        known = interval_mm("l_h1", snap.l1_mm, snap.l1_halfwidth_mm) is not None
         a["strip"].append(_in_s(arm if known else arm[1:]))
-        for key, value, half in (
-            ("l1", snap.l1_mm, snap.l1_halfwidth_mm),
-            ("l2", snap.l2_mm, snap.l2_halfwidth_mm),
+        for key, name, value, half in (
+            ("l1", "l_h1", snap.l1_mm, snap.l1_halfwidth_mm),
+            ("l2", "l_h2", snap.l2_mm, snap.l2_halfwidth_mm),
         ):
-            interval = interval_mm(value, half)
+            interval = interval_mm(name, value, half)
             a[key].append(NAN3 if interval is None else [value, *interval])
         if snap.flagged_determined and not self._l1_determined:
             self._event(t, t_s, f"l_h1 determined: {snap.l1_mm:.1f} mm +- {snap.l1_halfwidth_mm:.1f} (95 %)")

@@ -5,7 +5,8 @@ A grasp path of S seconds at 100 Hz (`estimate.synthetic`, the paper's shape) go
 online estimator first (not timed); its samples and estimates are then logged in real time, 100 a
 second, as identify logs them, to a served web viewer that Chromium has open. At the end a marker
 (a magenta box in the arm's view) is logged; the lag is the time until Chromium's screenshot
-shows it: the viewer has ingested and drawn everything before it. Two ways of logging side by
+shows it: the viewer has ingested and drawn everything before it (the run starts once the page
+has drawn a first marker, so the page's own start is not counted). Two ways of logging side by
 side in the same process: the view before (a row per sample and entity, every estimated arm kept
 in the 3D view) and `identify.view.IdentifyView` (columns, chunk batching, the current arm only).
 
@@ -38,6 +39,7 @@ from tests.support import chromium
 RATE_HZ = 100.0
 MARKER = (255, 0, 255)
 WAIT_S = 600.0
+BOX = rr.Boxes3D(half_sizes=[[300, 300, 300]], colors=[MARKER], fill_mode="solid")
 
 
 def _samples(seconds: float) -> list[tuple]:
@@ -78,7 +80,7 @@ class Before:
             self.rec.log("estimate/l2_mm", rr.Scalars(snap.l2_mm))
 
     def marker(self) -> None:
-        self.rec.log("s/marker", rr.Boxes3D(half_sizes=[[300, 300, 300]], colors=[MARKER], fill_mode="solid"))
+        self.rec.log("s/marker", BOX)
         self.rec.flush()
 
 
@@ -96,10 +98,12 @@ class After:
 
     def marker(self) -> None:
         self.view.flush()
-        self.view.rec.log(
-            "s/marker", rr.Boxes3D(half_sizes=[[300, 300, 300]], colors=[MARKER], fill_mode="solid")
-        )
+        self.view.rec.log("s/marker", BOX)
         self.view.rec.flush()
+
+    @property
+    def rec(self) -> rr.RecordingStream:
+        return self.view.rec
 
 
 def _magenta(rgb: np.ndarray) -> int:
@@ -116,6 +120,15 @@ def _run(kind: type, samples: list[tuple], shot: Path, keep: Path | None = None)
     url = urls[0].split()[2]
     with chromium.Browser() as browser:
         browser.open(url)
+        # the page's own start (its wasm, on a loaded machine minutes) is not the lag measured:
+        # the run begins once the page draws a marker, which is then cleared
+        for timeline in ("time", "lift"):
+            view.rec.set_time(timeline, duration=0.0)
+        view.rec.log("s/marker", BOX)
+        view.rec.flush()
+        if not _seen(browser, shot):
+            return 0.0, float("inf")
+        view.rec.log("s/marker", rr.Clear(recursive=False))
         start = time.monotonic()
         for i, (t, x, z, snap) in enumerate(samples):
             ahead = start + i / RATE_HZ - time.monotonic()
@@ -128,11 +141,19 @@ def _run(kind: type, samples: list[tuple], shot: Path, keep: Path | None = None)
             browser.screenshot(keep)
         view.marker()
         end = time.monotonic()
-        while time.monotonic() - end < WAIT_S:
-            if _magenta(browser.screenshot(shot)) > 2000:
-                return logged_s, time.monotonic() - end
-            time.sleep(0.2)
+        if _seen(browser, shot):
+            return logged_s, time.monotonic() - end
     return logged_s, float("inf")
+
+
+def _seen(browser: chromium.Browser, shot: Path) -> bool:
+    """Waits (at most WAIT_S) until the marker is drawn."""
+    start = time.monotonic()
+    while time.monotonic() - start < WAIT_S:
+        if _magenta(browser.screenshot(shot)) > 2000:
+            return True
+        time.sleep(0.2)
+    return False
 
 
 def main() -> None:

@@ -50,7 +50,6 @@ def _watch(url: str, shot: Path) -> dict[str, int]:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(chromium.executable() is None, reason="chromium missing: run tools/deps.sh")
 def test_identify_view_serve_prints_an_address_whose_page_renders_the_recording(tmp_path):
     out = tmp_path / "s"
     cmd = [sys.executable, "-m", "dummyarm.cli", "identify", "--twin", "--out", str(out)]

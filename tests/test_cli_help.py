@@ -53,7 +53,7 @@ def test_every_option_has_help_and_shows_its_default(prog, parser, action, in_re
         return  # a flag's default is off; a required argument has none
     if not action.option_strings and action.nargs not in (argparse.OPTIONAL, argparse.ZERO_OR_MORE):
         return  # a positional argument is always given
-    assert "default" in text, f"{prog} {name}: the help does not say the default ({action.default!r})"
+    assert "default" in text.lower(), f"{prog} {name}: the help does not say the default ({action.default!r})"
 
 
 def test_help_prints_the_default_of_target_mm():

@@ -13,7 +13,7 @@ import pytest
 from dummyarm.capture.replay import replay
 from dummyarm.errors import DummyarmError
 from dummyarm.session import msgs
-from dummyarm.session.mcapfile import read
+from dummyarm.session.mcapread import read
 from dummyarm.session.reader import load, load_grasp_path, load_truth
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader

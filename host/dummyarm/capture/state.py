@@ -1,12 +1,13 @@
 """What one capture knows while it runs: its timeline, the frame of S, counters, silence, status.
 
-The capture loop (`record`) hands every typed event from the receivers to `Session`; `Session`
+The capture loop (`record`) hands every typed event from the receivers to `CaptureState`; it
 places samples on the timeline and gives the writer what to write. meta.json is built here.
 """
 
 from __future__ import annotations
 
 import collections
+import json
 import time
 import uuid
 from collections import Counter
@@ -14,16 +15,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from dummyarm import __version__, clock
 from dummyarm import params as hw
 from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS
+from dummyarm.capture import endings
 from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.frame import FrameOfS
 from dummyarm.capture.session_timeline import SessionTimeline
 from dummyarm.capture.writer import SessionWriter
 from dummyarm.dummy.calibration import Calibration
+from dummyarm.dummy.calibration.model import counts10
 from dummyarm.dummy.link import DummyLink, DummySample
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.session import calibration as capture_calibration
@@ -93,8 +94,9 @@ def _describe(stream: Stream) -> dict[str, Any]:
     return {"source": stream.source, "info": stream.info, "stats": dict(stream.stats)}
 
 
-class Session:
-    """The writer's state between events."""
+class CaptureState:
+    """The writer's state between events (the session being recorded; `dummyarm.session.reader.Session`
+    is one read back)."""
 
     def __init__(
         self, out_dir: Path, dummy: DummyLink | None, robot: RobotStream | None, config: CaptureConfig
@@ -127,6 +129,7 @@ class Session:
         self.counts: Counter[str] = Counter()
         self.window: Counter[str] = Counter()
         self.last_seen_ns: dict[str, int] = {}
+        self.last_received_ns: dict[str, int] = {}  # the latest sample's receive time, per stream
         self.silent: set[str] = set()
         self.events: collections.deque[str] = collections.deque(maxlen=200)  # counts keep the totals
         self.first_ns: dict[str, int] = {}
@@ -156,6 +159,7 @@ class Session:
 
     def _seen(self, kind: str, t_host_ns: int) -> None:
         self.last_seen_ns[kind] = clock.now_ns()
+        self.last_received_ns[kind] = max(t_host_ns, self.last_received_ns.get(kind, t_host_ns))
         if kind in self.silent:
             self.silent.discard(kind)
             self.event(kind, "delivering again")
@@ -183,9 +187,9 @@ class Session:
     def _write_dummy(self, placed: Any) -> None:
         for s, t_ns in placed:
             self._recorded("dummy", s.t_host_ns)
-            counts10 = np.asarray(s.adc, float) / (1 << (s.adc_bits - 10))
-            angles = self.calibration.angles_rad(counts10)  # the same arithmetic replay repeats
-            self.writer.joints(t_ns, s.t_host_ns, self.joint_names, angles, counts10)
+            counts = counts10(s.adc, s.adc_bits)
+            angles = self.calibration.angles_rad(counts)  # the same arithmetic replay repeats
+            self.writer.joints(t_ns, s.t_host_ns, self.joint_names, angles, counts)
         self._timeline_events()
 
     def _write_robot(self, placed: Any) -> None:
@@ -207,6 +211,12 @@ class Session:
         self._write_dummy(dummy)
         self._write_robot(robot)
         self.frame.flush()
+        info = getattr(self.robot, "info", None)
+        if isinstance(info, dict) and info.get("foreign_senders"):  # FRI: who else sent datagrams
+            self.writer.mcap.metadata(
+                "fri_foreign_senders",
+                {"controller": str(info.get("controller")), "senders": json.dumps(info["foreign_senders"])},
+            )
 
     def event(self, kind: str, message: str) -> None:
         t = (clock.now_ns() - self.started_host_ns) * 1e-9
@@ -249,8 +259,16 @@ class Session:
         return s
 
     def problems(self) -> list[str]:
-        """Why the session is not consistent end to end (quarantined samples, clock segments)."""
-        return self.timeline.problems()
+        """Why the session is not consistent end to end: quarantined samples, clock segments,
+        the dummy's faults, every device silent (`capture.endings`)."""
+        out = self.timeline.problems()
+        if self.dummy is not None:
+            out += endings.dummy_problems(self.dummy.stats, self.calibration)
+        at_ns = clock.now_ns() if self.end_host_ns is None else self.end_host_ns
+        silence = endings.silence_problem(
+            self.streams, self.last_received_ns, self.started_host_ns, at_ns, self.config.silence_s
+        )
+        return out + ([silence] if silence else [])
 
     def meta(self, ended_cleanly: bool, problems: list[str]) -> dict[str, Any]:
         now = clock.now_ns()

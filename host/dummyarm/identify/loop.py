@@ -3,13 +3,18 @@
 `identify()` takes an opened commanding FRI stream (`FriStream(commanding=True)`, possibly
 wrapped by the twin) and the dummy's link, and records both with `dummyarm.capture.record`
 exactly as `capture` does. The robot stream is handed to record() through `_Tee`, which passes
-every pose together with its FRI message to this loop as well. Per robot sample the loop tracks
-the session, feeds the grasp pose in S to the online estimator, checks the stop rules
-(`limits`), advances the command (`commander`) and writes it to the reply process.
+every pose together with its FRI message to this loop as well. Per robot sample the loop judges
+the message (`robot.fri.judge`: counter, stamp, session transition; a refused one changes
+nothing), tracks the session, feeds the grasp pose in S to the online estimator, checks the stop
+rules (`limits`), advances the motion (`commander`) and writes its target, bounded by the speed
+limit for the time since the last step (`safety`), to the reply process. A message taken late (a
+backlog after a stall) is only judged: the loop catches up with the newest, and the motion
+resumes from its last command. An estimator or motion that fails is a stop: the arm is lowered.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import queue
 import threading
@@ -20,24 +25,29 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from dummyarm import clock
 from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS, grasp_path, points_in_plane
 from dummyarm.capture.record import CaptureConfig, CaptureResult, record
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
 from dummyarm.estimate.result import EstimateResult
-from dummyarm.identify import limits
+from dummyarm.identify import limits, safety
 from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
 from dummyarm.identify.online import OnlineFit, Snapshot
 from dummyarm.identify.path import LiftPath, plan
 from dummyarm.identify.result import Outcome
-from dummyarm.robot import lbr_application
+from dummyarm.robot import kinematics, lbr_application
 from dummyarm.robot.fri import fri_pb2
+from dummyarm.robot.fri.judge import FriJudge
 from dummyarm.robot.fri.messages import Quality, SessionState, quality_name, state_name
 from dummyarm.robot.kinematics import TcpTransform
-from dummyarm.robot.stream import RobotSample, RobotStream
+from dummyarm.robot.stream import RobotSample, RobotStream, WrappedRobotStream
 from dummyarm.stream import RawRecord
 
+log = logging.getLogger(__name__)
+
 REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends
+RECORD_FINISH_S = 600.0  # after the first 30 s, how much longer the recording may take to finish
 REPLAN_TOLERANCE_RAD = 1e-3  # the robot's held position moved: plan the line again
 COMMANDING = (SessionState.COMMANDING_WAIT, SessionState.COMMANDING_ACTIVE)
 
@@ -59,17 +69,13 @@ class IdentifyConfig:
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM  # the slip the estimate's intervals allow for
 
 
-class _Tee(RobotStream):
+class _Tee(WrappedRobotStream):
     """The robot stream record() reads; every pose also goes to the loop with its FRI message."""
 
     def __init__(self, inner: RobotStream, out: queue.SimpleQueue) -> None:
-        super().__init__()
-        self.inner, self.stats, self._out = inner, inner.stats, out
-        # Declared on the base class, so __getattr__ would never reach the inner stream's: meta.json
-        # needs the real decoder for replay to re-decode the datagrams.
-        self.decoder, self.info = inner.decoder, inner.info
+        super().__init__(inner, owns_inner=False)  # the inner stream belongs to the caller
+        self._out = out
         self._last: bytes | None = None
-        inner.raw_tap = self._raw
 
     def _raw(self, r: RawRecord) -> None:
         self._last = r.data if r.ok else None
@@ -80,16 +86,6 @@ class _Tee(RobotStream):
         if sample is not None and self._last is not None:
             self._out.put((sample, self._last))
         return sample
-
-    @property
-    def source(self) -> str:
-        return self.inner.source
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.inner, name)
-
-    def close(self) -> None:
-        super().close()  # the inner stream belongs to the caller
 
 
 class _Loop:
@@ -106,7 +102,12 @@ class _Loop:
         self.state = SessionState.IDLE
         self.quality = Quality.POOR
         self.t_lift0_ns: int | None = None
-        self.t_last_ns: int | None = None
+        self.t_last_step_ns: int | None = None  # controller time of the motion's last step
+        self.judge = FriJudge()
+        self.bound: safety.SpeedBound | None = None
+        self.stale = 0  # messages taken too late to move the robot on (a backlog)
+        self.fit_failed: str | None = None
+        self.host_stalls: list[safety.HostStall] = []
         self.psi_prev: float | None = None
         self.psi0: float | None = None
         self.psi_at_stop: float | None = None
@@ -121,15 +122,27 @@ class _Loop:
 
     def handle(self, sample: RobotSample, data: bytes) -> None:
         msg = fri_pb2.FRIMonitoringMessage.FromString(data)
+        try:
+            if self.judge.judge(msg, sample.t_host_ns) is None:
+                self._accepted(sample, msg)
+        finally:
+            if self.cfg.on_processed is not None:
+                self.cfg.on_processed(msg.header.sequenceCounter)
+
+    def _accepted(self, sample: RobotSample, msg: fri_pb2.FRIMonitoringMessage) -> None:
         info = msg.connectionInfo
         self.state, self.quality = info.sessionState, info.quality
+        if not safety.is_fresh(clock.now_ns(), sample.t_host_ns):
+            # A backlog (the host stalled, or cannot keep up): skipped at the cost of the judge,
+            # so the loop reaches the newest message, which it acts on, instead of falling further
+            # behind. The motion resumes from its last command; the estimate has fewer samples.
+            self.stale += 1
+            return
         ipo = np.array(msg.ipoData.jointPosition.value, float)
         if self.commander is None:
             self._before_lift(ipo, sample)
         if self.commander is not None:
             self._during_lift(sample, msg)
-        if self.cfg.on_processed is not None:
-            self.cfg.on_processed(msg.header.sequenceCounter)
 
     def _before_lift(self, ipo: np.ndarray, sample: RobotSample) -> None:
         start = ipo if ipo.shape == (7,) else sample.joints_rad
@@ -140,14 +153,14 @@ class _Loop:
         if self.state == SessionState.COMMANDING_ACTIVE:
             self.commander = Commander(self.path)
             self.speed = limits.SpeedWatch(self.path.speed_limit_rad_s, self.rules.speed_factor)
-            self.t_lift0_ns = self.t_last_ns = sample.t_robot_ns
+            self.bound = safety.SpeedBound(self.path.speed_limit_rad_s)
+            self.bound.start(self.path.joints_rad[0])
+            self.t_lift0_ns = self.t_last_step_ns = sample.t_robot_ns
 
     def _during_lift(self, sample: RobotSample, msg: fri_pb2.FRIMonitoringMessage) -> None:
         cmd = self.commander
         assert cmd is not None and self.path is not None and self.speed is not None
         t_ns = sample.t_robot_ns
-        dt_s = (t_ns - self.t_last_ns) * 1e-9
-        self.t_last_ns = t_ns
         t_s = (t_ns - self.t_lift0_ns) * 1e-9
         xyz = points_in_plane(self.path.frame, sample.position_m[None, :])[0]
         x, z, psi = (
@@ -176,12 +189,12 @@ class _Loop:
         if cmd.held:
             self.force_watch.excursions[-1].held = True
         if cmd.phase == LIFTING:
-            new = self.fit.update(t_s, x, z, psi)
+            new = self._fit(t_s, x, z, psi)
             if new is not None:
                 self.snapshot = new
                 if self.cfg.view is not None:
                     self.cfg.view.estimate(new, self.path.frame, self.rules.target_mm)
-            reason = self._check(force, xyz, t_s, sample.joints_rad)
+            reason = self._check(force, xyz, t_s, sample.joints_rad, sample.position_m)
             if reason is not None:
                 cmd.stop(*reason)
                 self.t_stop_ns, self.psi_at_stop, self.force_at_stop_n = t_ns, psi, force
@@ -190,7 +203,9 @@ class _Loop:
             raise _SessionLost(self._session_lost() or "")
         if self.state != SessionState.COMMANDING_ACTIVE:
             return  # the robot no longer listens: nothing to command
-        q = cmd.step(dt_s)
+        dt_s = safety.step_dt_s(t_ns, self.t_last_step_ns, self.judge.send_period_ms)
+        self.t_last_step_ns = t_ns
+        q = self.bound.bound(self._step(cmd, dt_s), dt_s)
         if cmd.stopped is not None and self.t_stop_ns is None:  # the line's end stops from within
             self.t_stop_ns, self.psi_at_stop, self.force_at_stop_n = t_ns, psi, force
             self._final_estimate()
@@ -202,6 +217,29 @@ class _Loop:
         if self.cfg.on_status is not None:
             self.cfg.on_status(self.status(t_s, force))
 
+    def _fit(self, t_s: float, x: float, z: float, psi: float) -> Snapshot | None:
+        """The online estimate's update; its failure stops the lift (and the arm is lowered)."""
+        if self.fit_failed is not None:
+            return None
+        try:
+            return self.fit.update(t_s, x, z, psi)
+        except Exception as e:  # any failure of the estimator on a sample: a stop, never an exit
+            self.fit_failed = f"the online estimator failed at {t_s:.2f} s: {e}"
+            log.error("%s; stopping and lowering the arm", self.fit_failed)
+            assert self.commander is not None
+            self.commander.stop("estimator", self.fit_failed)
+            return None
+
+    def _step(self, cmd: Commander, dt_s: float) -> np.ndarray:
+        """The motion's target; a motion that fails holds the last command (the robot stays put)."""
+        try:
+            return cmd.step(dt_s)
+        except Exception as e:
+            log.error("the motion failed (%s); holding the last command", e)
+            cmd.stop("motion", f"the motion failed: {e}")
+            assert self.bound is not None and self.bound.last_rad is not None
+            return self.bound.last_rad
+
     def _session_lost(self) -> str | None:
         if self.state != SessionState.COMMANDING_ACTIVE:
             return f"the FRI session left COMMANDING_ACTIVE (now {state_name(self.state)})"
@@ -209,8 +247,15 @@ class _Loop:
             return f"FRI connection quality fell to {quality_name(self.quality)}"
         return None
 
+    def _lead_m(self, position_m: np.ndarray) -> float | None:
+        """How far the commanded pose is ahead of the measured grasp (m): the spring's stretch."""
+        if self.bound is None or self.bound.last_rad is None:
+            return None
+        commanded = kinematics.tcp_pose(self.bound.last_rad, self.cfg.tcp)[:3, 3]
+        return float(np.linalg.norm(commanded - position_m))
+
     def _check(
-        self, force_n: float, xyz_s_mm: np.ndarray, t_s: float, joints: np.ndarray
+        self, force_n: float, xyz_s_mm: np.ndarray, t_s: float, joints: np.ndarray, position_m: np.ndarray
     ) -> tuple[str, str] | None:
         rules = self.rules
         if force_n > rules.max_force_n:
@@ -221,7 +266,7 @@ class _Loop:
         detail = limits.workspace_violation(xyz_s_mm, self.path.offset_s_mm, rules)
         if detail:
             return "workspace", detail
-        detail = self.speed.check(t_s, joints)
+        detail = self.speed.check(t_s, joints, self._lead_m(position_m))
         if detail:
             return "speed", detail
         detail = self._session_lost()
@@ -233,7 +278,11 @@ class _Loop:
         return None
 
     def _final_estimate(self) -> None:
-        self.estimate = self.fit.final()
+        try:
+            self.estimate = self.fit.final()
+        except Exception as e:  # reported in identify.json; the lowering goes on
+            self.fit_failed = self.fit_failed or f"the fit at the stop failed: {e}"
+            log.error("%s", self.fit_failed)
 
     def status(self, t_s: float, force_n: float) -> dict[str, Any]:
         snap, cmd = self.snapshot, self.commander
@@ -293,11 +342,23 @@ def identify(
     problem: str | None = None
     wall0 = time.monotonic()
     last_sample = time.monotonic()
+    stalls = safety.StallWatch()
+    loop.host_stalls = stalls.stalls
     try:
         while True:
             try:
                 sample, data = items.get(timeout=0.1)
             except queue.Empty:
+                sample = None
+            stall = stalls.tick()
+            if stall is not None:  # this process did not run: the robot was not silent meanwhile
+                log.warning(
+                    "the host stalled for %.1f s (identify took no FRI message meanwhile; the robot "
+                    "held the last command); the motion resumes from there",
+                    stall.duration_s,
+                )
+                last_sample = time.monotonic()
+            if sample is None:
                 if "error" in captured:
                     problem = f"recording failed: {captured['error']}"
                     break
@@ -329,10 +390,18 @@ def identify(
     finally:
         record_stop.set()
         thread.join(timeout=30.0)
+        if thread.is_alive():  # a loaded machine writing a long backlog: the arm is already down
+            log.warning("identify: still writing the session (a backlog to record); waiting for it")
+            thread.join(timeout=RECORD_FINISH_S)
         if cfg.view is not None:
             cfg.view.close()
             cfg.view = None
     if "error" in captured:
         raise DummyarmError(f"identify: {captured['error']}")
+    if "result" not in captured:
+        raise DummyarmError(
+            f"identify: the recording did not finish within {RECORD_FINISH_S + 30:g} s; "
+            f"{out_dir} keeps what was flushed"
+        )
     capture_result: CaptureResult = captured["result"]
     return Outcome.of(loop, cfg, out_dir, problem, capture_result)

@@ -39,6 +39,8 @@ def _in_s(xz: np.ndarray) -> np.ndarray:
 
 
 class IdentifyView:
+    """identify.rrd (`path`, or none) and the live view (`live`); fed by identify's loop."""
+
     def __init__(
         self, path: str | os.PathLike[str] | None, live: LiveViewer | str | None, max_force_n: float
     ) -> None:

@@ -20,6 +20,7 @@ import numpy as np
 from dummyarm.errors import DummyarmError
 
 RHO_MM = 500  # eq. 17: no circle with a radius above rho
+HOUGH_BIN_MM = 1.0  # eq. 16: the accumulator's grid in r, s and t (the paper's 1 mm)
 _HASH_BITS = 14  # at least 2**14 buckets
 FIXED_POINT_BITS = 16  # votes are computed on a 2**-16 mm lattice, exactly
 
@@ -34,7 +35,7 @@ class Circle:
     support: float
 
 
-def _check_points(xz_mm: np.ndarray, what: str, min_points: int = 3) -> np.ndarray:
+def check_points(xz_mm: np.ndarray, what: str, min_points: int = 3) -> np.ndarray:
     xz = np.asarray(xz_mm, dtype=float)
     if xz.ndim != 2 or xz.shape[1] != 2:
         raise DummyarmError(f"{what}: expected (N, 2) points, got shape {xz.shape}")
@@ -45,23 +46,36 @@ def _check_points(xz_mm: np.ndarray, what: str, min_points: int = 3) -> np.ndarr
     return xz
 
 
-def hough_circle(xz_mm: np.ndarray, normal: np.ndarray, rho_mm: int = RHO_MM) -> Circle:
-    """H(P_x), Algorithm 1 with the 1 mm grid (eq. 16), rho (eq. 17) and centres on the normal (eq. 18).
+def _grid(rho_mm: float, bin_mm: float) -> int:
+    """rho in bins: the search must end on the grid."""
+    cells = round(rho_mm / bin_mm)
+    if not (bin_mm > 0.0 and cells >= 1 and abs(cells * bin_mm - rho_mm) <= 1e-9 * rho_mm):
+        raise DummyarmError(
+            f"Hough transform: rho = {rho_mm:g} mm is not a whole number of {bin_mm:g} mm bins"
+        )
+    return int(cells)
 
-    Point i votes for the cells (r, s, t) = (r, [x_i - r n_xi], [z_i - r n_zi]) for r = 1..rho,
-    where [.] rounds to the 1 mm grid (half up), computed exactly in fixed point with positions
-    and normals first rounded to 2**-16 (mm, resp. unit): integer arithmetic makes the votes
+
+def hough_circle(
+    xz_mm: np.ndarray, normal: np.ndarray, rho_mm: float = RHO_MM, bin_mm: float = HOUGH_BIN_MM
+) -> Circle:
+    """H(P_x), Algorithm 1: the grid of eq. 16 (`bin_mm`), rho (eq. 17), centres on the normal (eq. 18).
+
+    Point i votes for the cells (r, s, t) = (r, [x_i - r n_xi], [z_i - r n_zi]) for r = 1..rho
+    in bins, where [.] rounds to the grid (half up), computed exactly in fixed point with positions
+    (in bins) and normals first rounded to 2**-16: integer arithmetic makes the votes
     reproducible bit for bit. Returns the most voted cell; ties go to the smallest (r, s, t),
     as an argmax over A(r, s, t) does. Exact and O(N rho): the N*rho votes are hashed into
     buckets (a bucket's count bounds every cell in it) and only the buckets that can
     hold the maximum are counted exactly (about 10 votes per bucket, so that is a handful).
     """
-    xz = _check_points(xz_mm, "Hough transform")
+    xz = check_points(xz_mm, "Hough transform")
     n = np.asarray(normal, dtype=float)
     if n.shape != xz.shape or not np.isfinite(n).all():
         raise DummyarmError(f"Hough transform: normals must be finite with shape {xz.shape}, got {n.shape}")
+    rho_mm = _grid(rho_mm, bin_mm)  # from here on every length is in bins
     one = 1 << FIXED_POINT_BITS
-    p = np.rint(xz * one).astype(np.int64) + (one >> 1)  # + 1/2: floor() below rounds half up
+    p = np.rint(xz / bin_mm * one).astype(np.int64) + (one >> 1)  # + 1/2: floor() below rounds half up
     u = np.rint(n * one).astype(np.int64)
     s0 = int(p[:, 0].min() >> FIXED_POINT_BITS) - rho_mm - 1
     t0 = int(p[:, 1].min() >> FIXED_POINT_BITS) - rho_mm - 1
@@ -94,7 +108,8 @@ def hough_circle(xz_mm: np.ndarray, normal: np.ndarray, rho_mm: int = RHO_MM) ->
     best = int(vals[np.argmax(c)])  # unique() sorts, so the first maximum is the smallest key
     rest, t_idx = divmod(best, height)
     r_idx, s_idx = divmod(rest, width)
-    return Circle(float(r_idx + 1), float(s_idx + s0), float(t_idx + t0), float(c.max()))
+    b = bin_mm
+    return Circle(float(r_idx + 1) * b, float(s_idx + s0) * b, float(t_idx + t0) * b, float(c.max()))
 
 
 def ls_circle(xz_mm: np.ndarray) -> Circle:
@@ -103,7 +118,7 @@ def ls_circle(xz_mm: np.ndarray) -> Circle:
     The points are centred on their mean first (the normal equations of raw mm coordinates are
     badly conditioned); the circle is the same.
     """
-    xz = _check_points(xz_mm, "least squares")
+    xz = check_points(xz_mm, "least squares")
     mean = xz.mean(axis=0)
     d = xz - mean
     v = np.empty((d.shape[0], 3))
@@ -163,43 +178,6 @@ def path_normals(xz_mm: np.ndarray, half: int = 5) -> tuple[np.ndarray, np.ndarr
     return normals, mask
 
 
-def hough_circle_kernel(
-    xz_mm: np.ndarray, around: Circle, width_mm: float, half_mm: int = 30, rho_mm: int = RHO_MM
-) -> Circle:
-    """Eq. 13 voted without eq. 18's normals, each vote spread by a Gaussian of `width_mm` in r.
-
-    For every centre cell (s, t) of the 1 mm grid in a window of +-half_mm about a first circle,
-    each point votes exp(-(|x_i - c| - r)^2 / 2 w^2) for the radius r, and r is where that
-    cell's votes peak (three mean-shift steps from the median distance). The best cell wins; a
-    winner on the window's edge moves the window there (at most 4 times). Hard 1 mm votes are
-    degenerate on a short arc (every centre along the arc's axis gathers all the votes within one
-    radius bin, and the tie rule then picks the smallest radius); spread votes are not. With
-    votes spread this is a redescending M-estimate of the circle: an outlier far from the circle
-    casts no vote.
-    """
-    xz = _check_points(xz_mm, "Hough transform")
-    s0, t0 = round(around.s_mm), round(around.t_mm)
-    offs = np.arange(-half_mm, half_mm + 1)
-    best = around
-    w2 = 2.0 * width_mm**2
-    for _ in range(5):
-        ss, tt = np.meshgrid(s0 + offs, t0 + offs, indexing="ij")
-        cells = np.column_stack((ss.ravel(), tt.ravel())).astype(float)
-        d = np.hypot(xz[None, :, 0] - cells[:, None, 0], xz[None, :, 1] - cells[:, None, 1])
-        r = np.median(d, axis=1)
-        for _ in range(3):
-            k = np.exp(-((d - r[:, None]) ** 2) / w2)
-            r = np.einsum("cn,cn->c", k, d) / np.maximum(k.sum(axis=1), 1e-300)
-        score = np.exp(-((d - r[:, None]) ** 2) / w2).sum(axis=1)
-        score[(r < 1.0) | (r > rho_mm)] = -1.0
-        c = int(np.argmax(score))
-        best = Circle(float(r[c]), float(cells[c, 0]), float(cells[c, 1]), float(score[c]))
-        if max(abs(int(cells[c, 0]) - s0), abs(int(cells[c, 1]) - t0)) < half_mm:
-            break
-        s0, t0 = int(cells[c, 0]), int(cells[c, 1])
-    return best
-
-
 def circle_covariance(
     xz_mm: np.ndarray, circle: Circle, band_mm: float | None = None
 ) -> tuple[np.ndarray, np.ndarray, float]:
@@ -210,14 +188,13 @@ def circle_covariance(
     fit's), so a systematic misfit (a path that is not one circle) widens it. With `band_mm`
     only the points within that distance of the circle count (HT's supporters).
     """
-    from dummyarm.estimate.joint import correlation_time  # one definition of tau for every method
-
     xz = np.asarray(xz_mm, dtype=float)
     e = xz - np.array([circle.s_mm, circle.t_mm])
     dist = np.hypot(e[:, 0], e[:, 1])
     res = dist - circle.r_mm
-    mad = 1.4826 * float(np.median(np.abs(res - np.median(res))))
-    inl = np.abs(res - np.median(res)) <= 5.0 * max(mad, 0.05) if band_mm is None else np.abs(res) <= band_mm
+    med = median(res)
+    mad = 1.4826 * median(np.abs(res - med))
+    inl = np.abs(res - med) <= 5.0 * max(mad, 0.05) if band_mm is None else np.abs(res) <= band_mm
     if inl.sum() < 4:
         return np.full((3, 3), np.inf), inl, float("nan")
     u = e[inl] / np.maximum(dist[inl], 1e-9)[:, None]
@@ -229,6 +206,34 @@ def circle_covariance(
         return np.full((3, 3), np.inf), inl, rms
     tau, _ = correlation_time(ri)
     return np.linalg.inv(jtj) * rms**2 * tau, inl, rms
+
+
+def median(a: np.ndarray) -> float:
+    """np.median of a 1-D array, the same value, without its overhead (it is called on every circle)."""
+    k = a.size // 2
+    if a.size % 2:
+        return float(np.partition(a, k)[k])
+    p = np.partition(a, (k - 1, k))
+    return float((p[k - 1] + p[k]) / 2.0)
+
+
+def correlation_time(r: np.ndarray) -> tuple[float, float]:
+    """(integrated autocorrelation time tau in samples, lag-1 autocorrelation) of residuals in time order.
+
+    tau = 1 + 2 sum_k acf(k), summed up to the first non-positive lag (Geyer's initial positive
+    sequence, simplified); 1 for independent errors. Capped at n / 10.
+    """
+    n = r.size
+    d = r - r.mean()
+    if n < 4 or not np.any(d):
+        return 1.0, 0.0
+    f = np.fft.rfft(d, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n]
+    acf = acf / acf[0]
+    stop = np.flatnonzero(acf[1:] <= 0.0)
+    k = int(stop[0]) if stop.size else n - 1
+    tau = 1.0 + 2.0 * float(acf[1 : k + 1].sum())
+    return min(max(tau, 1.0), n / 10.0), float(acf[1])
 
 
 def thin_path(xz_mm: np.ndarray, min_step_mm: float = 2.0) -> np.ndarray:

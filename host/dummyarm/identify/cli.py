@@ -54,6 +54,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the grasp's slip along the forearm the estimate allows for, mm (as `dummyarm estimate`)",
     )
     p.add_argument(
+        "--motion",
+        choices=("active", "paper"),
+        default="active",
+        help="active: planned from the online estimate; paper: eq. 3's line",
+    )
+    p.add_argument(
         "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum"
     )
     p.add_argument("--tcp", metavar="X,Y,Z", help="flange-to-TCP offset in mm (default 0,0,150)")
@@ -180,6 +186,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         view_mode=live,
         view_rrd=not args.no_rrd,
         grasp_slip_mm=args.grasp_slip_mm,
+        motion=args.motion,
     )
     stop = threading.Event()
     with _stop_on_signals(stop):

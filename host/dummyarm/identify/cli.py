@@ -15,6 +15,7 @@ from typing import Any
 from dummyarm.cli_numbers import parse_forearm_axis, parse_fri_address, parse_vector
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
+from dummyarm.identify.status import length_text
 
 
 def _controller_help() -> str:
@@ -28,7 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "identify", help="lift the arm over FRI, estimate online, stop once it is determined, lower"
     )
     link = p.add_mutually_exclusive_group(required=True)
-    link.add_argument("--fri", metavar="[HOST:]PORT", help="the FRI client's UDP port (the robot sends here)")
+    link.add_argument(
+        "--fri", metavar="[HOST:]PORT", help="the FRI client's UDP port (the robot sends here); or --twin"
+    )
     link.add_argument(
         "--twin", action="store_true", help="run against the twin (FRI over UDP, dummy on a pty)"
     )
@@ -37,43 +40,52 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--serial",
         metavar="PORT",
         help="the dummy's serial port: recorded beside the robot as the ground truth (optional: "
-        "the estimate is the robot's path alone)",
+        "the estimate is the robot's path alone; default: none)",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="session directory to create")
     p.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
     p.add_argument("--target-mm", type=float, default=5.0, help="stop at this 95 %% half-width of l_h1 (mm)")
-    p.add_argument(
-        "--max-force", type=float, default=40.0, metavar="N", help="force limit at the grasp (N, 40)"
-    )
+    p.add_argument("--max-force", type=float, default=40.0, metavar="N", help="force limit at the grasp (N)")
     p.add_argument(
         "--grasp-slip-mm",
         type=float,
         default=DEFAULT_GRASP_SLIP_MM,
         metavar="S",
-        help="the grasp's slip along the forearm the estimate allows for "
-        f"(default {DEFAULT_GRASP_SLIP_MM:g}; as `dummyarm estimate`)",
+        help="the grasp's slip along the forearm the estimate allows for, mm (as `dummyarm estimate`)",
     )
     p.add_argument(
         "--motion",
         choices=("active", "paper"),
         default="active",
-        help="active: planned from the online estimate (default); paper: eq. 3's line",
+        help="active: planned from the online estimate; paper: eq. 3's line",
     )
     p.add_argument(
-        "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum (0.025)"
+        "--speed-fraction", type=float, default=0.025, help="joint speed limit, share of the maximum"
     )
     p.add_argument("--tcp", metavar="X,Y,Z", help="flange-to-TCP offset in mm (default 0,0,150)")
-    p.add_argument("--forearm-axis", default="1,0,0", metavar="X,Y,Z", help="TCP axis along the forearm")
-    p.add_argument("--view", choices=("spawn", "serve"), help="live rerun viewer")
+    p.add_argument(
+        "--forearm-axis",
+        default="1,0,0",
+        metavar="X,Y,Z",
+        help="the TCP-frame axis along the forearm, elbow to hand",
+    )
+    p.add_argument(
+        "--view",
+        choices=("spawn", "serve"),
+        help="live rerun viewer: spawn the native one beside this Python, or serve the web viewer "
+        "and print its address (default: none)",
+    )
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recordings")
     p.add_argument("--params", metavar="FILE", help="hardware parameter file (default hardware/params.toml)")
     twin = p.add_argument_group("with --twin")
     twin.add_argument("--l1", type=float, default=300.0, metavar="MM", help="the twin's humerus l_h1")
     twin.add_argument("--l2", type=float, default=200.0, metavar="MM", help="the twin's grasp distance l_h2")
-    twin.add_argument("--seed", type=int, default=0)
-    twin.add_argument("--fri-period-ms", type=int, default=10)
+    twin.add_argument("--seed", type=int, default=0, help="the twin's noise seed")
+    twin.add_argument("--fri-period-ms", type=int, default=10, help="the twin's FRI send period (ms)")
     twin.add_argument(
-        "--active-patient", metavar="resist:NM|help:NM", help="the twin's arm resists or helps at the elbow"
+        "--active-patient",
+        metavar="resist:NM|help:NM",
+        help="the twin's arm resists or helps at the shoulder and elbow (default: passive)",
     )
     twin.add_argument(
         "--no-dummy",
@@ -101,27 +113,35 @@ def _stop_on_signals(stop: threading.Event) -> Iterator[None]:
             signal.signal(s, h)
 
 
+def status_line(st: dict[str, Any]) -> str:
+    """One line of the online estimate: a length with its 95 % interval only where that is
+    informative (`identify.status`); the summary at the end gives the batch fit's."""
+    l1 = length_text("l_h1", st["l1_mm"], st["l1_halfwidth_mm"], st.get("l1_determined", False))
+    l2 = length_text("l_h2", st["l2_mm"], st.get("l2_halfwidth_mm"), False)
+    return (
+        f"{st['t_s']:6.1f} s  {st['phase']:<9} lift {st['lift_deg']:5.1f} deg  "
+        f"online {l1}, {l2}  force {st['force_n']:5.1f} N"
+    )
+
+
 def _status_printer() -> Any:
     tty = sys.stderr.isatty()
     shown = {"t": -math.inf, "phase": None}
 
     def show(st: dict[str, Any]) -> None:
-        if st["t_s"] - shown["t"] < 0.5 and st["phase"] == shown["phase"]:
+        # a terminal gets one line redrawn twice a second; a pipe or a log one line per second
+        if st["t_s"] - shown["t"] < (0.5 if tty else 1.0) and st["phase"] == shown["phase"]:
             return
         shown["t"], shown["phase"] = st["t_s"], st["phase"]
-        l1 = "-" if st["l1_mm"] is None else f"{st['l1_mm']:.1f} ± {st['l1_halfwidth_mm']:.1f}"
-        l2 = "-" if st["l2_mm"] is None else f"{st['l2_mm']:.1f}"
-        line = (
-            f"{st['t_s']:6.1f} s  {st['phase']:<9} lift {st['lift_deg']:5.1f} deg  "
-            f"l_h1 {l1} mm  l_h2 {l2} mm  force {st['force_n']:5.1f} N"
-        )
-        print(line.ljust(100) if tty else line, end="\r" if tty else "\n", file=sys.stderr, flush=True)
+        line = status_line(st)
+        print(line.ljust(130) if tty else line, end="\r" if tty else "\n", file=sys.stderr, flush=True)
 
     return show
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
     from dummyarm.capture.cli import _controller_address
+    from dummyarm.capture.live import LiveViewer
     from dummyarm.capture.record import CaptureConfig, prepare_out_dir
     from dummyarm.identify.limits import StopRules
     from dummyarm.identify.loop import IdentifyConfig
@@ -154,6 +174,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     _controller_address(args.controller)
     params = load_params(args.params)
     prepare_out_dir(args.out, force=args.force, create=False)  # refused before any port opens
+    live = LiveViewer(args.view) if args.view else None  # no viewer to spawn: refused here too
     rules = StopRules.for_arm(params, target_mm=args.target_mm, max_force_n=args.max_force)
     icfg = IdentifyConfig(
         rules=rules,
@@ -162,7 +183,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         forearm_axis=forearm_axis,
         capture=CaptureConfig(params=params, forearm_axis=forearm_axis, write_rrd=not args.no_rrd),
         on_status=_status_printer(),
-        view_mode=args.view,
+        view_mode=live,
         view_rrd=not args.no_rrd,
         grasp_slip_mm=args.grasp_slip_mm,
         motion=args.motion,

@@ -103,7 +103,7 @@ def _stop_on_signals(stop: threading.Event) -> Iterator[None]:
 
     def handler(signum: int, _frame: Any) -> None:
         stop.set()
-        print(f"\n{signal.Signals(signum).name}: stopping and lowering the arm", file=sys.stderr, flush=True)
+        _say(f"\n{signal.Signals(signum).name}: stopping and lowering the arm")
 
     previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -124,6 +124,13 @@ def status_line(st: dict[str, Any]) -> str:
     )
 
 
+def _say(text: str, end: str = "\n") -> None:
+    """Write to stderr, and go on if nobody reads it: a closed pipe (`identify ... | head`) must not
+    end the loop that holds the arm before it is lowered."""
+    with contextlib.suppress(ValueError, OSError):  # BrokenPipeError; ValueError: stderr closed
+        print(text, end=end, file=sys.stderr, flush=True)
+
+
 def _status_printer() -> Any:
     tty = sys.stderr.isatty()
     shown = {"t": -math.inf, "phase": None}
@@ -134,7 +141,7 @@ def _status_printer() -> Any:
             return
         shown["t"], shown["phase"] = st["t_s"], st["phase"]
         line = status_line(st)
-        print(line.ljust(130) if tty else line, end="\r" if tty else "\n", file=sys.stderr, flush=True)
+        _say(line.ljust(130) if tty else line, end="\r" if tty else "\n")
 
     return show
 

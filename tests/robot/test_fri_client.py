@@ -18,6 +18,9 @@ from dummyarm.robot.stream import open_robot
 from tests.support.robot_helpers import Q0, valid_monitoring, wait_until
 
 RESTART_REPLY_TIMEOUT_S = 30.0  # as long as the stream itself waits for a reply process to start
+# A ceiling on waits for an event that must come (a datagram, a reply): never a judgement, only
+# how long a test hangs before it says which event never came.
+EVENT_WAIT_S = 30.0
 
 
 def drain(client, seconds):
@@ -26,6 +29,14 @@ def drain(client, seconds):
         s = client.recv(0.05)
         if s is not None:
             samples.append(s)
+    return samples
+
+
+def take_all(client, n):
+    """The client's first `n` poses, however long a loaded machine takes to hand them over."""
+    samples = []
+    while len(samples) < n and (s := client.recv(EVENT_WAIT_S)) is not None:
+        samples.append(s)
     return samples
 
 
@@ -47,7 +58,9 @@ def test_session_runs_to_commanding_active_and_the_client_echoes_the_interpolato
     assert wait_until(lambda: controller.session_state == SessionState.COMMANDING_ACTIVE)
     assert wait_until(lambda: len(commands) > 20)
     controller.stop()
-    samples = drain(fri_client, 0.3)
+    # every datagram the controller sent reaches the client: count them, however long it takes
+    assert wait_until(lambda: fri_client.stats["datagrams"] == controller.stats["sent"], EVENT_WAIT_S)
+    samples = take_all(fri_client, controller.stats["sent"])
     # the commands a non-moving client sends are the interpolator's positions, unchanged
     for command in commands:
         assert np.max(np.abs(command - Q0)) <= 0.1 + 1e-12
@@ -101,10 +114,10 @@ def test_receive_multiplier_is_honoured(fri_client):
         for _ in range(90):
             ctl.step(wait_reply_s=0.0)
             time.sleep(0.001)
-        assert wait_until(lambda: fri_client.stats["datagrams"] == 90)
+        assert wait_until(lambda: fri_client.stats["datagrams"] == 90, EVENT_WAIT_S)
         assert fri_client.stats["replies"] == 30
-        time.sleep(0.05)
-        ctl.step()  # takes in the replies still waiting (the message it sends is the 91st)
+        ctl.close_session()  # one IDLE message (the 91st, not answered); steps now only take in replies
+        assert wait_until(lambda: ctl.step() or ctl.stats["replies"] >= 30, EVENT_WAIT_S)
         assert ctl.stats["replies"] == 30 and ctl.stats["bad_reflected"] == 0
 
 
@@ -159,8 +172,8 @@ def test_wrong_reply_identifier_and_stale_counters_are_rejected_by_the_controlle
             cmd.header.sequenceCounter = 0
             cmd.header.reflectedSequenceCounter = reflected
             udp_probe.sendto(cmd.SerializeToString(), ctl.address)
-        time.sleep(0.05)
-        ctl.step()
+        judged = ("rejected_wrong_identifier", "bad_reflected", "replies")
+        assert wait_until(lambda: ctl.step() or sum(ctl.stats[k] for k in judged) >= 2, EVENT_WAIT_S)
         assert ctl.stats["rejected_wrong_identifier"] == 1
         assert ctl.stats["bad_reflected"] == 1
         assert ctl.stats["replies"] == 0

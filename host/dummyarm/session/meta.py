@@ -1,4 +1,5 @@
-"""meta.json: written atomically (temp file, fsync, rename), so a reader never sees half of it;
+"""meta.json: written atomically (temp file, rename), so a reader never sees half of it, and its
+last write fsync'ed;
 with room kept for its last write (`ReservedMeta`), so a full disk still leaves one that says
 what happened; read back with every field it holds checked (`dummyarm.session.meta_check`)."""
 
@@ -21,16 +22,21 @@ from dummyarm.session.meta_check import check
 FORMAT = 1
 
 
-def write(path: str | os.PathLike[str], doc: dict[str, Any]) -> None:
-    """Replace `path` with `doc` as JSON; on failure the previous file stays as it was."""
+def write(path: str | os.PathLike[str], doc: dict[str, Any], *, durable: bool = True) -> None:
+    """Replace `path` with `doc` as JSON; on failure the previous file stays as it was.
+
+    `durable` fsyncs before the rename. A capture's periodic writes leave it out: on a loaded disk
+    one fsync stalled the capture loop for 11 s (and its streams then looked silent); the rename
+    alone keeps them whole for every reader, and only the last write must outlive a power cut."""
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")
     try:
         with open(tmp, "w", encoding="utf-8") as f:
             json.dump(doc, f, indent=2, sort_keys=True, default=_jsonable)
             f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
+            if durable:
+                f.flush()
+                os.fsync(f.fileno())
         tmp.replace(p)
     except OSError:
         tmp.unlink(missing_ok=True)
@@ -75,7 +81,7 @@ class ReservedMeta:
 
     def write(self, doc: dict[str, Any], *, last: bool = False) -> None:
         try:
-            write(self.path, doc)
+            write(self.path, doc, durable=last)
         except OSError as e:
             if not (last and no_space(e) and self.reserve.exists()):
                 raise

@@ -27,6 +27,10 @@ STANDARD_TYPES = {
     msgs.TCP_TOPIC: "geometry_msgs/msg/PoseStamped",
     msgs.GRASP_TOPIC: "geometry_msgs/msg/PoseStamped",
     msgs.TF_STATIC_TOPIC: "tf2_msgs/msg/TFMessage",
+    msgs.TF_TOPIC: "tf2_msgs/msg/TFMessage",
+    msgs.ROBOT_JOINTS_TOPIC: "sensor_msgs/msg/JointState",
+    msgs.WRENCH_TOPIC: "geometry_msgs/msg/WrenchStamped",
+    msgs.DESCRIPTION_TOPIC: "std_msgs/msg/String",
 }
 
 
@@ -71,14 +75,14 @@ def test_mcap_opens_with_mcaps_reader_as_ros2_with_standard_types(fri_session):
         assert topics == STANDARD_TYPES
         by_topic = {}
         for _, channel, message, decoded in reader.iter_decoded_messages():
-            by_topic.setdefault(channel.topic, []).append((message.log_time, decoded))
+            by_topic.setdefault(channel.topic, []).append((message.publish_time, decoded))
     joints = by_topic[msgs.JOINTS_TOPIC]
     assert [m.name for _, m in joints[:1]] == [[j.name for j in hw.load().joints]]
     assert {m.header.frame_id for _, m in by_topic[msgs.TCP_TOPIC]} == {msgs.BASE_FRAME}
     assert {m.header.frame_id for _, m in by_topic[msgs.GRASP_TOPIC]} == {msgs.SAGITTAL_FRAME}
-    tf = by_topic[msgs.TF_STATIC_TOPIC][0][1].transforms[0]
-    assert (tf.header.frame_id, tf.child_frame_id) == (msgs.BASE_FRAME, msgs.SAGITTAL_FRAME)
-    # log_time is the receive time on the UNIX epoch: within the capture's wall-clock span.
+    tf = {t.child_frame_id: t for t in by_topic[msgs.TF_STATIC_TOPIC][-1][1].transforms}
+    assert tf[msgs.SAGITTAL_FRAME].header.frame_id == msgs.BASE_FRAME
+    # publish_time is the receive time on the UNIX epoch: within the capture's wall-clock span.
     started_ns = result.meta["started_unix_s"] * 1e9
     assert started_ns <= joints[0][0] <= joints[-1][0] <= started_ns + 3e9
     raw = by_topic[msgs.RAW_TOPICS["serial"]][0][1]
@@ -133,15 +137,18 @@ def test_export_csv_and_parquet_read_back_exactly(fri_session, tmp_path):
         np.testing.assert_array_equal(getattr(again, attr), getattr(grasp, attr))
     with open(tmp_path / "csv" / "joints.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0][:3] == ["t", "t_host", "shoulder_abduction_rad"]
+    assert rows[0][:3] == ["t_s", "t_host_s", "shoulder_abduction_rad"]
     angles = np.array(rows[1:], float)[:, 2:]
     np.testing.assert_array_equal(angles, session.dummy.angles_rad)
     export(out, "parquet", tmp_path / "pq")
     table = pq.read_table(tmp_path / "pq" / "robot.parquet")
     np.testing.assert_array_equal(table.column("z_m").to_numpy(), session.robot.position_m[:, 2])
-    np.testing.assert_array_equal(
-        pq.read_table(tmp_path / "pq" / "grasp_path.parquet").column("psi").to_numpy(), grasp.psi_rad
-    )
+    grasp_table = pq.read_table(tmp_path / "pq" / "grasp_path.parquet")
+    np.testing.assert_array_equal(grasp_table.column("psi_rad").to_numpy(), grasp.psi_rad)
+    units = {f.name: f.metadata[b"unit"].decode() for f in grasp_table.schema}
+    assert units == {"t_s": "s", "x_mm": "mm", "z_mm": "mm", "psi_rad": "rad"}
+    assert {f.name: f.metadata[b"unit"] for f in table.schema}["qw"] == b"1"
+    assert grasp_table.schema.metadata[b"session_id"].decode() == session.meta["session_id"]
 
 
 def test_grasp_path_is_on_the_dummys_times_and_matches_the_live_channel(fri_session):
@@ -203,7 +210,15 @@ def test_cli_replay_and_export(fri_session, tmp_path, capsys):
     assert main(["replay", str(out), "--out", str(tmp_path / "r.rrd")]) == 0
     assert "replay matches" in capsys.readouterr().out
     assert main(["export", str(out), "--format", "csv", "--out", str(tmp_path / "e")]) == 0
-    assert (tmp_path / "e" / "grasp_path.csv").read_text().startswith("t,x,z,psi\n")
+    assert (tmp_path / "e" / "grasp_path.csv").read_text().startswith("t_s,x_mm,z_mm,psi_rad\n")
+    err = capsys.readouterr().err
+    assert "reading" in err and "wrote grasp_path.csv" in err and "export done" in err  # progress lines
+    # a second export refuses to overwrite the first, and loses nothing; --force overwrites
+    before = (tmp_path / "e" / "joints.csv").read_bytes()
+    assert main(["export", str(out), "--format", "csv", "--out", str(tmp_path / "e")]) == 2
+    assert "pass --force" in capsys.readouterr().err
+    assert (tmp_path / "e" / "joints.csv").read_bytes() == before
+    assert main(["export", str(out), "--format", "csv", "--out", str(tmp_path / "e"), "--force"]) == 0
     assert main(["export", str(tmp_path), "--format", "csv"]) == 2
     assert "not a capture session" in capsys.readouterr().err
 

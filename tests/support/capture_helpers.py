@@ -55,7 +55,7 @@ class Bench:
 
 
 @contextlib.contextmanager
-def emulated_bench(robot: str | None = "fri", send_period_ms: int = 2, cal_table=None):
+def emulated_bench(robot: str | None = "fri", send_period_ms: int = 2, cal_table=None, arm=None):
     from dummyarm.dummy.links.serial import SerialDummyLink
 
     device = DummyDevice(sine_sweep([500.0] * 6, 80.0, 2.0), noise_counts=0.3, seed=1, device_id=0xDA0001)
@@ -73,7 +73,7 @@ def emulated_bench(robot: str | None = "fri", send_period_ms: int = 2, cal_table
 
             stream = stack.enter_context(FriStream(port=0, host="127.0.0.1", silence_timeout_s=0.3))
             controller = EmulatedFriController(
-                LiftingArm(send_period_ms), client=stream.address, send_period_ms=send_period_ms
+                (arm or LiftingArm)(send_period_ms), client=stream.address, send_period_ms=send_period_ms
             )
             stack.callback(controller.close)
             controller.open_session()

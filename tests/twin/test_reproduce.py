@@ -39,6 +39,7 @@ def test_an_experiment_gives_table1_rows_and_the_files(tmp_path):
     figures.fig5(result.paths, tmp_path / "fig5.png")
     figures.fig6([(6, 270.0, 180.0, result.paths)], tmp_path / "fig6.png")
     figures.rerun_recording([(6, 270.0, 180.0, result.paths)], tmp_path / "r.rrd")
-    for name in ("fig4.png", "fig5.png", "fig6.png"):
-        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for name in ("fig4", "fig5", "fig6"):
+        assert (tmp_path / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert b"<svg" in (tmp_path / f"{name}.svg").read_bytes()[:1000]
     assert (tmp_path / "r.rrd").stat().st_size > 1000

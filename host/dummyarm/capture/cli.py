@@ -100,6 +100,11 @@ def cmd_capture(args: argparse.Namespace) -> int:
         end = "\r" if tty else "\n"
         print(status.line().ljust(110 if tty else 0), end=end, file=sys.stderr, flush=True)
 
+    outlets = None
+    if args.lsl:
+        from dummyarm.capture.lsl import LslOutlets
+
+        outlets = LslOutlets([j.name for j in params.joints])
     with contextlib.ExitStack() as stack:
         dummy = stack.enter_context(open_dummy("serial", port=args.serial))
         robot, robot_config = _open_robot(args)
@@ -112,6 +117,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
             view=args.view,
             calibration_file=args.calibration,
             on_status=show,
+            lsl=outlets,
         )
         prepare_out_dir(out, force=args.force)
         print(f"capturing into {out}; Ctrl-C to stop", file=sys.stderr)
@@ -157,7 +163,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     from dummyarm.capture.record import META_NAME
     from dummyarm.capture.session import consistency_warning
 
-    for path in export(args.dir, args.format, args.out):
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    for path in export(args.dir, args.format, args.out, force=args.force, on_progress=progress):
         print(path)
     warning = consistency_warning(metafile.read(os.path.join(args.dir, META_NAME)))
     if warning:
@@ -208,6 +217,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="hardware parameter file (default: $DUMMYARM_PARAMS, else the packaged params.toml)",
     )
     p.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
+    p.add_argument(
+        "--lsl",
+        action="store_true",
+        help="also publish the joints and the robot's pose as Lab Streaming Layer outlets (LabRecorder)",
+    )
     p.set_defaults(func=cmd_capture)
 
     p = sub.add_parser("replay", help="re-decode a session's raw data into a fresh rerun recording")
@@ -219,4 +233,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("dir", metavar="DIR")
     p.add_argument("--format", choices=("csv", "parquet"), default="csv")
     p.add_argument("--out", metavar="PATH", help="directory for the tables (default DIR/export)")
+    p.add_argument("--force", action="store_true", help="overwrite tables an earlier export wrote")
     p.set_defaults(func=cmd_export)

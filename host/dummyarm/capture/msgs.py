@@ -7,10 +7,22 @@ Only standard types, so `ros2 bag play`, Foxglove and rerun open the file withou
 - `sensor_msgs/msg/JointState` for the dummy's calibrated joint angles (rad).
 - `geometry_msgs/msg/PoseStamped` for the robot's TCP (frame `robot_base`) and the grasp pose
   (frame `sagittal`).
-- `tf2_msgs/msg/TFMessage` on `/tf_static` for the sagittal frame in the robot base frame.
+- `tf2_msgs/msg/TFMessage` on `/tf_static` (the sagittal frame, the TCP on the flange, the dummy
+  placed at the grasp) and `/tf` (the robot's and the dummy's links from their joints).
+- `sensor_msgs/msg/JointState` also for the robot's measured joints (position rad, effort = the
+  measured torque, Nm) and, during `identify`, the commanded joints.
+- `geometry_msgs/msg/WrenchStamped` for the wrench at the TCP from FRI's external joint torques.
+- `std_msgs/msg/String` on `/robot_description` (the URDF, `dummyarm.capture.urdf`).
+- `rcl_interfaces/msg/Log` for the identification's events (phases, the stop), the type ROS
+  tools show in their log views.
+- `dummyarm_msgs/msg/ArmEstimate` for the online estimate: the one type of our own, its
+  definition embedded in the file (ARM_ESTIMATE below), so mcap-ros2-support, rosbags and
+  Foxglove decode it without a package; only `ros2 bag play` needs the package built to publish it.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 SEPARATOR = "=" * 80
 
@@ -91,14 +103,81 @@ TF_MESSAGE = (
     ),
 )
 
+STRING = ("std_msgs/msg/String", "string data")
+
+_WRENCH = """Vector3 force
+Vector3 torque"""
+
+WRENCH_STAMPED = (
+    "geometry_msgs/msg/WrenchStamped",
+    _msgdef(
+        "std_msgs/Header header\nWrench wrench",
+        ("std_msgs/Header", _HEADER),
+        ("builtin_interfaces/Time", _TIME),
+        ("geometry_msgs/Wrench", _WRENCH),
+        ("geometry_msgs/Vector3", _VECTOR3),
+    ),
+)
+
+LOG = (
+    "rcl_interfaces/msg/Log",
+    _msgdef(
+        "byte DEBUG=10\nbyte INFO=20\nbyte WARN=30\nbyte ERROR=40\nbyte FATAL=50\n"
+        "builtin_interfaces/Time stamp\nuint8 level\nstring name\nstring msg\nstring file\n"
+        "string function\nuint32 line",
+        ("builtin_interfaces/Time", _TIME),
+    ),
+)
+LOG_INFO, LOG_WARN = 20, 30
+
+# The online estimate of `identify` at one robot sample, in the sagittal frame S (mm, deg). A
+# half-width is the estimator's 95 % interval; NaN while it has none. `l1_determined` is the
+# estimator's own flag for l_h1, `determined` the stop rule's verdict (both intervals within the
+# targets, an elbow that moved, plausible lengths).
+ARM_ESTIMATE = (
+    "dummyarm_msgs/msg/ArmEstimate",
+    _msgdef(
+        "std_msgs/Header header\n"
+        "float64 l1_mm\nfloat64 l1_halfwidth_mm\nfloat64 l2_mm\nfloat64 l2_halfwidth_mm\n"
+        "float64 shoulder_x_mm\nfloat64 shoulder_z_mm\nfloat64 elbow_x_mm\nfloat64 elbow_z_mm\n"
+        "float64 q1_deg\nfloat64 q2_deg\nfloat64 elbow_travel_mm\n"
+        "bool l1_determined\nbool determined",
+        ("std_msgs/Header", _HEADER),
+        ("builtin_interfaces/Time", _TIME),
+    ),
+)
+
+ALL_TYPES = (
+    UINT8_MULTI_ARRAY,
+    JOINT_STATE,
+    POSE_STAMPED,
+    TF_MESSAGE,
+    STRING,
+    WRENCH_STAMPED,
+    LOG,
+    ARM_ESTIMATE,
+)
+
 # Topics and frame ids of a session.
 RAW_TOPICS = {"serial": "/raw/serial", "fri": "/raw/fri", "can": "/raw/can"}
 JOINTS_TOPIC = "/dummy/joint_states"
 TCP_TOPIC = "/robot/tcp_pose"
 GRASP_TOPIC = "/grasp/pose"
 TF_STATIC_TOPIC = "/tf_static"
+TF_TOPIC = "/tf"
+ROBOT_JOINTS_TOPIC = "/robot/joint_states"
+COMMAND_TOPIC = "/robot/joint_command"
+WRENCH_TOPIC = "/robot/grasp_wrench"
+DESCRIPTION_TOPIC = "/robot_description"
+ESTIMATE_TOPIC = "/identify/estimate"
+EVENTS_TOPIC = "/identify/events"
+# Topics fed by more than one stream (the robot's links and the dummy's on /tf)
+MERGED_TOPICS = (TF_TOPIC,)
+# Latched in ROS 2 (transient local): a late subscriber, and `ros2 bag play`, still gets them.
+LATCHED_TOPICS = (TF_STATIC_TOPIC, DESCRIPTION_TOPIC)
 BASE_FRAME = "robot_base"
 SAGITTAL_FRAME = "sagittal"
+TCP_FRAME = "tcp"
 
 
 def stamp(t_ns: int) -> dict:
@@ -112,13 +191,50 @@ def raw_message(source: str, data: bytes) -> dict:
     return {"layout": {"dim": [{"label": source, "size": n, "stride": n}], "data_offset": 0}, "data": data}
 
 
-def joint_state(t_ns: int, names: list[str], angles_rad: list[float]) -> dict:
+def joint_state(
+    t_ns: int, names: list[str], angles_rad: list[float], effort: list[float] | None = None
+) -> dict:
     return {
         "header": {"stamp": stamp(t_ns), "frame_id": ""},
         "name": names,
         "position": angles_rad,
         "velocity": [],
-        "effort": [],
+        "effort": effort or [],
+    }
+
+
+def wrench_stamped(t_ns: int, frame_id: str, force_n: list[float], torque_nm: list[float]) -> dict:
+    fx, fy, fz = (float(v) for v in force_n)
+    tx, ty, tz = (float(v) for v in torque_nm)
+    return {
+        "header": {"stamp": stamp(t_ns), "frame_id": frame_id},
+        "wrench": {"force": {"x": fx, "y": fy, "z": fz}, "torque": {"x": tx, "y": ty, "z": tz}},
+    }
+
+
+def log(t_ns: int, level: int, name: str, text: str) -> dict:
+    return {
+        "stamp": stamp(t_ns),
+        "level": level,
+        "name": name,
+        "msg": text,
+        "file": "",
+        "function": "",
+        "line": 0,
+    }
+
+
+def transform(t_ns: int, parent: str, child: str, translation_m: Any, quaternion_wxyz: Any) -> dict:
+    """geometry_msgs/TransformStamped: `child`'s pose in `parent`."""
+    w, x, y, z = (float(v) for v in quaternion_wxyz)
+    tx, ty, tz = (float(v) for v in translation_m)
+    return {
+        "header": {"stamp": stamp(t_ns), "frame_id": parent},
+        "child_frame_id": child,
+        "transform": {
+            "translation": {"x": tx, "y": ty, "z": tz},
+            "rotation": {"x": x, "y": y, "z": z, "w": w},
+        },
     }
 
 
@@ -134,17 +250,4 @@ def pose_stamped(t_ns: int, frame_id: str, position_m: list[float], quaternion_w
 def tf_static(
     t_ns: int, parent: str, child: str, translation_m: list[float], quaternion_wxyz: list[float]
 ) -> dict:
-    w, x, y, z = (float(v) for v in quaternion_wxyz)
-    tx, ty, tz = (float(v) for v in translation_m)
-    return {
-        "transforms": [
-            {
-                "header": {"stamp": stamp(t_ns), "frame_id": parent},
-                "child_frame_id": child,
-                "transform": {
-                    "translation": {"x": tx, "y": ty, "z": tz},
-                    "rotation": {"x": x, "y": y, "z": z, "w": w},
-                },
-            }
-        ]
-    }
+    return {"transforms": [transform(t_ns, parent, child, translation_m, quaternion_wxyz)]}

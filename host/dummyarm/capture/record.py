@@ -19,8 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dummyarm.capture.lab_topics import EstimateUpdate, Event, JointCommand
 from dummyarm.capture.state import CaptureConfig, Session, Status
-from dummyarm.capture.writer import MCAP_NAME, META_NAME, RRD_NAME, TRUTH_NAME
+from dummyarm.capture.writer import MCAP_NAME, META_NAME, METADATA_NAME, RRD_NAME, TRUTH_NAME
 from dummyarm.dummy.link import DummyLink, DummySample
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.stream import RobotSample, RobotStream
@@ -70,7 +71,7 @@ def prepare_out_dir(out_dir: str | Path, force: bool = False, create: bool = Tru
         return p
     try:
         p.mkdir(parents=True, exist_ok=True)
-        for name in (MCAP_NAME, META_NAME, RRD_NAME, TRUTH_NAME):
+        for name in (MCAP_NAME, META_NAME, RRD_NAME, TRUTH_NAME, METADATA_NAME):
             (p / name).unlink(missing_ok=True)
     except OSError as e:
         raise DummyarmError(f"cannot create session directory {p}: {e.strerror}") from None
@@ -120,6 +121,8 @@ def _dispatch(session: Session, event: object) -> None:
             session.round_trip(send, device, recv)
         case StreamFault(kind=kind, message=message):
             session.event(kind, message)
+        case JointCommand() | EstimateUpdate() | Event():
+            session.annotate(event)
 
 
 def record(
@@ -149,7 +152,7 @@ def record(
     out = Path(out_dir)
     if not out.is_dir():
         out = prepare_out_dir(out)
-    items: queue.SimpleQueue = queue.SimpleQueue()
+    items: queue.SimpleQueue = config.inbox if config.inbox is not None else queue.SimpleQueue()
     streams: list[tuple[Stream, str]] = [
         (s, k) for s, k in ((dummy, "dummy"), (robot, "robot")) if s is not None
     ]

@@ -22,10 +22,12 @@ from dummyarm.capture import applied_calibration as capture_calibration
 from dummyarm.capture import meta as metafile
 from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.frame import FrameOfS
+from dummyarm.capture.lab_topics import Annotation
 from dummyarm.capture.session_timeline import SessionTimeline
 from dummyarm.capture.writer import MCAP_NAME, RRD_NAME, SessionWriter
 from dummyarm.dummy.calibration import Calibration
 from dummyarm.dummy.link import DummyLink, DummySample
+from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.timeline import clock
 from dummyarm.timeline.sagittal import DEFAULT_FOREARM_AXIS
@@ -85,7 +87,21 @@ class CaptureConfig:
     # (dummyarm.timeline.sync); None: no pings (a link without ping(), or a twin that wants none).
     ping_period_s: float | None = 1.0
     on_status: Any = None  # Callable[[Status], None]
+    # Where a process driving the robot (identify) puts its annotations (capture.lab_topics) for
+    # the record; the receivers' queue itself, so they are written in order with the samples.
+    inbox: Any = None  # queue.SimpleQueue
+    lsl: Any = None  # dummyarm.capture.lsl.LslOutlets: publish joints and pose as LSL streams
     extra_meta: dict[str, Any] = field(default_factory=dict)
+
+
+def _robot_model(robot: RobotStream | None) -> tuple[str | None, TcpTransform | None]:
+    """The robot's model for the session's URDF: the LBR iiwa 7 behind FRI, else its TCP pose alone."""
+    if robot is None:
+        return None, None
+    tcp = getattr(robot.decoder, "tcp", None)
+    if describe_robot(robot).get("kind") == "fri" and isinstance(tcp, TcpTransform):
+        return "lbr_iiwa7", tcp
+    return "pose", None
 
 
 def _describe(stream: Stream) -> dict[str, Any]:
@@ -111,6 +127,7 @@ class Session:
         self.started_host_ns = clock.now_ns()
         self.started_unix = time.time()
         self.end_host_ns: int | None = None
+        robot_model, tcp = _robot_model(robot)
         self.writer = SessionWriter(
             out_dir,
             self.host_to_unix_ns,
@@ -119,6 +136,10 @@ class Session:
             self.session_id,
             config.write_rrd,
             config.view,
+            has_dummy=dummy is not None,
+            robot_model=robot_model,
+            tcp=tcp,
+            lsl=config.lsl,
         )
         self.timeline = SessionTimeline(self.started_host_ns, dummy.latency_floor_s if dummy else None)
         self.frame = FrameOfS(self.writer, config.forearm_axis, config.grasp_time_ns)
@@ -174,6 +195,12 @@ class Session:
             self._seen("robot", s.t_host_ns)
             self._write_robot(self.timeline.robot_samples(s))
 
+    def annotate(self, a: Annotation) -> None:
+        """A message from the process driving the robot (identify's commands, estimate, events)."""
+        if self._in_session(a.t_host_ns):
+            self.writer.annotate(a)
+            self.counts["annotations"] += 1
+
     def round_trip(self, t_host_send_ns: int, t_device_us: int, t_host_recv_ns: int) -> None:
         self.counts["pongs"] += 1
         self.timeline.round_trip(t_host_send_ns, t_device_us, t_host_recv_ns)
@@ -189,7 +216,7 @@ class Session:
     def _write_robot(self, placed: Any) -> None:
         for s, t_ns in placed:
             self._recorded("robot", s.t_host_ns)
-            self.writer.tcp(t_ns, s.t_host_ns, s.position_m, s.quaternion_wxyz)
+            self.writer.robot(t_ns, s)
             problem = self.frame.pose(s, t_ns)
             if problem is not None:
                 self.event("robot", problem)

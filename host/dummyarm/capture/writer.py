@@ -14,16 +14,20 @@ import numpy as np
 
 from dummyarm import params as hw
 from dummyarm.capture import meta as metafile
-from dummyarm.capture import msgs
+from dummyarm.capture import msgs, rosbag
+from dummyarm.capture.lab_topics import Annotation, LabTopics
 from dummyarm.capture.mcapfile import McapSessionWriter
 from dummyarm.capture.view import SessionView
 from dummyarm.errors import DummyarmError
+from dummyarm.robot.kinematics import TcpTransform
+from dummyarm.robot.stream import RobotSample
 from dummyarm.timeline.sagittal import SagittalFrame
 
 MCAP_NAME = "session.mcap"
 META_NAME = "meta.json"
 RRD_NAME = "session.rrd"
 TRUTH_NAME = "truth.json"
+METADATA_NAME = rosbag.METADATA_NAME
 
 
 class SessionWriter:
@@ -38,9 +42,16 @@ class SessionWriter:
         session_id: str,
         write_rrd: bool,
         view: str | None,
+        has_dummy: bool = True,
+        robot_model: str | None = None,
+        tcp: TcpTransform | None = None,
+        lsl: Any = None,
     ) -> None:
         self.out_dir, self.host_to_unix_ns = out_dir, host_to_unix_ns
         self.mcap = McapSessionWriter(out_dir / MCAP_NAME, host_to_unix_ns)
+        self.lab = LabTopics(self.mcap, params, has_dummy, robot_model, tcp)
+        self.lab.start(started_host_ns)
+        self.lsl = lsl  # dummyarm.capture.lsl.LslOutlets, or None
         self.view: SessionView | None = None
         if write_rrd or view:
             try:
@@ -60,21 +71,24 @@ class SessionWriter:
         self.mcap.write(
             msgs.JOINTS_TOPIC, msgs.JOINT_STATE[0], msgs.joint_state(unix, names, angles.tolist()), t_recv_ns
         )
+        self.lab.dummy(t_ns, t_recv_ns, names, angles)
+        if self.lsl is not None:
+            self.lsl.dummy(t_ns, angles)
         if self.view is not None:
             self.view.dummy(t_ns, angles, counts10)
 
-    def tcp(self, t_ns: int, t_recv_ns: int, position_m: np.ndarray, quat_wxyz: np.ndarray) -> None:
+    def robot(self, t_ns: int, s: RobotSample) -> None:
         unix = t_ns + self.host_to_unix_ns
-        message = msgs.pose_stamped(unix, msgs.BASE_FRAME, position_m, quat_wxyz)
-        self.mcap.write(msgs.TCP_TOPIC, msgs.POSE_STAMPED[0], message, t_recv_ns)
+        message = msgs.pose_stamped(unix, msgs.BASE_FRAME, s.position_m, s.quaternion_wxyz)
+        self.mcap.write(msgs.TCP_TOPIC, msgs.POSE_STAMPED[0], message, s.t_host_ns)
+        self.lab.robot(t_ns, s)
+        if self.lsl is not None:
+            self.lsl.robot(t_ns, s.position_m, s.quaternion_wxyz)
         if self.view is not None:
-            self.view.robot(t_ns, position_m)
+            self.view.robot(t_ns, s.position_m)
 
     def sagittal(self, t_ns: int, t_recv_ns: int, frame: SagittalFrame, quat_wxyz: np.ndarray) -> None:
-        message = msgs.tf_static(
-            t_ns + self.host_to_unix_ns, msgs.BASE_FRAME, msgs.SAGITTAL_FRAME, frame.origin_m, quat_wxyz
-        )
-        self.mcap.write(msgs.TF_STATIC_TOPIC, msgs.TF_MESSAGE[0], message, t_recv_ns)
+        self.lab.sagittal(t_ns, t_recv_ns, frame.origin_m, quat_wxyz)
         if self.view is not None:
             self.view.sagittal(frame)
 
@@ -94,6 +108,9 @@ class SessionWriter:
         if self.view is not None:
             self.view.grasp(t_ns, x_mm, z_mm, psi_rad)
 
+    def annotate(self, a: Annotation) -> None:
+        self.lab.annotate(a)
+
     def flush(self) -> None:
         self.mcap.flush()
         if self.view is not None:
@@ -101,14 +118,41 @@ class SessionWriter:
 
     def meta(self, doc: dict[str, Any]) -> None:
         metafile.write(self.out_dir / META_NAME, doc)
+        self.bag_metadata()
+
+    def bag_metadata(self) -> None:
+        """metadata.yaml from the messages in the file so far (rosbag2's view of the directory)."""
+        m = self.mcap
+        if m.first_log_ns is None:  # nothing written yet
+            start, duration = m.host_to_unix_ns, 0
+        else:
+            start, duration = m.first_log_ns, m.last_log_ns - m.first_log_ns
+        text = rosbag.metadata_text(MCAP_NAME, m.topic_types, m.topic_counts, start, duration)
+        rosbag.write_metadata(self.out_dir, text)
 
     def close(self, session_id: str) -> None:
-        self.mcap.close({"session_id": session_id, "host_to_unix_ns": str(self.host_to_unix_ns)})
-        self.close_view()
+        self.mcap.close(
+            {
+                "session_id": session_id,
+                "host_to_unix_ns": str(self.host_to_unix_ns),
+                "late_messages": str(self.mcap.late),
+                "late_max_ns": str(self.mcap.late_max_ns),
+            }
+        )
+        self.bag_metadata()
+        self.close_outlets()
 
     def abandon(self) -> None:
         self.mcap.abandon()
+        with contextlib.suppress(OSError):  # the disk that failed may refuse this too
+            self.bag_metadata()
+        self.close_outlets()
+
+    def close_outlets(self) -> None:
         self.close_view()
+        if self.lsl is not None:
+            self.lsl.close()
+            self.lsl = None
 
     def close_view(self) -> None:
         if self.view is not None:

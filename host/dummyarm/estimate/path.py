@@ -17,6 +17,8 @@ from dummyarm.errors import DummyarmError
 from dummyarm.estimate.decimate import arc_length_means, unwrap_chunked
 
 CSV_COLUMNS = ("t", "x", "z", "psi")
+# `dummyarm export`'s grasp_path.csv: the same columns with their units in their names
+CSV_UNIT_COLUMNS = ("t_s", "x_mm", "z_mm", "psi_rad")
 CSV3D_COLUMNS = ("t", "x", "y", "z", "ux", "uy", "uz")
 MIN_POINTS = 10
 
@@ -203,9 +205,16 @@ def _dropped_note(n: int) -> tuple[str, ...]:
 
 
 def read_csv(path: str | Path, psi_unit: str = "rad", length_unit: str = "mm") -> GraspPath:
-    """Read a CSV with header `t,x,z,psi` (s, mm, mm, rad; other units by name); other columns are ignored."""
+    """Read a CSV with header `t,x,z,psi` (s, mm, mm, rad; other units by name), or export's
+    `t_s,x_mm,z_mm,psi_rad` (units fixed by the names); other columns are ignored."""
     p = Path(path)
-    d, dropped = _read_columns(p, CSV_COLUMNS)
+    if set(CSV_UNIT_COLUMNS) <= set(_check_text(p)):
+        if (psi_unit, length_unit) != ("rad", "mm"):
+            raise DummyarmError(f"{p}: its columns name their units (mm, rad); drop --psi-unit/--length-unit")
+        d, dropped = _read_columns(p, CSV_UNIT_COLUMNS)
+        d = dict(zip(CSV_COLUMNS, d.values(), strict=True))
+    else:
+        d, dropped = _read_columns(p, CSV_COLUMNS)
     k, a = LENGTH_UNITS_MM[length_unit], PSI_UNITS_RAD[psi_unit]
     try:
         return GraspPath(d["t"], d["x"] * k, d["z"] * k, d["psi"] * a, notes=_dropped_note(dropped))

@@ -10,6 +10,7 @@ the session, feeds the grasp pose in S to the online estimator, checks the stop 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import queue
 import threading
@@ -28,6 +29,7 @@ from dummyarm.identify import limits
 from dummyarm.identify.commander import LIFTING, LOWERING, STOPPING, Commander
 from dummyarm.identify.online import OnlineFit, Snapshot
 from dummyarm.identify.path import LiftPath, plan
+from dummyarm.identify.recording import CommandTap, LoopRecorder
 from dummyarm.identify.result import Outcome
 from dummyarm.robot import lbr_application
 from dummyarm.robot.fri import fri_pb2
@@ -95,8 +97,9 @@ class _Tee(RobotStream):
 class _Loop:
     """The loop's state between samples."""
 
-    def __init__(self, robot: Any, cfg: IdentifyConfig) -> None:
-        self.robot, self.cfg, self.rules = robot, cfg, cfg.rules
+    def __init__(self, robot: Any, cfg: IdentifyConfig, recorder: LoopRecorder | None = None) -> None:
+        self.robot, self.cfg, self.rules = CommandTap(robot), cfg, cfg.rules
+        self.recorder = recorder
         self.path: LiftPath | None = None
         self.commander: Commander | None = None
         self.fit = OnlineFit(cfg.grasp_slip_mm)
@@ -128,6 +131,8 @@ class _Loop:
             self._before_lift(ipo, sample)
         if self.commander is not None:
             self._during_lift(sample, msg)
+        if self.recorder is not None:
+            self.recorder.after_sample(sample.t_host_ns, self.robot, self.snapshot, self.commander)
         if self.cfg.on_processed is not None:
             self.cfg.on_processed(msg.header.sequenceCounter)
 
@@ -271,10 +276,12 @@ def identify(
     tee = _Tee(robot, items)
     record_stop = threading.Event()
     captured: dict[str, Any] = {}
+    inbox: queue.SimpleQueue = queue.SimpleQueue()  # commands, estimate, events: to the record
+    capture_cfg = dataclasses.replace(cfg.capture, inbox=inbox)
 
     def capture() -> None:
         try:
-            captured["result"] = record(dummy, tee, out_dir, cfg.capture, stop=record_stop)
+            captured["result"] = record(dummy, tee, out_dir, capture_cfg, stop=record_stop)
         except BaseException as e:  # reported by the caller once the arm is down
             captured["error"] = e
             stop.set()
@@ -285,7 +292,7 @@ def identify(
         cfg.view = IdentifyView(out_dir / "identify.rrd" if cfg.view_rrd else None, cfg.view_mode)
     thread = threading.Thread(target=capture, name="identify-capture", daemon=True)
     thread.start()
-    loop = _Loop(robot, cfg)
+    loop = _Loop(robot, cfg, LoopRecorder(inbox, cfg.rules))
     problem: str | None = None
     wall0 = time.monotonic()
     last_sample = time.monotonic()
@@ -307,6 +314,8 @@ def identify(
                 continue
             last_sample = time.monotonic()
             if stop.is_set() and loop.commander is not None:
+                if loop.commander.stopped is None:
+                    loop.recorder.operator_stop(sample.t_host_ns)
                 loop.commander.stop("operator", "stopped by the operator (Ctrl-C or SIGTERM)")
                 if loop.t_stop_ns is None:
                     loop.t_stop_ns, loop.psi_at_stop = sample.t_robot_ns, loop.psi_prev

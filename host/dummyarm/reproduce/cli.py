@@ -118,5 +118,5 @@ def _run(args: argparse.Namespace) -> int:
         (out / "identify.json").write_text((out / "sessions" / "identify.json").read_text(), encoding="utf-8")
     print(md)
     elapsed = time.perf_counter() - t0
-    print(f"{out}: table1.json, table1.md, fig4-6 PNG, reproduction.rrd, sessions/ ({elapsed:.0f} s)")
+    print(f"{out}: table1.json, table1.md, fig4-6 PNG and SVG, reproduction.rrd, sessions/ ({elapsed:.0f} s)")
     return 0

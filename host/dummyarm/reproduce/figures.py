@@ -1,4 +1,10 @@
-"""Figures like the paper's Figs. 4-6 (matplotlib, Agg) and a rerun recording of all six paths."""
+"""Figures like the paper's Figs. 4-6 (matplotlib, Agg) and a rerun recording of all six paths.
+
+Each figure is written twice beside each other: PNG (`path`) and SVG (the same name, `.svg`), for
+papers and slides. Text is sized for reading at the figure's printed size (STYLE); paths in the
+sagittal plane are drawn at equal aspect (1 mm in x is 1 mm in z); joint angles are unwrapped, so
+an estimate passing ±180° does not draw a jump across the plot.
+"""
 
 from __future__ import annotations
 
@@ -10,32 +16,74 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+
+STYLE = {
+    "font.size": 11,
+    "axes.titlesize": 12,
+    "axes.labelsize": 11,
+    "legend.fontsize": 9,
+    "xtick.labelsize": 10,
+    "ytick.labelsize": 10,
+    "figure.titlesize": 13,
+    "svg.fonttype": "none",  # text stays text in the SVG: searchable, editable
+}
+FORMATS = ("png", "svg")
 
 
-def fig4(p: dict[str, Any], path: Path) -> None:
+def _save(fig: Figure, path: Path) -> list[Path]:
+    """Write `fig` as PNG and SVG (path's stem); returns the files."""
+    written = []
+    for fmt in FORMATS:
+        target = Path(path).with_suffix(f".{fmt}")
+        fig.savefig(target, dpi=150 if fmt == "png" else None)
+        written.append(target)
+    plt.close(fig)
+    return written
+
+
+def unwrap_deg(angles_rad: Any) -> np.ndarray:
+    """Angles in degrees, unwrapped along the finite samples (NaN, where there is no estimate, stays)."""
+    a = np.asarray(angles_rad, float)
+    out = np.full(a.shape, np.nan)
+    ok = np.isfinite(a)
+    out[ok] = np.degrees(np.unwrap(a[ok]))
+    return out
+
+
+def fig4(p: dict[str, Any], path: Path) -> list[Path]:
     """Fig. 4: position and orientation of x_hG over time (in S; y is the deviation from S)."""
+    with plt.rc_context(STYLE):
+        return _save(make_fig4(p), path)
+
+
+def make_fig4(p: dict[str, Any]) -> Figure:
     t = np.asarray(p["t_s"])
-    fig, (a, b) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     a.plot(t, p["x_mm"], label="x")
     a.plot(p["y_t_s"], p["y_mm"], label="y (off S)")
     a.plot(t, p["z_mm"], label="z")
     a.set_ylabel("position (mm)")
     a.legend(loc="best")
-    b.plot(t, np.degrees(p["psi_rad"]), label="psi (about the axis normal to S)")
+    b.plot(t, unwrap_deg(p["psi_rad"]), label="psi (about the axis normal to S)")
     b.set_ylabel("orientation (deg)")
     b.set_xlabel("time (s)")
     b.legend(loc="best")
     fig.suptitle("Grasp point x_hG during the identification (twin, cf. paper Fig. 4)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
-def fig5(p: dict[str, Any], path: Path) -> None:
+def fig5(p: dict[str, Any], path: Path) -> list[Path]:
     """Fig. 5: true and estimated elbow (x, z) and joint trajectories over time."""
+    with plt.rc_context(STYLE):
+        return _save(make_fig5(p), path)
+
+
+def make_fig5(p: dict[str, Any]) -> Figure:
     t = np.asarray(p["t_s"])
     truth = np.asarray(p["truth_elbow_xz_mm"])
-    fig, (a, b) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 8), sharex=True)
     a.plot(t, truth[:, 0], "k-", label="x true")
     a.plot(t, truth[:, 1], "k-", alpha=0.5, label="z true")
     for method, style in (("ht", "--"), ("ls", ":")):
@@ -43,13 +91,13 @@ def fig5(p: dict[str, Any], path: Path) -> None:
         a.plot(t, e[:, 0], "C0" + style, label=f"x {method.upper()}")
         a.plot(t, e[:, 1], "C1" + style, label=f"z {method.upper()}")
     a.set_ylabel("elbow (mm)")
-    a.legend(loc="best", fontsize=7, ncol=2)
-    b.plot(t, np.degrees(p["truth_q1_rad"]), "k-", label="q_h1 sensed")
-    b.plot(t, np.degrees(p["truth_q2_rad"]), "k-", alpha=0.5, label="q_h2 sensed")
+    a.legend(loc="best", ncol=2)
+    b.plot(t, unwrap_deg(p["truth_q1_rad"]), "k-", label="q_h1 sensed")
+    b.plot(t, unwrap_deg(p["truth_q2_rad"]), "k-", alpha=0.5, label="q_h2 sensed")
     for method, style in (("ht", "--"), ("ls", ":")):
         e = p["estimates"][method]
-        b.plot(t, np.degrees(e["q1_rad"]), "C0" + style, label=f"q_h1 {method.upper()}")
-        b.plot(t, np.degrees(e["q2_rad"]), "C1" + style, label=f"q_h2 {method.upper()}")
+        b.plot(t, unwrap_deg(e["q1_rad"]), "C0" + style, label=f"q_h1 {method.upper()}")
+        b.plot(t, unwrap_deg(e["q2_rad"]), "C1" + style, label=f"q_h2 {method.upper()}")
     q1 = np.asarray(p["truth_q1_rad"])
     lift = np.flatnonzero(q1 > q1[0] + np.radians(0.5))
     if lift.size:
@@ -57,16 +105,20 @@ def fig5(p: dict[str, Any], path: Path) -> None:
             ax.axvspan(t[lift[0]], t[-1], color="g", alpha=0.1)
     b.set_ylabel("joint (deg)")
     b.set_xlabel("time (s)")
-    b.legend(loc="best", fontsize=7, ncol=2)
-    fig.suptitle("Elbow and joints, true vs estimated (twin, cf. paper Fig. 5; green: elbow lifting)")
+    b.legend(loc="best", ncol=2)
+    fig.suptitle("Elbow and joints, true vs estimated\n(twin, cf. paper Fig. 5; green: elbow lifting)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
-def fig6(experiments: list[tuple[int, float, float, dict[str, Any]]], path: Path) -> None:
+def fig6(experiments: list[tuple[int, float, float, dict[str, Any]]], path: Path) -> list[Path]:
     """Fig. 6: the six paths in S with true and estimated elbows and shoulders."""
-    fig, axes = plt.subplots(2, 3, figsize=(12, 7))
+    with plt.rc_context(STYLE):
+        return _save(make_fig6(experiments), path)
+
+
+def make_fig6(experiments: list[tuple[int, float, float, dict[str, Any]]]) -> Figure:
+    fig, axes = plt.subplots(2, 3, figsize=(15, 10))
     for ax, (exp, l1, l2, p) in zip(axes.ravel(), experiments, strict=False):
         ax.plot(p["x_mm"], p["z_mm"], "k-", lw=1, label="grasp path")
         truth = np.asarray(p["truth_elbow_xz_mm"])
@@ -78,15 +130,17 @@ def fig6(experiments: list[tuple[int, float, float, dict[str, Any]]], path: Path
             ax.plot(el[::25, 0], el[::25, 1], marker, mfc="none", ms=4, label=f"elbow {method.upper()}")
             if all(np.isfinite(e["shoulder_xz_mm"])):
                 ax.plot(*e["shoulder_xz_mm"], smark, ms=7, label=f"shoulder {method.upper()}")
-        ax.set_title(f"exp {exp}: l_h1 {l1:g}, l_h2 {l2:g} mm", fontsize=9)
-        ax.set_aspect("equal")
+        ax.set_title(f"exp {exp}: l_h1 {l1:g}, l_h2 {l2:g} mm")
+        # "datalim": every panel keeps its size and widens its limits instead, so 1 mm is as long
+        # in x as in z in all six
+        ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("z (mm)")
-    axes.ravel()[0].legend(fontsize=6, loc="best")
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4)
     fig.suptitle("Paths in the sagittal plane (twin, cf. paper Fig. 6)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return fig
 
 
 def rerun_recording(experiments: list[tuple[int, float, float, dict[str, Any]]], path: Path) -> None:

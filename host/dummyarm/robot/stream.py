@@ -24,6 +24,8 @@ class RobotSample:
     quaternion_wxyz: np.ndarray  # (4,) TCP orientation, unit quaternion, scalar first
     joints_rad: np.ndarray | None = None  # measured joint positions where the robot sends them
     sequence: int | None = None  # the sender's message counter (FRI sequenceCounter); None: none
+    measured_torque_nm: np.ndarray | None = None  # (7,) where the robot sends them (FRI)
+    external_torque_nm: np.ndarray | None = None  # (7,) the controller's estimate of external torques
 
 
 class PoseDecoder(ABC):

@@ -22,6 +22,12 @@ from dummyarm.robot.stream import PoseDecoder, RobotSample
 _LIMIT_MARGIN_RAD = 0.05
 
 
+def _joint_values(values: Any) -> np.ndarray | None:
+    """Seven finite torques, or None (a message without them, or a damaged one)."""
+    v = np.array(values, dtype=float)
+    return v if v.shape == (N_JOINTS,) and np.all(np.isfinite(v)) else None
+
+
 class FriPoseDecoder(PoseDecoder):
     """FRIMonitoringMessage → RobotSample, shared by the live client and replay."""
 
@@ -63,7 +69,12 @@ class FriPoseDecoder(PoseDecoder):
             t_robot_ns = t_host_ns
         sample = sample_from_joints(joints, t_robot_ns, t_host_ns, self.tcp)
         # The capture's timeline judges each datagram by its counter and timestamp together.
-        sample = dataclasses.replace(sample, sequence=msg.header.sequenceCounter)
+        sample = dataclasses.replace(
+            sample,
+            sequence=msg.header.sequenceCounter,
+            measured_torque_nm=_joint_values(data.measuredTorque.value),
+            external_torque_nm=_joint_values(data.externalTorque.value),
+        )
         if self.use_measured_cartesian_pose and data.HasField("measuredCartesianPose"):
             element = np.array(data.measuredCartesianPose.element, dtype=float)
             norm = np.linalg.norm(element[3:]) if element.shape == (7,) else 0.0
@@ -75,6 +86,8 @@ class FriPoseDecoder(PoseDecoder):
                     quaternion_wxyz=element[3:] / norm,
                     joints_rad=joints,
                     sequence=msg.header.sequenceCounter,
+                    measured_torque_nm=sample.measured_torque_nm,
+                    external_torque_nm=sample.external_torque_nm,
                 )
         self.stats["samples"] += 1
         return sample

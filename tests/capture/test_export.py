@@ -3,8 +3,8 @@
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+from dummyarm.arm.path import read_csv
 from dummyarm.capture.export import read_table, unit_of
-from dummyarm.estimate.path import read_csv
 
 
 def test_an_older_exports_bare_names_are_read_under_todays_names_with_a_note(tmp_path):

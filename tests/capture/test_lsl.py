@@ -25,7 +25,7 @@ pylsl = pytest.importorskip("pylsl")
 from dummyarm import params as hw  # noqa: E402
 from dummyarm.capture import lsl  # noqa: E402
 from dummyarm.capture.record import CaptureConfig, record  # noqa: E402
-from dummyarm.capture.session import load  # noqa: E402
+from dummyarm.session.reader import load  # noqa: E402
 
 from tests.support.capture_helpers import emulated_bench  # noqa: E402
 

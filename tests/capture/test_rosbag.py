@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dummyarm.capture import msgs
 from dummyarm.capture.record import CaptureConfig, record
 from dummyarm.robot import kinematics
+from dummyarm.session import msgs
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
@@ -100,7 +100,7 @@ def test_messages_are_in_log_time_order_in_the_file(bag):
 
 def test_publish_time_keeps_the_receive_time_the_readers_use(bag):
     """Reordering changes log_time only for late messages; publish_time is the receive time."""
-    from dummyarm.capture.session import load
+    from dummyarm.session.reader import load
 
     meta = json.loads((bag / "meta.json").read_text())
     session = load(bag)
@@ -182,7 +182,7 @@ def test_foxglove_mcap_doctor_passes_strict_message_order(bag):
 def test_the_writer_orders_late_arrivals_and_keeps_their_receive_time(tmp_path):
     """A sample the timeline released late sorts into its batch; one later than a flush already
     written is placed at the last log_time written, its receive time kept in publish_time."""
-    from dummyarm.capture.mcapfile import McapSessionWriter, read
+    from dummyarm.session.mcapfile import McapSessionWriter, read
 
     w = McapSessionWriter(tmp_path / "s.mcap", 1_000)
     for t in (10, 20, 30, 5):  # 5 arrives after 30

@@ -8,9 +8,10 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 from dummyarm import params as hw
-from dummyarm.capture import msgs, urdf
+from dummyarm.capture import urdf
 from dummyarm.capture.skeleton import skeleton_mm
 from dummyarm.robot import kinematics
+from dummyarm.session import msgs
 from scipy.spatial.transform import Rotation
 
 TCP = kinematics.TcpTransform((0.01, -0.02, 0.15), (0.9238795, 0.0, 0.3826834, 0.0))

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from dummyarm.capture import msgs
+from dummyarm.session import msgs
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk

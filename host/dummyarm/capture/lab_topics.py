@@ -26,12 +26,13 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from dummyarm.capture import msgs, urdf
-from dummyarm.capture.mcapfile import McapSessionWriter
+from dummyarm.capture import urdf
 from dummyarm.capture.skeleton import skeleton_mm
 from dummyarm.params import HardwareParams
 from dummyarm.robot import kinematics
 from dummyarm.robot.stream import RobotSample
+from dummyarm.session import msgs
+from dummyarm.session.mcapfile import McapSessionWriter
 
 ROBOT_TF_PERIOD_NS = 10_000_000  # 100 Hz of /tf for the robot: what a 3D view can draw
 

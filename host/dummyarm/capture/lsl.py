@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from dummyarm import clock
 from dummyarm.errors import DummyarmError
-from dummyarm.timeline import clock
 
 JOINTS_NAME = "dummyarm_joints"
 POSE_NAME = "dummyarm_robot_pose"

@@ -3,10 +3,12 @@
 A session publishes this on `/robot_description` and the links on `/tf` and `/tf_static`, so
 Foxglove's 3D panel (and RViz with the bag played) draws the robot and the dummy moving. One tree:
 
-- `robot_base` → `iiwa_link_1` … `iiwa_link_7` (joints A1..A7, docs/sources.md's table, the same
-  numbers as `dummyarm.robot.kinematics` and the twin) → `flange` → `tcp` (the session's TCP
-  transform). A CAN arm has no model here: its `tcp` is a floating child of `robot_base`, placed
-  by the recorded pose.
+- `robot_base` → `iiwa_link_1` … `iiwa_link_7` (joints A1..A7: origins, axes and limits of
+  `dummyarm.robot.kinematics`, speeds of `dummyarm.robot.lbr_application`, docs/sources.md's
+  table) → `flange` → `tcp` (the session's TCP transform). A geometric model: no inertials and
+  effort 0 (the dynamics are the twin's MJCF, which the capture layer does not import). A CAN
+  arm has no model here: its `tcp` is a floating child of `robot_base`, placed by the recorded
+  pose. The dummy's joints are passive: effort and velocity 0.
 - `robot_base` → `sagittal` (floating: set at the grasp, on /tf_static) → `dummy_base` (floating:
   the dummy placed so that its ring is at the TCP at the grasp) → the dummy's six joints, named as
   in hardware/params.toml, with the geometry of `dummyarm.capture.skeleton` (lengths from
@@ -25,11 +27,11 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from dummyarm.capture import msgs
 from dummyarm.params import HardwareParams
-from dummyarm.twin import lbr
+from dummyarm.robot import kinematics, lbr_application
+from dummyarm.session import msgs
 
-ROBOT_JOINT_NAMES = tuple(j.name for j in lbr.JOINTS)
+ROBOT_JOINT_NAMES = tuple(f"A{i}" for i in range(1, kinematics.N_JOINTS + 1))
 ROBOT_LINKS = (msgs.BASE_FRAME, *(f"iiwa_link_{i}" for i in range(1, 8)))
 FLANGE_FRAME = "flange"
 DUMMY_BASE = "dummy_base"
@@ -96,28 +98,23 @@ def _joint(
 
 def _robot_part(tcp_offset_m: Sequence[float], tcp_quaternion_wxyz: Sequence[float]) -> str:
     parts = []
-    for i, link in enumerate(lbr.LINKS):
-        ixx, iyy, izz, ixy, ixz, iyz = link.inertia
-        inertial = (
-            f'<inertial><origin xyz="{_v(link.com_m)}" rpy="0 0 0"/><mass value="{link.mass_kg:.9g}"/>'
-            f'<inertia ixx="{ixx:g}" iyy="{iyy:g}" izz="{izz:g}" ixy="{ixy:g}" ixz="{ixz:g}" iyz="{iyz:g}"/>'
-            "</inertial>"
-        )
-        to_next = lbr.JOINTS[i + 1].origin_m if i + 1 < len(lbr.JOINTS) else lbr.FLANGE_FROM_A7_M
+    origins = kinematics.JOINT_ORIGINS_M
+    for i in range(kinematics.N_JOINTS + 1):  # robot_base and the seven links after A1..A7
+        to_next = origins[i] if i < kinematics.N_JOINTS else kinematics.FLANGE_FROM_A7_M
         visuals = [_cylinder_along(to_next, 0.055, _ORANGE if i % 2 else _GREY)]
         visuals.append(_visual('<sphere radius="0.065"/>', _GREY))
-        parts.append(_link(ROBOT_LINKS[i], *visuals, inertial=inertial))
-    for i, j in enumerate(lbr.JOINTS):
-        limit = math.radians(j.limit_deg)
+        parts.append(_link(ROBOT_LINKS[i], *visuals))
+    for i, name in enumerate(ROBOT_JOINT_NAMES):
+        limit = kinematics.JOINT_LIMITS_RAD[i]
         extra = (
-            f'<axis xyz="{_v(j.axis)}"/><limit lower="{-limit:.9g}" upper="{limit:.9g}" '
-            f'effort="{j.max_torque_nm:g}" velocity="{math.radians(j.max_speed_deg_s):.9g}"/>'
+            f'<axis xyz="{_v(kinematics.JOINT_AXES[i])}"/><limit lower="{-limit:.9g}" upper="{limit:.9g}" '
+            f'effort="0" velocity="{lbr_application.MAX_SPEED_RAD_S[i]:.9g}"/>'
         )
-        parts.append(_joint(j.name, "revolute", ROBOT_LINKS[i], ROBOT_LINKS[i + 1], j.origin_m, extra))
+        parts.append(_joint(name, "revolute", ROBOT_LINKS[i], ROBOT_LINKS[i + 1], origins[i], extra))
     # the gripper between flange and TCP, so the robot visibly holds the ring
     gripper = _cylinder_along(tcp_offset_m, 0.02, _GREY) if np.linalg.norm(tcp_offset_m) > 0 else ""
     parts.append(_link(FLANGE_FRAME, _visual('<cylinder radius="0.04" length="0.02"/>', _GREY), gripper))
-    parts.append(_joint("flange_joint", "fixed", ROBOT_LINKS[-1], FLANGE_FRAME, lbr.FLANGE_FROM_A7_M))
+    parts.append(_joint("flange_joint", "fixed", ROBOT_LINKS[-1], FLANGE_FRAME, kinematics.FLANGE_FROM_A7_M))
     parts.append(_link(msgs.TCP_FRAME, _visual('<sphere radius="0.012"/>', _BLUE)))
     rpy = _rpy(np.asarray(tcp_quaternion_wxyz, float))
     parts.append(_joint("tcp_joint", "fixed", FLANGE_FRAME, msgs.TCP_FRAME, tcp_offset_m, rpy=rpy))
@@ -154,7 +151,7 @@ def _dummy_part(params: HardwareParams) -> str:
     parts = list(links.values())
     for name, parent, child, origin, axis in _DUMMY_CHAIN:
         lo, hi = (math.radians(v) for v in params.joint(name).range_deg)
-        extra = f'<axis xyz="{_v(axis)}"/><limit lower="{lo:.9g}" upper="{hi:.9g}" effort="0" velocity="10"/>'
+        extra = f'<axis xyz="{_v(axis)}"/><limit lower="{lo:.9g}" upper="{hi:.9g}" effort="0" velocity="0"/>'
         parts.append(_joint(name, "revolute", parent, child, _dummy_origin_m(params, origin), extra))
     ring_visual = _visual(
         f'<cylinder radius="{ring["diameter_mm"] * 5e-4:.9g}" length="{ring["width_mm"] * 1e-3:.9g}"/>',
@@ -203,11 +200,12 @@ def _axis_angle_wxyz(axis: Sequence[float], angle_rad: float) -> tuple[float, fl
 
 def robot_transforms(t_ns: int, joints_rad: Sequence[float]) -> list[dict]:
     """/tf for the LBR's seven joints at `joints_rad` (stamp `t_ns`, UNIX epoch)."""
+    origins, axes = kinematics.JOINT_ORIGINS_M, kinematics.JOINT_AXES
     return [
         msgs.transform(
-            t_ns, ROBOT_LINKS[i], ROBOT_LINKS[i + 1], j.origin_m, _axis_angle_wxyz(j.axis, float(q))
+            t_ns, ROBOT_LINKS[i], ROBOT_LINKS[i + 1], origins[i], _axis_angle_wxyz(axes[i], float(q))
         )
-        for i, (j, q) in enumerate(zip(lbr.JOINTS, joints_rad, strict=True))
+        for i, q in enumerate(joints_rad)
     ]
 
 
@@ -216,7 +214,9 @@ def robot_static_transforms(
 ) -> list[dict]:
     """/tf_static for the LBR's fixed joints: the flange on link 7, the TCP on the flange."""
     return [
-        msgs.transform(t_ns, ROBOT_LINKS[-1], FLANGE_FRAME, lbr.FLANGE_FROM_A7_M, (1.0, 0.0, 0.0, 0.0)),
+        msgs.transform(
+            t_ns, ROBOT_LINKS[-1], FLANGE_FRAME, kinematics.FLANGE_FROM_A7_M, (1.0, 0.0, 0.0, 0.0)
+        ),
         msgs.transform(t_ns, FLANGE_FRAME, msgs.TCP_FRAME, tcp_offset_m, tcp_quaternion_wxyz),
     ]
 

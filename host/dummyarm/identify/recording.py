@@ -13,10 +13,10 @@ import queue
 from typing import Any
 
 import numpy as np
-from dummyarm.capture import msgs
 from dummyarm.capture.lab_topics import EstimateUpdate, Event, JointCommand
 from dummyarm.identify import limits
 from dummyarm.identify.online import Snapshot
+from dummyarm.session import msgs
 
 # stops that protect the person or the robot, logged as warnings; the others end a lift normally
 _NORMAL_STOPS = ("determined", "line_end")

@@ -42,8 +42,8 @@ from mcap_ros2 import __version__ as mcap_ros2_version
 from mcap_ros2._dynamic import serialize_dynamic  # the CDR encoder mcap_ros2's own Writer uses
 from mcap_ros2.decoder import DecoderFactory
 
-from dummyarm.capture import msgs, rosbag
 from dummyarm.errors import DummyarmError
+from dummyarm.session import msgs, rosbag
 
 # A chunk is closed by the periodic flush long before it reaches this size at bench rates.
 _CHUNK_BYTES = 4 * 1024 * 1024

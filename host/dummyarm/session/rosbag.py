@@ -16,9 +16,9 @@ import json
 import os
 from pathlib import Path
 
-from dummyarm.capture import msgs
+from dummyarm.session import msgs
+from dummyarm.session.layout import METADATA_NAME
 
-METADATA_NAME = "metadata.yaml"
 VERSION = 5
 
 _FOREVER = "    sec: 9223372036\n    nsec: 854775807"

@@ -58,16 +58,17 @@ def test_commands_estimate_and_events_are_recorded(session):
     assert f"stop: {doc['stop']['reason']}: " in "\n".join(events)
     stamps = [_ns(d.stamp) for _, d in by_topic[msgs.EVENTS_TOPIC]]
     assert stamps == sorted(stamps)
-    # the commanded joints lead the measured ones by the controller's tracking only
+    # the commands start where the robot stood and end there, lowered (between them the compliant
+    # robot lags its command by the impedance's deflection under the arm, so they are not compared)
     commands = by_topic[msgs.COMMAND_TOPIC]
     assert len(commands) > 100 and list(commands[0][1].name) == ["A1", "A2", "A3", "A4", "A5", "A6", "A7"]
-    measured = {_ns(d.header.stamp): np.array(d.position) for _, d in by_topic[msgs.ROBOT_JOINTS_TOPIC]}
-    t_measured = np.array(sorted(measured))
-    q_measured = np.array([measured[t] for t in t_measured])
-    recv = np.array([_ns(d.header.stamp) for _, d in commands])
+    joints = {_ns(d.header.stamp): np.array(d.position) for _, d in by_topic[msgs.ROBOT_JOINTS_TOPIC]}
+    t_measured = np.array(sorted(joints))
     q_cmd = np.array([d.position for _, d in commands])
-    follow = np.searchsorted(t_measured, recv + 50_000_000).clip(max=len(t_measured) - 1)
-    assert np.max(np.abs(q_measured[follow] - q_cmd)) < np.radians(2.0)
+    first = np.searchsorted(t_measured, _ns(commands[0][1].header.stamp)).clip(max=len(t_measured) - 1)
+    assert np.max(np.abs(q_cmd[0] - joints[t_measured[first]])) < 1e-3
+    assert doc["lowered"] and np.max(np.abs(q_cmd[-1] - q_cmd[0])) < 1e-3
+    assert np.max(np.abs(q_cmd - q_cmd[0])) > np.radians(5.0)  # and in between, the lift
     # the online estimate: lengths with intervals, the stop rule's verdict at the end
     estimates = [d for _, d in by_topic[msgs.ESTIMATE_TOPIC]]
     assert len(estimates) > 50 and {e.header.frame_id for e in estimates} == {msgs.SAGITTAL_FRAME}

@@ -27,10 +27,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dummyarm.capture import urdf
+from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.skeleton import skeleton_mm
 from dummyarm.params import HardwareParams
 from dummyarm.robot import kinematics
-from dummyarm.robot.stream import RobotSample
+from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.session import msgs
 from dummyarm.session.mcapfile import McapSessionWriter
 
@@ -63,6 +64,16 @@ class Event:
 
 
 Annotation = JointCommand | EstimateUpdate | Event
+
+
+def robot_model_of(robot: RobotStream | None) -> tuple[str | None, kinematics.TcpTransform | None]:
+    """The robot's model for the session's URDF: the LBR iiwa 7 behind FRI, else its TCP pose alone."""
+    if robot is None:
+        return None, None
+    tcp = getattr(robot.decoder, "tcp", None)
+    if describe_robot(robot).get("kind") == "fri" and isinstance(tcp, kinematics.TcpTransform):
+        return "lbr_iiwa7", tcp
+    return "pose", None
 
 
 class LabTopics:

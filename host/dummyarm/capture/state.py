@@ -19,13 +19,12 @@ from dummyarm import params as hw
 from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS
 from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.frame import FrameOfS
-from dummyarm.capture.lab_topics import Annotation
+from dummyarm.capture.lab_topics import Annotation, robot_model_of
 from dummyarm.capture.session_timeline import SessionTimeline
 from dummyarm.capture.writer import SessionWriter
 from dummyarm.dummy.calibration import Calibration
 from dummyarm.dummy.calibration.model import counts10
 from dummyarm.dummy.link import DummyLink, DummySample
-from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample, RobotStream
 from dummyarm.session import calibration as capture_calibration
 from dummyarm.session import meta as metafile
@@ -93,16 +92,6 @@ class CaptureConfig:
     extra_meta: dict[str, Any] = field(default_factory=dict)
 
 
-def _robot_model(robot: RobotStream | None) -> tuple[str | None, TcpTransform | None]:
-    """The robot's model for the session's URDF: the LBR iiwa 7 behind FRI, else its TCP pose alone."""
-    if robot is None:
-        return None, None
-    tcp = getattr(robot.decoder, "tcp", None)
-    if describe_robot(robot).get("kind") == "fri" and isinstance(tcp, TcpTransform):
-        return "lbr_iiwa7", tcp
-    return "pose", None
-
-
 def _describe(stream: Stream) -> dict[str, Any]:
     return {"source": stream.source, "info": stream.info, "stats": dict(stream.stats)}
 
@@ -127,7 +116,7 @@ class CaptureState:
         self.started_host_ns = clock.now_ns()
         self.started_unix = time.time()
         self.end_host_ns: int | None = None
-        robot_model, tcp = _robot_model(robot)
+        robot_model, tcp = robot_model_of(robot)
         self.writer = SessionWriter(
             out_dir,
             self.host_to_unix_ns,

@@ -183,7 +183,8 @@ def test_foxglove_mcap_doctor_passes_strict_message_order(bag):
 def test_the_writer_orders_late_arrivals_and_keeps_their_receive_time(tmp_path):
     """A sample the timeline released late sorts into its batch; one later than a flush already
     written is placed at the last log_time written, its receive time kept in publish_time."""
-    from dummyarm.session.mcapfile import McapSessionWriter, read
+    from dummyarm.session.mcapfile import McapSessionWriter
+    from dummyarm.session.mcapread import read
 
     w = McapSessionWriter(tmp_path / "s.mcap", 1_000)
     for t in (10, 20, 30, 5):  # 5 arrives after 30

@@ -33,7 +33,7 @@ class FileDummyLink(DummyLink):
             raise DummyarmError(f"cannot read the capture {self.path}: {e.strerror}") from None
         self.info: Info | None = None
         self._deframer = Deframer()
-        self._assembler = SampleAssembler(self.stats)
+        self._assembler = SampleAssembler(self.stats, receive_times=False)  # decode times, not arrivals
         self._ready: deque[DummySample] = deque()
         self._eof = False
 
@@ -60,7 +60,9 @@ class FileDummyLink(DummyLink):
                 continue
             seq, frame = item.seq, item.frame
             if isinstance(frame, Sample):
-                self._ready.append(self._assembler.sample(seq, frame, t_host_ns))
+                sample = self._assembler.sample(seq, frame, t_host_ns)
+                if sample is not None:  # None: content the firmware cannot send, counted
+                    self._ready.append(sample)
             elif isinstance(frame, Info):
                 self.info = frame
                 self._assembler.period_us = frame.period_us

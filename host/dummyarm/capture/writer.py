@@ -43,7 +43,13 @@ class SessionWriter:
         lsl: Any = None,
     ) -> None:
         self.out_dir, self.host_to_unix_ns = out_dir, host_to_unix_ns
-        self.mcap = McapSessionWriter(out_dir / MCAP_NAME, host_to_unix_ns)
+        # First: a disk without room for the session's last word refuses it before any file exists.
+        self.metafile = metafile.ReservedMeta(out_dir / META_NAME)
+        try:
+            self.mcap = McapSessionWriter(out_dir / MCAP_NAME, host_to_unix_ns)
+        except BaseException:
+            self.metafile.release()
+            raise
         self.lab = LabTopics(self.mcap, params, has_dummy, robot_model, tcp)
         self.lab.start(started_host_ns)
         self.lsl = lsl  # dummyarm.capture.lsl.LslOutlets, or None
@@ -53,7 +59,10 @@ class SessionWriter:
                 self.view = SessionView(out_dir / RRD_NAME if write_rrd else None, params, session_id, view)
             except Exception as e:  # rerun's own errors (no viewer to spawn, a port in use)
                 self.mcap.abandon()
-                raise DummyarmError(f"cannot start the rerun recording or viewer ({view}): {e}") from e
+                self.mcap.path.unlink(missing_ok=True)  # nothing recorded yet: leave no empty file
+                self.metafile.release()
+                what = "recording" if view is None else f"recording or the {view} viewer"
+                raise DummyarmError(f"cannot start the rerun {what}: {e}") from e
             self.view.start_at(started_host_ns)
 
     def raw(self, source: str, data: bytes, t_recv_ns: int) -> None:
@@ -111,9 +120,16 @@ class SessionWriter:
         if self.view is not None:
             self.view.flush()
 
-    def meta(self, doc: dict[str, Any]) -> None:
-        metafile.write(self.out_dir / META_NAME, doc)
-        self.bag_metadata()
+    def meta(self, doc: dict[str, Any], *, last: bool = False) -> None:
+        """Write meta.json; the `last` write may use the room kept for it (`meta.ReservedMeta`).
+        metadata.yaml follows it; on the last write a full disk may refuse it, and meta.json, which
+        says how the session ended, is what matters then."""
+        self.metafile.write(doc, last=last)
+        if not last:
+            self.bag_metadata()
+            return
+        with contextlib.suppress(OSError):
+            self.bag_metadata()
 
     def bag_metadata(self) -> None:
         """metadata.yaml from the messages in the file so far (rosbag2's view of the directory)."""

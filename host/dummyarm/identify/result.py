@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from dummyarm.capture.record import CaptureResult
 from dummyarm.identify import limits
 from dummyarm.identify.commander import RAMP_S
@@ -50,6 +51,7 @@ class Outcome:
                 "elbow_arc_deg": None if est is None else est.diagnostics.get("elbow_arc_deg"),
                 "force_n": loop.force_at_stop_n,
             },
+            "motion": cmd.summary() if hasattr(cmd, "summary") else _line_summary(cmd, path),
             "full_line": {
                 "lift_deg": None if path is None else path.lift_deg(1.0),
                 "time_s": line_s,
@@ -64,6 +66,11 @@ class Outcome:
             "peak_force_n": loop.peak_force_n,
             "force_excursions": [dataclasses.asdict(e) for e in loop.force_watch.excursions],
             "peak_joint_speed_share": None if loop.speed is None else loop.speed.peak_share,
+            # measured joints over the speed rule while the grasp closed on its commanded pose
+            "catch_up": None
+            if loop.speed is None
+            else {"samples": loop.speed.catch_ups, "peak_joint_speed_share": loop.speed.catch_up_share},
+            "commanding": _commanding(loop, capture),
             "speed_fraction": cfg.speed_fraction,
             "sagittal": None if path is None else path.frame.to_json(),
             "rules": {k: getattr(cfg.rules, k) for k in cfg.rules.__dataclass_fields__},
@@ -80,6 +87,13 @@ class Outcome:
         lines = []
         if st["reason"] is None:
             lines.append(f"identify: no lift ({st['detail']})")
+        elif d["motion"]["kind"] == "active":
+            line_s = d["full_line"]["time_s"]
+            share = f": {100 * st['time_s'] / line_s:.0f} %" if line_s else ""
+            lines.append(
+                f"stopped: {st['reason']} ({st['detail']}) after {st['time_s']:.1f} s of the active motion "
+                f"(the whole eq. 3 line takes {line_s:.1f} s at this speed{share})"
+            )
         else:
             lines.append(
                 f"stopped: {st['reason']} ({st['detail']}) after {st['time_s']:.1f} s and "
@@ -118,6 +132,20 @@ class Outcome:
                     else "; not held: the lowering moved with the force, not into it"
                 )
             )
+        c = d["commanding"]
+        for h in c["host_stalls"]:
+            lines.append(
+                f"the host stalled for {h['duration_s']:.1f} s (identify took no FRI message meanwhile; "
+                "the robot held the last command and the motion resumed from there)"
+            )
+        for f in c["foreign_senders"]:
+            lines.append(
+                f"{f['count']} FRI datagram(s) from {f['sender']}, not the controller {c['controller']}: "
+                "not answered, not used"
+            )
+        if c["refused"]:
+            counts = ", ".join(f"{v} {k}" for k, v in c["refused"].items())
+            lines.append(f"controller messages refused as implausible ({counts}): not acted on")
         lines.append(
             "lowered to rest"
             + (f" in {d['lowering_time_s']:.1f} s" if d["lowering_time_s"] is not None else "")
@@ -125,6 +153,34 @@ class Outcome:
             else f"NOT lowered: {d['problem']}"
         )
         return "\n".join(lines)
+
+
+def _line_summary(cmd: Any, path: Any) -> dict[str, Any]:
+    """The eq. 3 line's share of identify.json's `motion`: its commanded joints' travel, up and back."""
+    if cmd is None or path is None:
+        return {"kind": "paper", "joint_travel_deg": None}
+    k = min(math.ceil(cmd.s_max * (len(path.s) - 1)), len(path.s) - 1)
+    travel = 2.0 * float(np.sum(np.abs(np.diff(path.joints_rad[: k + 1], axis=0))))
+    return {"kind": "paper", "joint_travel_deg": math.degrees(travel)}
+
+
+def _commanding(loop: Any, capture: CaptureResult) -> dict[str, Any]:
+    """What the loop acted on and what it held back: the controller, the foreign senders, the
+    messages the judge refused, the backlog that moved nothing, the steps the speed bound held back
+    and the host's own stalls."""
+    robot = capture.meta.get("robot") or {}
+    info = robot.get("info") or {}
+    return {
+        "controller": info.get("controller"),
+        "foreign_senders": info.get("foreign_senders", []),
+        "refused": dict(loop.judge.refused),
+        "first_refusals": loop.judge.first_refusals,
+        "stale_messages": loop.stale,
+        "steps_limited": 0 if loop.bound is None else loop.bound.limited,
+        "replies_limited": (robot.get("stats") or {}).get("commands_limited", 0),
+        "host_stalls": [dataclasses.asdict(h) for h in loop.host_stalls],
+        "estimator_failure": loop.fit_failed,
+    }
 
 
 def _num(v: float | None) -> str:

@@ -67,6 +67,7 @@ def _open_robot(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
 
 
 def cmd_capture(args: argparse.Namespace) -> int:
+    from dummyarm.capture.live import LiveViewer
     from dummyarm.capture.record import CaptureConfig, Status, prepare_out_dir, record
     from dummyarm.dummy.link import open_dummy
     from dummyarm.params import load as load_params
@@ -88,6 +89,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
         raise DummyarmError(f"calibration file not found: {args.calibration}")
     params = load_params(args.params)
     out = prepare_out_dir(args.out, force=args.force, create=False)  # refuse before opening ports
+    live = LiveViewer(args.view) if args.view else None  # no viewer to spawn: refused here too
     stop = threading.Event()
     tty = sys.stderr.isatty()
 
@@ -111,15 +113,13 @@ def cmd_capture(args: argparse.Namespace) -> int:
             params=params,
             robot_config=robot_config,
             forearm_axis=forearm_axis,
-            view=args.view,
+            view=live,
             calibration_file=args.calibration,
             on_status=show,
             lsl=outlets,
         )
         prepare_out_dir(out, force=args.force)
         print(f"capturing into {out}; Ctrl-C to stop", file=sys.stderr)
-        if args.view == "serve":
-            print("live view: rerun --connect rerun+http://127.0.0.1:9876/proxy", file=sys.stderr)
         with _stop_on_signals(stop):
             result = record(dummy, robot, out, config, stop=stop, duration_s=args.duration)
     if tty:
@@ -183,7 +183,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--controller", metavar="HOST[:PORT]", help=CONTROLLER_HELP)
     p.add_argument(
-        "--can", metavar="INTERFACE:CHANNEL", help="a CAN arm's pose frames, e.g. slcan:/dev/ttyUSB0"
+        "--can",
+        metavar="INTERFACE:CHANNEL",
+        help="a CAN arm's pose frames, e.g. slcan:/dev/ttyUSB0 (default: no robot, or --fri)",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="session directory to create")
     p.add_argument(
@@ -212,7 +214,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the TCP-frame axis along the forearm, elbow to hand (default 1,0,0)",
     )
     p.add_argument(
-        "--view", choices=("spawn", "serve"), help="live rerun viewer: spawn one, or serve over gRPC"
+        "--view",
+        choices=("spawn", "serve"),
+        help="live rerun viewer: spawn the native one beside this Python, or serve the web viewer "
+        "and print its address (default: none)",
     )
     p.add_argument(
         "--calibration",
@@ -233,13 +238,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_capture)
 
     p = sub.add_parser("replay", help="re-decode a session's raw data into a fresh rerun recording")
-    p.add_argument("dir", metavar="DIR")
-    p.add_argument("--out", metavar="PATH", help="the .rrd to write (default DIR/replay.rrd)")
+    p.add_argument("dir", metavar="DIR", help="a session directory written by capture, twin run or identify")
+    p.add_argument("--out", metavar="PATH", help="the .rrd to write (default: DIR/replay.rrd)")
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("export", help="write a session's joints, robot poses and grasp path as tables")
-    p.add_argument("dir", metavar="DIR")
-    p.add_argument("--format", choices=("csv", "parquet"), default="csv")
-    p.add_argument("--out", metavar="PATH", help="directory for the tables (default DIR/export)")
+    p.add_argument("dir", metavar="DIR", help="a session directory written by capture, twin run or identify")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="table file format")
+    p.add_argument("--out", metavar="PATH", help="directory for the tables (default: DIR/export)")
     p.add_argument("--force", action="store_true", help="overwrite tables an earlier export wrote")
     p.set_defaults(func=cmd_export)

@@ -15,7 +15,8 @@ import numpy as np
 from dummyarm import params as hw
 from dummyarm.arm.frame import SagittalFrame
 from dummyarm.capture.lab_topics import Annotation, LabTopics
-from dummyarm.capture.view import SessionView
+from dummyarm.capture.live import LiveViewer
+from dummyarm.capture.view import SessionView, SharedRecording
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample
@@ -36,7 +37,8 @@ class SessionWriter:
         params: hw.HardwareParams,
         session_id: str,
         write_rrd: bool,
-        view: str | None,
+        view: LiveViewer | str | None,
+        shared: SharedRecording | None = None,
         has_dummy: bool = True,
         robot_model: str | None = None,
         tcp: TcpTransform | None = None,
@@ -54,14 +56,19 @@ class SessionWriter:
         self.lab.start(started_host_ns)
         self.lsl = lsl  # dummyarm.capture.lsl.LslOutlets, or None
         self.view: SessionView | None = None
+        if shared is not None:  # one recording with another of the session (identify's)
+            view, session_id, started_host_ns = shared.live, shared.recording_id, shared.t0_host_ns
         if write_rrd or view:
+            path = out_dir / RRD_NAME if write_rrd else None
             try:
-                self.view = SessionView(out_dir / RRD_NAME if write_rrd else None, params, session_id, view)
-            except Exception as e:  # rerun's own errors (no viewer to spawn, a port in use)
+                self.view = SessionView(path, params, session_id, view, shared and shared.blueprint)
+            except Exception as e:  # rerun's own errors (a port in use), or ours
                 self.mcap.abandon()
                 self.mcap.path.unlink(missing_ok=True)  # nothing recorded yet: leave no empty file
                 self.metafile.release()
-                what = "recording" if view is None else f"recording or the {view} viewer"
+                if isinstance(e, DummyarmError):
+                    raise
+                what = "recording" if view is None else "recording or the live viewer"
                 raise DummyarmError(f"cannot start the rerun {what}: {e}") from e
             self.view.start_at(started_host_ns)
 

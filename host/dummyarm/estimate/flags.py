@@ -6,8 +6,8 @@ radius of its 95 % region). The flag is true when margin x half-width <= toleran
 blocks it (too short an arc, a fit that hit a bound, units); the margin is MARGIN[method], or
 MARGIN_FIT_WITH_FAULTS for the batch fit, whose intervals carry the grasp's faults. The margins
 were calibrated on the twin's family of lifts (`tests/bench/estimate_trust.py` builds it from
-the twin's paths, perturbed by `tests/support/perturb.py`: 5 humerus x 3 forearm lengths x 3 lifts, noise, outliers, gaps,
-slip, backlash, truncated lifts) so that at most 1 % of "determined" values are off by more than
+the twin's paths, perturbed by `tests/support/perturb.py`: 5 humerus x 3 forearm lengths x 3
+lifts, noise, outliers, gaps, slip, backlash, truncated lifts) so that at most 1 % of "determined" values are off by more than
 the tolerance; `tests/bench/estimate_trust.py` prints the rate measured per method and the
 calibration for margins 1-3.
 """

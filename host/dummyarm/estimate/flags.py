@@ -7,9 +7,9 @@ blocks it (too short an arc, a fit that hit a bound, units); the margin is MARGI
 MARGIN_FIT_WITH_FAULTS for the batch fit, whose intervals carry the grasp's faults. The margins
 were calibrated on the twin's family of lifts (`tests/bench/estimate_trust.py` builds it from
 the twin's paths, perturbed by `tests/support/perturb.py`: 5 humerus x 3 forearm lengths x 3
-lifts, noise, outliers, gaps, slip, backlash, truncated lifts) so that at most 1 % of "determined" values are off by more than
-the tolerance; `tests/bench/estimate_trust.py` prints the rate measured per method and the
-calibration for margins 1-3.
+lifts, noise, outliers, gaps, slip, backlash, truncated lifts) so that at most 1 % of
+"determined" values are off by more than the tolerance; the bench prints the rate measured per
+method and the calibration for margins 1-3.
 """
 
 from __future__ import annotations

@@ -2,6 +2,10 @@
 
 The capture loop (`record`) hands every typed event from the receivers to `CaptureState`; it
 places samples on the timeline and gives the writer what to write. meta.json is built here.
+
+Why one file of over 300 lines: `CaptureState` is the capture's one mutable state, owned by the
+single writer; its counters, the timeline and the silence watch feed the same meta.json, and the
+endings are judged in `endings`.
 """
 
 from __future__ import annotations

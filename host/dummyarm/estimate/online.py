@@ -25,6 +25,10 @@ counts grow geometrically, so the total work over N samples is O(N): the median 
 about 0.1 ms, the mean 0.2-0.35 ms at 300 samples on a loaded machine, the slowest a few ms
 (`tests/bench/estimate_online_bench.py`). LS's forearm circle is kept as eq. 24's running sums
 (`grasp_radius_mm`), exact at every sample.
+
+Why one file of over 300 lines: the recursive update, the sliced re-solve and the replay of the
+samples that came during it share one buffer and one parameter state; the solver itself is
+`online_solve`.
 """
 
 from __future__ import annotations

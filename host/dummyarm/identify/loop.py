@@ -10,6 +10,12 @@ rules (`limits`), advances the motion (`commander`) and writes its target, bound
 limit for the time since the last step (`safety`), to the reply process. A message taken late (a
 backlog after a stall) is only judged: the loop catches up with the newest, and the motion
 resumes from its last command. An estimator or motion that fails is a stop: the arm is lowered.
+
+Why one file of over 300 lines: `_Loop.handle` is the order in which every message is checked
+before the arm may move (judge, session, estimate, stop rules, motion, speed bound, reply), and
+its state (the session, the last step's controller time, the stop) is shared by every step of it;
+split across modules, that order would no longer be read in one place. What does not need that
+state lives beside it (`limits`, `safety`, `commander`, `active`, `recording`, `online`).
 """
 
 from __future__ import annotations

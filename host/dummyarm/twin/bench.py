@@ -6,6 +6,9 @@ capture reads them exactly as it reads a bench. Lock-step mode installs the simu
 the host clock (`dummyarm.clock.install`) and, after each unit a device puts on the wire, waits
 until the host link has received it: receive times are simulation times, nothing is dropped,
 and the run goes as fast as the machine allows. Paced mode (`twin serve`) sleeps to wall-clock.
+
+Why one file of just over 300 lines: both modes open and close the same devices and links in the
+same order; only the wait between units differs.
 """
 
 from __future__ import annotations

@@ -149,7 +149,8 @@ def _read_columns(path: Path, columns: tuple[str, ...]) -> tuple[dict[str, np.nd
 
     Rows with an empty, NaN or infinite value in a needed column, or with too few fields (a line
     cut short when a recording stopped), are dropped and counted; text in a needed column is an
-    error naming the row. Memory: the kept values plus one block.
+    error naming the row. Spaces around the header's names are ignored. Memory: the kept values
+    plus one block.
     """
     import pyarrow as pa
     from pyarrow import csv as pacsv
@@ -173,7 +174,9 @@ def _read_columns(path: Path, columns: tuple[str, ...]) -> tuple[dict[str, np.nd
     try:
         reader = pacsv.open_csv(
             path,
-            read_options=pacsv.ReadOptions(block_size=1 << 22),
+            # the header's names as read above (spaces after the commas stripped, as `t, x, z, psi`
+            # from a hand-edited file); pyarrow itself takes the values' leading spaces
+            read_options=pacsv.ReadOptions(block_size=1 << 22, column_names=header, skip_rows=1),
             parse_options=pacsv.ParseOptions(invalid_row_handler=skip),
             convert_options=pacsv.ConvertOptions(
                 include_columns=list(columns), column_types={c: pa.float64() for c in columns}

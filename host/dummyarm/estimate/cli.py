@@ -26,6 +26,7 @@ from dummyarm.estimate.api import METHODS, METHODS_2D, estimate
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.metrics import table1_metrics
+from dummyarm.estimate.path import check_units
 from dummyarm.estimate.result import EstimateResult
 from dummyarm.estimate.sphere import estimate_fit_3d
 
@@ -91,9 +92,9 @@ def load_input(
         return grasp, truth
     if not path.exists():
         raise DummyarmError(f"{path}: no such file or session directory")
-    if _is_3d_csv(path):
-        return read_csv3d(path, length_unit), None
-    return read_csv(path, psi_unit, length_unit), None
+    grasp = read_csv3d(path, length_unit) if _is_3d_csv(path) else read_csv(path, psi_unit, length_unit)
+    check_units(grasp, length_unit)  # here, where the unit the user gave is known, for every method
+    return grasp, None
 
 
 def run_methods(

@@ -4,36 +4,84 @@ from __future__ import annotations
 
 import numpy as np
 
-from dummyarm.arm.path import GraspPath
+from dummyarm.arm.path import LENGTH_UNITS_MM, GraspPath, GraspPath3D
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.decimate import arc_length_means, unwrap_chunked
 
 MAX_ESTIMATION_SAMPLES = 20000  # longer paths are decimated by arc length first (`decimate`)
 
 
-def check_units(path: GraspPath) -> None:
-    """A one-line error when psi or the lengths are plainly not in rad and mm (the likely unit named)."""
-    psi_max = float(np.max(np.abs(path.psi_rad)))
-    if psi_max > 2.0 * np.pi + 0.1:
-        raise DummyarmError(
-            f"psi reaches {psi_max:.1f}, beyond +-2 pi rad: it looks like degrees; pass --psi-unit deg "
-            "(or convert psi to radians)"
+# What an arm's lengths can be, mm. The dummy's (params.toml: l_h1 250-350, l_h2 170-220) lie well
+# inside a person's, whose humerus or grasp distance is at most about SEGMENT_MAX_MM; so the grasp
+# is at most 2 SEGMENT_MAX_MM from the shoulder, and two grasp points at most twice that apart.
+SEGMENT_MAX_MM = 450.0
+PATH_SPAN_MAX_MM = 4.0 * SEGMENT_MAX_MM
+# A path's extent over the forearm's turn is about the grasp distance l_h2 (a turn about the elbow)
+# or more (the humerus moving too): along its widest axis at least 2 l_h2 sin(turn / 2) /
+# (turn sqrt 3), 0.37 l_h2 for a turn of 180 deg, 62 mm for the dummy's shortest l_h2. Below this
+# the unit is not mm.
+TURN_RADIUS_MIN_MM = 25.0
+MIN_TURN_RAD = np.deg2rad(5.0)  # below this there is no arc to scale by: the estimators say so
+_UNIT_NAMES = {"mm": "millimetres", "cm": "centimetres", "m": "metres"}
+
+
+def _turn_rad(path: GraspPath | GraspPath3D) -> float:
+    """The largest angle the forearm turns through: psi's unwrapped span, or the widest pair of axes."""
+    if isinstance(path, GraspPath):
+        return float(np.ptp(unwrap_chunked(path.psi_rad)))
+    step = -(-len(path.t_s) // 400)  # 400 axes: the widest pair to well under a degree, 160 k dots
+    u = path.forearm_axis[::step]
+    return float(np.arccos(np.clip(np.min(u @ u.T), -1.0, 1.0)))
+
+
+def check_units(path: GraspPath | GraspPath3D, length_unit: str = "mm") -> None:
+    """A one-line error when psi or the lengths are plainly not in rad and the stated unit.
+
+    `path` is in mm and rad already (converted from `length_unit`, the unit the file was read in);
+    the error names the option that reads it right. Too large: the path spans more than any arm
+    reaches (PATH_SPAN_MAX_MM). Too small: its extent over the forearm's turn is below
+    TURN_RADIUS_MIN_MM, no arm's grasp distance.
+    """
+    if isinstance(path, GraspPath):
+        psi_max = float(np.max(np.abs(path.psi_rad)))
+        if psi_max > 2.0 * np.pi + 0.1:
+            raise DummyarmError(
+                f"psi reaches {psi_max:.1f}, beyond +-2 pi rad: it looks like degrees; pass --psi-unit deg "
+                "(or convert psi to radians)"
+            )
+        points = path.xz_mm
+    else:
+        points = path.xyz_mm
+    extent_mm = float(np.ptp(points, axis=0).max())
+    if extent_mm > PATH_SPAN_MAX_MM:
+        fix = (
+            f"are the lengths in mm? drop --length-unit {length_unit}"
+            if length_unit != "mm"
+            else "check the file's unit of length (mm expected)"
         )
-    span = float(np.ptp(unwrap_chunked(path.psi_rad)))
-    extent = max(float(np.ptp(path.x_mm)), float(np.ptp(path.z_mm)))
-    if span < np.deg2rad(5.0):
-        return  # no arc: the estimators say so
-    radius = extent / span  # about the forearm's length for an arc, in the file's unit
-    if radius < 1.0:
         raise DummyarmError(
-            f"the path spans only {extent:.3g} length units for a {np.rad2deg(span):.0f} deg turn: "
-            "it looks like metres (mm expected); pass --length-unit m"
+            f"the path spans {extent_mm / 1000.0:.3g} m, more than an arm can reach "
+            f"({PATH_SPAN_MAX_MM / 1000.0:g} m): {fix}"
         )
-    if radius < 25.0:
-        raise DummyarmError(
-            f"the path spans only {extent:.3g} length units for a {np.rad2deg(span):.0f} deg turn: "
-            "it looks like centimetres (mm expected); pass --length-unit cm"
-        )
+    turn = _turn_rad(path)
+    if turn < MIN_TURN_RAD:
+        return
+    radius_mm = extent_mm / turn  # about the forearm's length for an arc
+    if radius_mm >= TURN_RADIUS_MIN_MM:
+        return
+    k = LENGTH_UNITS_MM[length_unit]
+    in_file = f"{extent_mm / k:.3g} {length_unit}"
+    turn_deg = f"{np.rad2deg(turn):.0f} deg"
+    for unit, k_unit in sorted(LENGTH_UNITS_MM.items(), key=lambda item: item[1]):
+        if k_unit > k and radius_mm * k_unit / k >= TURN_RADIUS_MIN_MM:
+            raise DummyarmError(
+                f"the path spans only {in_file} for a {turn_deg} turn, too little for an arm: it looks "
+                f"like {_UNIT_NAMES[unit]}; pass --length-unit {unit}"
+            )
+    raise DummyarmError(
+        f"the path spans only {in_file} for a {turn_deg} turn, too little for an arm in any unit: "
+        "check the file's x, z columns"
+    )
 
 
 def path_warnings(path: GraspPath) -> list[str]:

@@ -21,6 +21,7 @@ from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide
 from dummyarm.estimate.joint import MODEL_FLOOR_MM, SLIP_AUTOCORR, _ci, fit_joint_model
+from dummyarm.estimate.path import check_units
 from dummyarm.estimate.result import EstimateResult
 
 COPLANAR_MM = 0.5  # the elbow path's rms spread out of its best plane below which it is planar
@@ -51,6 +52,7 @@ def estimate_fit_3d(
     `grasp_slip_mm` is the slip along the forearm (mm) the intervals allow for (faults.py).
     """
     grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
+    check_units(path)
     if isinstance(path, GraspPath):
         path = as_3d(path)
     spread = np.ptp(path.forearm_axis, axis=0).max()

@@ -6,6 +6,7 @@ The twin also gives `dummyarm identify` its --twin runner (registered after iden
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import socket
 import sys
@@ -44,6 +45,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=number(0.0, 45.0, unit="deg"),
         default=0.0,
         help="play of every printed joint (deg)",
+    )
+    run.add_argument(
+        "--abduction-deg",
+        type=float,  # checked against params.toml's range of joint0 before anything starts
+        default=0.0,
+        metavar="DEG",
+        help="the subject's shoulder abduction as the lift starts (joint0; default 0, the paper's plane)",
+    )
+    run.add_argument(
+        "--rotation-deg",
+        type=float,  # joint1's range, as above
+        default=0.0,
+        metavar="DEG",
+        help="the subject's humerus rotation as the lift starts (joint1; default 0)",
     )
     run.set_defaults(func=_run)
 
@@ -131,10 +146,14 @@ def _options(args: argparse.Namespace) -> BenchOptions:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from dummyarm import params as hw
     from dummyarm.twin.run import RunConfig, run
+    from dummyarm.twin.sim import check_posture
 
     if args.pot_gain_error < 0 or args.pot_offset_counts < 0 or args.backlash_deg < 0:
         raise DummyarmError("--pot-gain-error, --pot-offset-counts and --backlash-deg must not be negative")
+    # before the session directory is made: a posture outside the joints' ranges leaves nothing behind
+    check_posture(hw.load(), math.radians(args.abduction_deg), math.radians(args.rotation_deg))
     cfg = RunConfig(
         args.l1,
         args.l2,
@@ -143,6 +162,8 @@ def _run(args: argparse.Namespace) -> int:
         pot_gain_error=args.pot_gain_error,
         pot_offset_error_counts=args.pot_offset_counts,
         backlash_deg=args.backlash_deg,
+        abduction_deg=args.abduction_deg,
+        rotation_deg=args.rotation_deg,
         write_rrd=not args.no_rrd,
     )
 

@@ -134,6 +134,7 @@ def dummy_body(params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOU
     {_joint(params, "shoulder_rotation", cad, shoulder)}
     {_joint(params, "shoulder_flexion", cad, shoulder)}
     {_inertial(mass["humerus"])}
+    <site name="shoulder"/>
     <geom class="dummy" type="capsule" size="{r:.6g}" fromto="0 0 0 {l1:.6g} 0 0"/>
     <geom name="elbow_block" class="dummy" type="sphere" size="{rb:.6g}" pos="{l1:.6g} 0 0"/>
     <site name="elbow" pos="{l1:.6g} 0 0"/>

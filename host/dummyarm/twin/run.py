@@ -10,6 +10,7 @@ with `dummyarm.arm.frame`) and the true joint trajectories on the session's host
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -44,6 +45,8 @@ class RunConfig:
     pot_gain_error: float = 0.0  # per-joint potentiometer gain error (fraction), seeded
     pot_offset_error_counts: float = 0.0
     backlash_deg: float = 0.0
+    abduction_deg: float = 0.0  # the subject's shoulder posture as the lift starts (0, 0: the paper's)
+    rotation_deg: float = 0.0
     write_rrd: bool = True
     params_path: str | None = None
 
@@ -65,7 +68,13 @@ def run(
     """Run one identification in the twin over the wire paths and record it into `out_dir`."""
     params = hw.load(cfg.params_path).with_lengths(cfg.l1_mm, cfg.l2_mm)
     out = prepare_out_dir(out_dir, force)
-    twin = Twin(params, cfg.impedance, speed_fraction=cfg.speed_fraction)
+    twin = Twin(
+        params,
+        cfg.impedance,
+        speed_fraction=cfg.speed_fraction,
+        abduction_rad=math.radians(cfg.abduction_deg),
+        rotation_rad=math.radians(cfg.rotation_deg),
+    )
     pots = PotentiometerModel.of(
         params, cfg.bench.seed, cfg.pot_gain_error, cfg.pot_offset_error_counts, cfg.backlash_deg
     )
@@ -140,6 +149,8 @@ def _twin_meta(cfg: RunConfig) -> dict[str, Any]:
         "stiffness": list(cfg.impedance.stiffness),
         "max_force_n": list(cfg.impedance.max_force_n),
         "damping_ratio": cfg.impedance.damping_ratio,
+        "abduction_deg": cfg.abduction_deg,
+        "rotation_deg": cfg.rotation_deg,
     }
 
 
@@ -163,6 +174,8 @@ def _truth(out: Path, meta: dict[str, Any], params: hw.HardwareParams, traj: Tra
         "robot_joints_rad": traj.robot_q_rad.tolist(),
         "elbow_xz_mm": elbow_s[:, [0, 2]].round(4).tolist(),
         "ring_xz_mm": ring_s[:, [0, 2]].round(4).tolist(),
+        # the flexion axis' point over time (x, y, z): off the plane wherever joint0 or joint1 moved
+        "shoulder_xyz_mm": points_in_plane(frame, traj.shoulder_path_m).round(4).tolist(),
         "motion_start_host_ns": int(traj.motion_start_ns),
         "motion_end_host_ns": int(traj.motion_end_ns),
         "tcp": {"offset_m": list(TcpTransform().offset_m)},

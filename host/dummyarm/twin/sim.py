@@ -39,6 +39,17 @@ PATH_CHUNK_CYCLES = 1000  # the path's set points are evaluated a second of cycl
 IK_SEED_RAD = np.array([-1.57, 0.9, 0.0, -1.3, 0.0, 0.9, -1.57])
 
 
+def check_posture(params: HardwareParams, abduction_rad: float, rotation_rad: float) -> tuple[float, float]:
+    """The shoulder's abduction and rotation, each inside its joint's range (params.toml)."""
+    for joint, q in zip(params.joints[:2], (abduction_rad, rotation_rad), strict=True):
+        lo, hi = joint.range_deg
+        if not lo <= np.degrees(q) <= hi:
+            raise DummyarmError(
+                f"a {joint.name} of {np.degrees(q):g} deg is outside the dummy's range {lo:g}..{hi:g} deg"
+            )
+    return float(abduction_rad), float(rotation_rad)
+
+
 @dataclass
 class Trajectories:
     """True trajectories of one experiment, sampled every RECORD_PERIOD_S (world frame, SI)."""
@@ -52,7 +63,9 @@ class Trajectories:
     ring_m: np.ndarray  # (N, 3) the ring centre on the forearm
     elbow_m: np.ndarray  # (N, 3) the elbow flexion axis on the sagittal plane of the arm
     commanded_m: np.ndarray  # (N, 3) the virtual equilibrium x_d
-    shoulder_m: np.ndarray  # (3,) the shoulder flexion axis (fixed)
+    shoulder_m: np.ndarray  # (3,) the shoulder flexion axis' point on S as the motion starts
+    # (N, 3) that point over time: abduction and rotation move it (their axes are offset from it)
+    shoulder_path_m: np.ndarray
     motion_start_s: float
     motion_end_s: float
     motion_start_ns: int
@@ -68,8 +81,12 @@ class Twin:
         config: ImpedanceConfig | None = None,
         speed_fraction: float = SPEED_FRACTION,
         shoulder_xy_m: tuple[float, float] = mjcf.SHOULDER_XY_M,
+        abduction_rad: float = 0.0,
+        rotation_rad: float = 0.0,
     ) -> None:
         self.params = params
+        # the subject's shoulder posture as the lift starts (joint0, joint1); free from there on
+        self.posture_rad = check_posture(params, abduction_rad, rotation_rad)
         self.layout = mjcf.layout(params, shoulder_xy_m)
         self.model = mujoco.MjModel.from_xml_string(mjcf.scene(params, shoulder_xy_m))
         self.data = mujoco.MjData(self.model)
@@ -78,6 +95,7 @@ class Twin:
         self.grasp_site = self.model.site("grasp").id
         self.ring_site = self.model.site("ring").id
         self.elbow_site = self.model.site("elbow").id
+        self.shoulder_site = self.model.site("shoulder").id
         self.weld = self.model.equality("grasp").id
         self.controller = CartesianImpedance(self.model, self.data, config)
         self.speed_fraction = check_speed_fraction(speed_fraction)
@@ -120,6 +138,7 @@ class Twin:
     def rest_dummy_q(self) -> np.ndarray:
         """The arm lying extended on the table: a geometric guess, then settled by the physics."""
         q = np.zeros(6)
+        q[0], q[1] = self.posture_rad
         q[2], q[3] = self.layout.rest_guess_rad(np.radians(self.params.joints[2].range_deg[0]))
         return q
 
@@ -286,7 +305,7 @@ class Twin:
         samples on the host's clock (default: simulation time in ns).
         """
         clock_ns = clock_ns or (lambda: round(self.time_s * 1e9))
-        keys = ("t", "ns", "dq", "rq", "gp", "gr", "ring", "elbow", "cmd")
+        keys = ("t", "ns", "dq", "rq", "gp", "gr", "ring", "elbow", "cmd", "sh")
         rec: dict[str, list[np.ndarray]] = {k: [] for k in keys}
         every = round(RECORD_PERIOD_S / self.model.opt.timestep)
         counter = 0
@@ -308,10 +327,12 @@ class Twin:
             rec["ring"].append(twin.data.site_xpos[twin.ring_site].copy())
             rec["elbow"].append(twin.data.site_xpos[twin.elbow_site].copy())
             rec["cmd"].append(twin.last_setpoint.position_m.copy())
+            rec["sh"].append(twin.data.site_xpos[twin.shoulder_site].copy())
 
         self.advance(SETTLE_S, tick)
         path = self.start_motion()
         start, start_ns = self.time_s, clock_ns()
+        shoulder = self.data.site_xpos[self.shoulder_site].copy()
         window = round(STALL_WINDOW_S / RECORD_PERIOD_S)
         self.advance(path.duration_s, tick)
         end = self.time_s + HOLD_MAX_S
@@ -329,7 +350,8 @@ class Twin:
             ring_m=np.array(rec["ring"]),
             elbow_m=np.array(rec["elbow"]),
             commanded_m=np.array(rec["cmd"]),
-            shoulder_m=np.array(self.layout.shoulder_pos_m),
+            shoulder_m=shoulder,
+            shoulder_path_m=np.array(rec["sh"]),
             motion_start_s=start,
             motion_end_s=min(self.time_s, start + path.duration_s),
             motion_start_ns=start_ns,

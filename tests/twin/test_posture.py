@@ -71,11 +71,15 @@ def test_the_grasp_leaves_the_plane_as_the_abduction_turns(abducted):
     assert np.percentile(off_deg[lifted], 50) < 2.0
 
 
-@pytest.mark.parametrize(("option", "value"), [("--abduction-deg", "95"), ("--rotation-deg", "-5")])
-def test_a_posture_outside_the_joints_range_is_one_line_and_leaves_nothing(tmp_path, option, value):
+@pytest.mark.parametrize(
+    ("command", "option", "value"),
+    [("run", "--abduction-deg", "95"), ("run", "--rotation-deg", "-5"), ("serve", "--abduction-deg", "nan")],
+)
+def test_a_posture_outside_the_joints_range_is_one_line_and_leaves_nothing(tmp_path, command, option, value):
     out = tmp_path / "never"
+    where = ["--out", str(out), "--no-rrd"] if command == "run" else ["--fri-client", "127.0.0.1:9"]
     proc = subprocess.run(
-        [DUMMYARM, "twin", "run", option, value, "--out", str(out), "--no-rrd"],
+        [DUMMYARM, "twin", command, option, value, *where],
         capture_output=True,
         text=True,
         timeout=300,

@@ -46,20 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=0.0,
         help="play of every printed joint (deg)",
     )
-    run.add_argument(
-        "--abduction-deg",
-        type=float,  # checked against params.toml's range of joint0 before anything starts
-        default=0.0,
-        metavar="DEG",
-        help="the subject's shoulder abduction as the lift starts (joint0; default 0, the paper's plane)",
-    )
-    run.add_argument(
-        "--rotation-deg",
-        type=float,  # joint1's range, as above
-        default=0.0,
-        metavar="DEG",
-        help="the subject's humerus rotation as the lift starts (joint1; default 0)",
-    )
+    _posture(run)
     run.set_defaults(func=_run)
 
     serve = sub.add_parser("serve", help="run the emulated bench on the wall clock for other tools")
@@ -88,7 +75,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     serve.add_argument(
         "--hold-s", type=number(0.0, above=True, unit="s"), metavar="S", help="end a hold after S seconds"
     )
+    _posture(serve)
     serve.set_defaults(func=_serve)
+
+
+def _posture(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--abduction-deg",
+        type=float,  # checked against params.toml's range of joint0 before anything starts
+        default=0.0,
+        metavar="DEG",
+        help="the subject's shoulder abduction as the lift starts (joint0; default 0, the paper's plane)",
+    )
+    p.add_argument(
+        "--rotation-deg",
+        type=float,  # joint1's range, as above
+        default=0.0,
+        metavar="DEG",
+        help="the subject's humerus rotation as the lift starts (joint1; default 0)",
+    )
+
+
+def _check_posture(args: argparse.Namespace) -> None:
+    """--abduction-deg and --rotation-deg within joint0's and joint1's ranges, before any port opens."""
+    from dummyarm import params as hw
+    from dummyarm.twin.sim import check_posture
+
+    check_posture(hw.load(), math.radians(args.abduction_deg), math.radians(args.rotation_deg))
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -146,14 +159,11 @@ def _options(args: argparse.Namespace) -> BenchOptions:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from dummyarm import params as hw
     from dummyarm.twin.run import RunConfig, run
-    from dummyarm.twin.sim import check_posture
 
     if args.pot_gain_error < 0 or args.pot_offset_counts < 0 or args.backlash_deg < 0:
         raise DummyarmError("--pot-gain-error, --pot-offset-counts and --backlash-deg must not be negative")
-    # before the session directory is made: a posture outside the joints' ranges leaves nothing behind
-    check_posture(hw.load(), math.radians(args.abduction_deg), math.radians(args.rotation_deg))
+    _check_posture(args)  # before the session directory is made: a bad posture leaves nothing behind
     cfg = RunConfig(
         args.l1,
         args.l2,
@@ -205,6 +215,7 @@ def _serve(args: argparse.Namespace) -> int:
     from dummyarm.twin.serve import serve
 
     patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
+    _check_posture(args)
     client = _address(args.fri_client, "--fri-client")
     local = None if args.fri_local is None else _address(args.fri_local, "--fri-local")
     if args.hold_s is not None and not args.hold_s > 0:
@@ -224,6 +235,8 @@ def _serve(args: argparse.Namespace) -> int:
             motion=args.motion,
             hold_s=args.hold_s,
             patient=patient,
+            abduction_deg=args.abduction_deg,
+            rotation_deg=args.rotation_deg,
         )
     finally:
         for sig, handler in previous.items():

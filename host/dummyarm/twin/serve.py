@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import ipaddress
+import math
 import os
 import threading
 from collections.abc import Callable, Iterator
@@ -72,6 +73,8 @@ def serve(
     hold_s: float | None = None,
     grasp_force_limit_n: float = lbr_application.GRASP_FORCE_LIMIT_N,
     patient: ActivePatient | None = None,
+    abduction_deg: float = 0.0,
+    rotation_deg: float = 0.0,
 ) -> dict[str, int]:
     """Run one session on the wall clock; returns the FRI session's states seen (cycles in each)."""
     if motion not in MOTIONS:
@@ -83,7 +86,9 @@ def serve(
     place = {"shoulder_xy_m": IDENTIFY_SHOULDER_XY_M} if motion == "hold" else {}
     if speed_fraction is not None:
         place["speed_fraction"] = speed_fraction
-    twin = Twin(params, **place)
+    twin = Twin(
+        params, abduction_rad=math.radians(abduction_deg), rotation_rad=math.radians(rotation_deg), **place
+    )
     fri_local = fri_local or default_fri_local(fri_client)
     seen: dict[str, int] = {}
     with (

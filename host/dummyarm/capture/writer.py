@@ -14,7 +14,8 @@ import numpy as np
 
 from dummyarm import params as hw
 from dummyarm.arm.frame import SagittalFrame
-from dummyarm.capture.view import SessionView
+from dummyarm.capture.live import LiveViewer
+from dummyarm.capture.view import SessionView, SharedRecording
 from dummyarm.errors import DummyarmError
 from dummyarm.session import meta as metafile
 from dummyarm.session import msgs
@@ -33,7 +34,8 @@ class SessionWriter:
         params: hw.HardwareParams,
         session_id: str,
         write_rrd: bool,
-        view: str | None,
+        view: LiveViewer | str | None,
+        shared: SharedRecording | None = None,
     ) -> None:
         self.out_dir, self.host_to_unix_ns = out_dir, host_to_unix_ns
         # First: a disk without room for the session's last word refuses it before any file exists.
@@ -44,14 +46,19 @@ class SessionWriter:
             self.metafile.release()
             raise
         self.view: SessionView | None = None
+        if shared is not None:  # one recording with another of the session (identify's)
+            view, session_id, started_host_ns = shared.live, shared.recording_id, shared.t0_host_ns
         if write_rrd or view:
+            path = out_dir / RRD_NAME if write_rrd else None
             try:
-                self.view = SessionView(out_dir / RRD_NAME if write_rrd else None, params, session_id, view)
-            except Exception as e:  # rerun's own errors (no viewer to spawn, a port in use)
+                self.view = SessionView(path, params, session_id, view, shared and shared.blueprint)
+            except Exception as e:  # rerun's own errors (a port in use), or ours
                 self.mcap.abandon()
                 self.mcap.path.unlink(missing_ok=True)  # nothing recorded yet: leave no empty file
                 self.metafile.release()
-                what = "recording" if view is None else f"recording or the {view} viewer"
+                if isinstance(e, DummyarmError):
+                    raise
+                what = "recording" if view is None else "recording or the live viewer"
                 raise DummyarmError(f"cannot start the rerun {what}: {e}") from e
             self.view.start_at(started_host_ns)
 

@@ -31,9 +31,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     run = sub.add_parser("run", help="run one identification in the twin and record it as a session")
     _common(run)
-    run.add_argument("--out", required=True, type=Path, help="session directory to create")
-    run.add_argument("--force", action="store_true", help="overwrite a non-empty --out")
+    run.add_argument("--out", required=True, type=Path, metavar="DIR", help="session directory to create")
+    run.add_argument("--force", action="store_true", help="overwrite a non-empty DIR")
     run.add_argument("--no-rrd", action="store_true", help="skip the rerun recording")
+    run.add_argument(
+        "--view",
+        choices=("spawn", "serve"),
+        help="live rerun viewer: spawn the native one beside this Python, or serve the web viewer "
+        "and print its address (default: none)",
+    )
     run.add_argument(
         "--pot-gain-error", type=number(-0.5, 0.5), default=0.0, help="per-pot gain error (fraction)"
     )
@@ -54,7 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     serve.add_argument(
         "--active-patient",
         metavar="resist:NM|help:NM",
-        help="the arm resists or helps the lift (docs/identify.md)",
+        help="the arm resists or helps the lift (docs/identify.md; default: a passive arm)",
     )
     serve.add_argument(
         "--fri-client", default="127.0.0.1:30200", metavar="HOST:PORT", help="where FRI messages go"
@@ -73,7 +79,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "joint commands (robot/sunrise's application, for dummyarm identify)",
     )
     serve.add_argument(
-        "--hold-s", type=number(0.0, above=True, unit="s"), metavar="S", help="end a hold after S seconds"
+        "--hold-s",
+        type=number(0.0, above=True, unit="s"),
+        metavar="S",
+        help="end a hold after S seconds (default: Ctrl-C)",
     )
     _posture(serve)
     serve.set_defaults(func=_serve)
@@ -119,8 +128,18 @@ def _common(p: argparse.ArgumentParser) -> None:
         metavar="MM",
         help="elbow to ring l_h2 (mm)",
     )
-    p.add_argument("--robot-link", choices=ROBOT_LINKS, default="fri")
-    p.add_argument("--dummy-link", choices=DUMMY_LINKS, default="emulated")
+    p.add_argument(
+        "--robot-link",
+        choices=ROBOT_LINKS,
+        default="fri",
+        help="how the twin's robot talks to the host: KUKA FRI over UDP, or a CAN arm's pose frames",
+    )
+    p.add_argument(
+        "--dummy-link",
+        choices=DUMMY_LINKS,
+        default="emulated",
+        help="the dummy's serial side: the Python emulator, or the real firmware in simavr",
+    )
     p.add_argument(
         "--fri-period-ms",
         type=number(*lbr_application.SEND_PERIOD_RANGE_MS, integer=True, unit="ms"),
@@ -159,6 +178,7 @@ def _options(args: argparse.Namespace) -> BenchOptions:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from dummyarm.capture.live import LiveViewer
     from dummyarm.twin.run import RunConfig, run
 
     if args.pot_gain_error < 0 or args.pot_offset_counts < 0 or args.backlash_deg < 0:
@@ -175,18 +195,24 @@ def _run(args: argparse.Namespace) -> int:
         abduction_deg=args.abduction_deg,
         rotation_deg=args.rotation_deg,
         write_rrd=not args.no_rrd,
+        view=LiveViewer(args.view) if args.view else None,  # no viewer to spawn: refused here
     )
-
+    tty = sys.stderr.isatty()
     shown = [-1]
 
     def progress(f: float) -> None:
-        percent = int(100 * f)
-        if percent != shown[0]:  # whole percents: a log of the run stays readable
+        # a terminal: one line redrawn at whole percents; a pipe or a log: a line every 10 %
+        percent = int(100 * f) if tty else 10 * int(10 * f)
+        if percent != shown[0]:
             shown[0] = percent
-            print(f"\rtwin: {percent:3d} %", end="", file=sys.stderr, flush=True)
+            if tty:
+                print(f"\rtwin: {percent:3d} %", end="", file=sys.stderr, flush=True)
+            else:
+                print(f"twin: {percent:3d} %", file=sys.stderr, flush=True)
 
     result = run(cfg, args.out, force=args.force, on_progress=progress)
-    print(file=sys.stderr)
+    if tty:
+        print(file=sys.stderr)
     counts = result.capture.meta.get("counts", {})
     print(
         f"{result.out_dir}: {result.trajectories.t_s[-1]:.1f} s simulated, "

@@ -48,6 +48,7 @@ class RunConfig:
     abduction_deg: float = 0.0  # the subject's shoulder posture as the lift starts (0, 0: the paper's)
     rotation_deg: float = 0.0
     write_rrd: bool = True
+    view: Any = None  # a capture.live.LiveViewer for a live view of the run
     params_path: str | None = None
 
 
@@ -101,6 +102,7 @@ def run(
             params=params,
             robot_config={"link": cfg.bench.robot_link, "tcp_m": [0.0, 0.0, lbr.TOOL_LENGTH_M], "twin": True},
             write_rrd=cfg.write_rrd,
+            view=cfg.view,
             extra_meta={"twin": _twin_meta(cfg)},
         )
         # The capture stops a moment (wall time) after the twin, once the last units are written.

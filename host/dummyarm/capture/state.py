@@ -21,6 +21,7 @@ from dummyarm.arm.frame import DEFAULT_FOREARM_AXIS
 from dummyarm.capture import endings
 from dummyarm.capture.decoders import describe_robot
 from dummyarm.capture.frame import FrameOfS
+from dummyarm.capture.lab_topics import Annotation, robot_model_of
 from dummyarm.capture.session_timeline import SessionTimeline
 from dummyarm.capture.writer import SessionWriter
 from dummyarm.dummy.calibration import Calibration
@@ -87,6 +88,10 @@ class CaptureConfig:
     # (dummyarm.timeline); None: no pings (a link without ping(), or a twin that wants none).
     ping_period_s: float | None = 1.0
     on_status: Any = None  # Callable[[Status], None]
+    # Where a process driving the robot (identify) puts its annotations (capture.lab_topics) for
+    # the record; the receivers' queue itself, so they are written in order with the samples.
+    inbox: Any = None  # queue.SimpleQueue
+    lsl: Any = None  # dummyarm.capture.lsl.LslOutlets: publish joints and pose as LSL streams
     extra_meta: dict[str, Any] = field(default_factory=dict)
 
 
@@ -114,6 +119,7 @@ class CaptureState:
         self.started_host_ns = clock.now_ns()
         self.started_unix = time.time()
         self.end_host_ns: int | None = None
+        robot_model, tcp = robot_model_of(robot)
         self.writer = SessionWriter(
             out_dir,
             self.host_to_unix_ns,
@@ -123,6 +129,10 @@ class CaptureState:
             config.write_rrd,
             config.view,
             config.rerun,
+            has_dummy=dummy is not None,
+            robot_model=robot_model,
+            tcp=tcp,
+            lsl=config.lsl,
         )
         self.timeline = SessionTimeline(self.started_host_ns, dummy.latency_floor_s if dummy else None)
         self.frame = FrameOfS(self.writer, config.forearm_axis, config.grasp_time_ns)
@@ -180,6 +190,12 @@ class CaptureState:
             self._seen("robot", s.t_host_ns)
             self._write_robot(self.timeline.robot_samples(s))
 
+    def annotate(self, a: Annotation) -> None:
+        """A message from the process driving the robot (identify's commands, estimate, events)."""
+        if self._in_session(a.t_host_ns):
+            self.writer.annotate(a)
+            self.counts["annotations"] += 1
+
     def round_trip(self, t_host_send_ns: int, t_device_us: int, t_host_recv_ns: int) -> None:
         self.counts["pongs"] += 1
         self.timeline.round_trip(t_host_send_ns, t_device_us, t_host_recv_ns)
@@ -195,7 +211,7 @@ class CaptureState:
     def _write_robot(self, placed: Any) -> None:
         for s, t_ns in placed:
             self._recorded("robot", s.t_host_ns)
-            self.writer.tcp(t_ns, s.t_host_ns, s.position_m, s.quaternion_wxyz)
+            self.writer.robot(t_ns, s)
             problem = self.frame.pose(s, t_ns)
             if problem is not None:
                 self.event("robot", problem)

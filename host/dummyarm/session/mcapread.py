@@ -52,7 +52,8 @@ class LostChunk:
 
 @dataclass
 class McapContents:
-    """Decoded messages by topic, as (log_time_ns, message) pairs, and how the file ended."""
+    """Decoded messages by topic, as (receive time ns on the UNIX epoch, message) pairs (the
+    publish_time: `session.mcapfile`'s note on times), and how the file ended."""
 
     topics: dict[str, list[tuple[int, Any]]]
     schemas: dict[str, str]  # topic -> datatype
@@ -224,7 +225,7 @@ def read(path: str | os.PathLike[str]) -> McapContents:
                 decoder = decoders[record.channel_id] = factory.decoder_for(
                     channel.message_encoding, schemas[channel.schema_id]
                 )
-            contents.topics.setdefault(channel.topic, []).append((record.log_time, decoder(record.data)))
+            contents.topics.setdefault(channel.topic, []).append((record.publish_time, decoder(record.data)))
 
     with open(p, "rb") as f:
         size = os.fstat(f.fileno()).st_size

@@ -22,6 +22,7 @@ from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.joint import MODEL_FLOOR_MM, _ci, fit_joint_model, fit_warnings
 from dummyarm.estimate.model import SphereArm
+from dummyarm.estimate.path import check_units
 from dummyarm.estimate.result import SphereResult, build_result
 
 COPLANAR_MM = 0.5  # the elbow path's rms spread out of its best plane below which it is planar
@@ -53,6 +54,7 @@ def estimate_fit_3d(
     `grasp_slip_mm` is the slip along the forearm (mm) the intervals allow for (faults.py).
     """
     grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
+    check_units(path)
     if isinstance(path, GraspPath):
         path = as_3d(path)
     spread = np.ptp(path.forearm_axis, axis=0).max()

@@ -13,7 +13,7 @@ from dummyarm.dummy.calibration import nominal
 from dummyarm.dummy.protocol import Sample
 from dummyarm.session.reader import load
 
-from tests.support.capture_helpers import capture
+from tests.support.capture_helpers import at_least, capture
 
 FRAME_BYTES = 26  # a SAMPLE on the wire
 
@@ -68,7 +68,7 @@ def test_samples_the_firmware_cannot_send_are_refused_and_counted_by_reason(tmp_
         state["sent"] = sent
         arm(bench)
 
-    result = capture(tmp_path / "s", "fri", duration_s=2.0, during=during)
+    result = capture(tmp_path / "s", "fri", until=at_least(dummy_samples=200), during=during)
     assert len(state["sent"]) == 4
     stats = result.meta["dummy"]["stats"]
     assert stats["impossible_adc_bits"] == 2 and stats["impossible_counts"] == 2
@@ -94,7 +94,7 @@ def test_seq_jumps_longer_than_the_time_allows_are_not_loss(tmp_path):
         state["sent"] = sent
         arm(bench)
 
-    result = capture(tmp_path / "j", "fri", duration_s=2.5, during=during)
+    result = capture(tmp_path / "j", "fri", until=at_least(dummy_samples=250), during=during)
     assert len(state["sent"]) == n
     stats = result.meta["dummy"]["stats"]
     # Before: every jump counted 29 999 lost ("lost 600000" in 8 s). Now only what the line lost.
@@ -107,7 +107,7 @@ def test_seq_jumps_longer_than_the_time_allows_are_not_loss(tmp_path):
 def test_an_eeprom_table_outside_physical_bounds_is_passed_over_and_said(tmp_path):
     table = list(nominal().table())
     table[2] = (1e30, 0.0)  # shoulder_flexion: was recorded as 3e34 deg
-    result = capture(tmp_path / "e", None, duration_s=0.8, cal_table=tuple(table))
+    result = capture(tmp_path / "e", None, until=at_least(dummy_samples=80), cal_table=tuple(table))
     calibration = result.meta["dummy"]["calibration"]
     assert calibration["source"] == "nominal"
     assert "outside physical bounds: joint shoulder_flexion has a gain of 1e+30" in calibration["refused"][0]

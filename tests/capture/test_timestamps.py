@@ -184,11 +184,11 @@ def hostile_session(tmp_path_factory):
             sent = controller.stats["sent"]
             while controller.stats["sent"] < sent + 600 and time.monotonic() < deadline:
                 time.sleep(0.01)
-            tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            # from the controller's own address: another sender's datagrams are refused unread
+            # (tests/robot/test_fri_senders.py), so these reach the decoder and the timeline
             for d in junk + stale + bits:
-                tx.sendto(d, fri.address)
+                controller.send_raw(d)
                 time.sleep(0.005)
-            tx.close()
 
         attacker = threading.Thread(target=attack, daemon=True)
         attacker.start()

@@ -186,6 +186,12 @@ class EmulatedFriController:
                 good = self._quality >= Quality.GOOD
                 self._set_state(SessionState.MONITORING_READY if good else SessionState.MONITORING_WAIT)
 
+    def send_raw(self, data: bytes) -> None:
+        """Send bytes from the controller's own address, as a faulty controller or a line that
+        corrupts datagrams in flight would: the client takes them as the controller's (a foreign
+        sender's are refused before they are read)."""
+        self._sock.sendto(data, self.client)
+
     def close_session(self) -> None:
         """End the session: one last message reports IDLE, then the controller falls silent."""
         with self._lock:

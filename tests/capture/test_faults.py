@@ -119,9 +119,11 @@ def test_a_robot_that_stops_sending_is_reported_and_the_dummy_goes_on(tmp_path):
         bench.controller.stop()
         stopped_at.append(counts["dummy_samples"])
 
-    def until(c):  # the robot reported silent, and the dummy 100 samples on since it stopped
+    def until(c):  # the robot reported silent, and the dummy 150 samples on since it stopped
+        # (meta.json's count runs ahead of the recorded poses by the datagrams still in flight at
+        # the stop and the samples the timeline holds for its look-ahead: a few, never 50)
         silent = c.get("silences_robot", 0) >= 1
-        return stopped_at and silent and c.get("dummy_samples", 0) >= stopped_at[0] + 100
+        return stopped_at and silent and c.get("dummy_samples", 0) >= stopped_at[0] + 150
 
     result = capture(out, "fri", until, during=stop_robot, silence_s=0.3)
     meta = result.meta

@@ -6,10 +6,14 @@ path and method: l_h1's error at the twin's own rate with the same noise (no dec
 the estimators' decimation by arc length, and after the former decimation by time blocks (means
 of consecutive samples, the baseline, run here side by side); `det` is the l_h1 flag. Also the
 point counts and how many points the first rest got. Run:
-`python tests/bench/estimate_decimation_bench.py` (about a minute).
+`python tests/bench/estimate_decimation_bench.py [--paths N]` (about a minute for all three).
 """
 
 from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
 
 import numpy as np
 from dummyarm.arm.path import GraspPath, gap_mask
@@ -17,6 +21,7 @@ from dummyarm.estimate import estimate
 from dummyarm.estimate.path import MAX_ESTIMATION_SAMPLES, reduce_path
 from dummyarm.twin.paths import TwinPathSpec, twin_path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository root, for tests/support
 from tests.support.perturb import add_noise, record_slowly
 
 REST_S = 60.0
@@ -41,9 +46,12 @@ def time_blocks(path: GraspPath, max_samples: int = MAX_ESTIMATION_SAMPLES) -> G
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--paths", type=int, default=len(SPECS), help="lifts to run (default: all)")
+    args = parser.parse_args()
     head = ("path", "rows", "arc pts", "in rest", "time pts", "method", "native", "arc", "time")
     print("{:16} {:>7} {:>7} {:>7} {:>8} {:6} {:>13} {:>13} {:>13}".format(*head))
-    for spec in SPECS:
+    for spec in SPECS[: args.paths]:
         path, truth = twin_path(spec)
         native, _ = add_noise(path, truth, np.random.default_rng(0), 0.3, 0.002)
         slow, slow_truth = record_slowly(path, truth, 40, ((0.0, REST_S), (0.6, 30.0)))

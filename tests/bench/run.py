@@ -21,7 +21,7 @@ HERE = Path(__file__).resolve().parent
 QUICK_ARGS: dict[str, list[str]] = {
     "capture_bench": ["--seconds", "0.5", "--repeats", "1"],
     "estimate_bench": ["1"],
-    "estimate_decimation_bench": [],  # main's rewrite has no size knob yet: its full run
+    "estimate_decimation_bench": ["--paths", "1"],
     "estimate_equality": ["1"],
     "estimate_memory": ["10000"],
     "estimate_online_bench": ["--quick"],
@@ -31,6 +31,7 @@ QUICK_ARGS: dict[str, list[str]] = {
     "fri_session_bench": ["--sessions", "1"],
     "host_link_bench": ["--quick"],
     "identify_bench": ["--sizes", "1", "--seeds", "0", "--speed", "0.4", "--no-patient"],
+    "live_view_bench": ["--seconds", "2"],
     "ls_row_study": ["--quick"],
     "soak_bench": ["--minutes", "0.1", "--fault-every-s", "2"],
     "twin_bench": ["--quick"],

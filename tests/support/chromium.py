@@ -13,6 +13,7 @@ import shutil
 import subprocess
 import tempfile
 import threading
+import time
 import urllib.request
 from pathlib import Path
 
@@ -33,6 +34,8 @@ FLAGS = (
     "--disable-background-timer-throttling",
     "--disable-backgrounding-occluded-windows",
 )
+
+ATTACH_TRIES = 60  # seconds a page may be without a renderer while it navigates
 
 
 def executable() -> str | None:
@@ -86,8 +89,20 @@ class Browser:
         self.call("Page.navigate", url=url)
 
     def screenshot(self, path: Path) -> np.ndarray:
-        """The page as it is now, written to `path` (PNG) and returned as (H, W, 3) uint8."""
-        data = base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
+        """The page as it is now, written to `path` (PNG) and returned as (H, W, 3) uint8.
+
+        While a navigation swaps the page's renderer, DevTools answers "Not attached to an active
+        page": the page is asked again once it has one (a wait, never a judgement)."""
+        for _ in range(ATTACH_TRIES):
+            try:
+                data = base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
+                break
+            except RuntimeError as e:
+                if "Not attached to an active page" not in str(e):
+                    raise
+                time.sleep(1.0)
+        else:
+            raise RuntimeError(f"chromium had no active page to capture for {ATTACH_TRIES} s")
         path.write_bytes(data)
         return (image.imread(path)[..., :3] * 255).round().astype(np.uint8)
 

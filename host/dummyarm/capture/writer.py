@@ -133,12 +133,12 @@ class SessionWriter:
         says how the session ended, is what matters then."""
         self.metafile.write(doc, last=last)
         if not last:
-            self.bag_metadata()
+            self.bag_metadata(durable=False)  # as meta.json's periodic writes: no fsync in the loop
             return
         with contextlib.suppress(OSError):
             self.bag_metadata()
 
-    def bag_metadata(self) -> None:
+    def bag_metadata(self, *, durable: bool = True) -> None:
         """metadata.yaml from the messages in the file so far (rosbag2's view of the directory)."""
         m = self.mcap
         if m.first_log_ns is None:  # nothing written yet
@@ -146,7 +146,7 @@ class SessionWriter:
         else:
             start, duration = m.first_log_ns, m.last_log_ns - m.first_log_ns
         text = rosbag.metadata_text(MCAP_NAME, m.topic_types, m.topic_counts, start, duration)
-        rosbag.write_metadata(self.out_dir, text)
+        rosbag.write_metadata(self.out_dir, text, durable=durable)
 
     def close(self, session_id: str) -> None:
         self.mcap.close(

@@ -28,12 +28,16 @@ def write(path: str | os.PathLike[str], doc: dict[str, Any], *, durable: bool = 
     `durable` fsyncs before the rename. A capture's periodic writes leave it out: on a loaded disk
     one fsync stalled the capture loop for 11 s (and its streams then looked silent); the rename
     alone keeps them whole for every reader, and only the last write must outlive a power cut."""
+    replace_text(path, json.dumps(doc, indent=2, sort_keys=True, default=_jsonable) + "\n", durable=durable)
+
+
+def replace_text(path: str | os.PathLike[str], text: str, *, durable: bool = True) -> None:
+    """Replace `path` with `text` through a temp file and a rename; fsync'ed first if `durable`."""
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")
     try:
         with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(doc, f, indent=2, sort_keys=True, default=_jsonable)
-            f.write("\n")
+            f.write(text)
             if durable:
                 f.flush()
                 os.fsync(f.fileno())

@@ -13,11 +13,11 @@ here directly rather than through a YAML library (strings are JSON-quoted: valid
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 from dummyarm.session import msgs
 from dummyarm.session.layout import METADATA_NAME
+from dummyarm.session.meta import replace_text
 
 VERSION = 5
 
@@ -83,16 +83,6 @@ def metadata_text(
     return "\n".join(lines) + "\n"
 
 
-def write_metadata(out_dir: Path, text: str) -> None:
+def write_metadata(out_dir: Path, text: str, *, durable: bool = True) -> None:
     """Replace DIR/metadata.yaml atomically (temp file, rename): a reader never sees half of it."""
-    final = Path(out_dir) / METADATA_NAME
-    tmp = final.with_name(final.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        tmp.replace(final)
-    except OSError:
-        tmp.unlink(missing_ok=True)
-        raise
+    replace_text(Path(out_dir) / METADATA_NAME, text, durable=durable)

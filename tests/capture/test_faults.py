@@ -115,15 +115,18 @@ def test_a_robot_that_stops_sending_is_reported_and_the_dummy_goes_on(tmp_path):
     out, stopped_at = tmp_path / "s", []
 
     def stop_robot(bench):
-        counts = SessionWatch(out).wait(at_least(dummy_samples=30, robot_samples=100), "its first samples")
+        watch = SessionWatch(out)
+        watch.wait(at_least(dummy_samples=30, robot_samples=100), "its first samples")
         bench.controller.stop()
-        stopped_at.append(counts["dummy_samples"])
+        # meta.json is written once a second: the first count written after the stop is at least
+        # the count at the stop (one read before it may be a second old, 100 samples short)
+        before = watch.counts()["dummy_samples"]
+        after = watch.wait(lambda c: c.get("dummy_samples", 0) > before, "a meta.json after the stop")
+        stopped_at.append(after["dummy_samples"])
 
-    def until(c):  # the robot reported silent, and the dummy 150 samples on since it stopped
-        # (meta.json's count runs ahead of the recorded poses by the datagrams still in flight at
-        # the stop and the samples the timeline holds for its look-ahead: a few, never 50)
+    def until(c):  # the robot reported silent, and the dummy 100 samples on since it stopped
         silent = c.get("silences_robot", 0) >= 1
-        return stopped_at and silent and c.get("dummy_samples", 0) >= stopped_at[0] + 150
+        return stopped_at and silent and c.get("dummy_samples", 0) >= stopped_at[0] + 100
 
     result = capture(out, "fri", until, during=stop_robot, silence_s=0.3)
     meta = result.meta

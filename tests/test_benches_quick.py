@@ -16,10 +16,9 @@ from tests.bench import run as bench_run
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHES = bench_run.benches()
-# Known defect, issue #21 left open: on the fresh machine the live-view bench's Chromium exited
-# before its DevTools port opened while the live-view test's Chromium ran beside it (it ran to its
-# end alone). Still run, reported XPASS when it passes.
-FLAKY = {"live_view_bench": "Chromium did not start beside another Chromium on the fresh machine (#21)"}
+# Known defect, issue #21 left open: inside the suite the live-view bench's Chromium exits before
+# its DevTools port opens (run by hand it goes to its end). Still run, reported XPASS when it passes.
+FLAKY = {"live_view_bench": "its Chromium exits before its DevTools port opens inside the suite (#21)"}
 
 
 def _param(path: Path) -> object:

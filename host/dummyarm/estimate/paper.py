@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import abc
 import time
 from dataclasses import dataclass
 
@@ -78,25 +79,25 @@ class _ElbowPoints:
     arc: ElbowArc | None  # HT's resampled arc; None for LS, which fits every sample
 
 
-class _Circles:
+class _Circles(abc.ABC):
     """How one of the paper's models fits its two circles; `_identify` chains them (eqs. 20/28)."""
 
     method: str
     grid_var_mm2: float  # the accumulator grid's quantisation variance, per coordinate
     rho_mm: float | None  # the largest radius searched, if any
 
-    def grasp(self, work: GraspPath) -> Circle:
-        raise NotImplementedError
+    @abc.abstractmethod
+    def grasp(self, work: GraspPath) -> Circle: ...
 
-    def grasp_band_mm(self) -> float | None:
-        raise NotImplementedError
+    @abc.abstractmethod
+    def grasp_band_mm(self) -> float | None: ...
 
-    def elbow_points(self, work: GraspPath, elbow: np.ndarray) -> _ElbowPoints:
-        raise NotImplementedError
+    @abc.abstractmethod
+    def elbow_points(self, work: GraspPath, elbow: np.ndarray) -> _ElbowPoints: ...
 
+    @abc.abstractmethod
     def elbow(self, pts: _ElbowPoints) -> Circle | str | None:
         """The elbow circle, or why there is none (a reason, or None: too few points)."""
-        raise NotImplementedError
 
 
 class _HoughCircles(_Circles):

@@ -150,3 +150,75 @@ def test_the_line_is_paced_by_the_measured_joints_and_goes_on_once_they_slow(lin
         sample(False)
         cmd.step(dt)
     assert cmd.s > s_held and cmd.rate == pytest.approx(cmd.rate_max)
+
+
+def test_the_lowering_takes_its_command_back_up_the_line_while_the_arm_runs_on_down(line):
+    """330/200 on the eq. 3 line at 2.5 %: the forearm slid off its propped hand in the lowering
+    and took the robot's joints to 2.2 x the limit with the set point standing still. Past the
+    pace's stop the command goes back up the line (the spring takes up the arm), then lowers on."""
+    from dummyarm.identify.safety import GOVERN_STOP, REVERSE_SHARE
+    from dummyarm.robot.stream import RobotSample
+
+    cmd = Commander(line)
+    dt, t_ns, q_meas = 0.01, 0, line.joints_rad[0].copy()
+    share = 0.5 * (GOVERN_STOP + 1.0)  # the measured joints at 0.9 x the limit: half the brake
+
+    def sample(moving: bool, force_n: float = 10.0) -> None:
+        nonlocal t_ns, q_meas
+        t_ns += int(dt * 1e9)
+        q_meas = q_meas - (share * line.speed_limit_rad_s * dt if moving else 0.0)
+        quat = np.array([1.0, 0, 0, 0])
+        cmd.observe(RobotSample(t_ns, t_ns, np.zeros(3), quat, q_meas), None, np.array([0.0, 0.0, force_n]))
+
+    for _ in range(500):
+        sample(False)
+        cmd.step(dt)
+    cmd.stop("determined")
+    while cmd.phase != LOWERING or cmd.rate > -0.9 * cmd.rate_max:
+        sample(False)
+        cmd.step(dt)
+    s_fall = cmd.s
+    for _ in range(50):  # the arm falls
+        sample(True)
+        cmd.step(dt)
+    assert cmd.rate == pytest.approx(0.5 * REVERSE_SHARE * cmd.rate_max, rel=0.05)
+    assert cmd.s > s_fall - cmd.rate_max * 0.3  # the lowering turned within the window and SLOW_S
+    s_up = cmd.s
+    for _ in range(50):
+        sample(True)
+        cmd.step(dt)
+    assert cmd.s > s_up and cmd.phase == LOWERING
+    while not cmd.done:  # the arm still again: lowered to rest
+        sample(False)
+        cmd.step(dt)
+    assert cmd.s == 0.0
+
+
+def test_the_lowering_creeps_while_the_spring_lets_go_of_the_arm_fast(line):
+    from dummyarm.identify.safety import SUPPORT_CREEP
+    from dummyarm.robot.stream import RobotSample
+
+    cmd = Commander(line)
+    dt, t_ns, force_n = 0.01, 0, 20.0
+    q = line.joints_rad[0]
+
+    def sample(decline_n_s: float) -> None:
+        nonlocal t_ns, force_n
+        t_ns += int(dt * 1e9)
+        force_n -= decline_n_s * dt
+        cmd.observe(
+            RobotSample(t_ns, t_ns, np.zeros(3), np.array([1.0, 0, 0, 0]), q), None, np.array([force_n, 0, 0])
+        )
+        cmd.step(dt)
+
+    for _ in range(500):
+        sample(0.0)
+    cmd.stop("determined")
+    while cmd.phase != LOWERING or cmd.rate > -0.99 * cmd.rate_max:
+        sample(0.0)
+    for _ in range(100):  # the grasp force falls 4 N/s, twice the decline the lowering slows from
+        sample(4.0)
+    assert cmd.rate == pytest.approx(-SUPPORT_CREEP * cmd.rate_max)
+    for _ in range(200):  # the spring holds the arm again: the lowering speeds up
+        sample(0.0)
+    assert cmd.rate == pytest.approx(-cmd.rate_max)

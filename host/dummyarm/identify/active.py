@@ -83,10 +83,6 @@ IK_ACCEPT = 1e-3  # m, rad: a target left this close is reached; the next cycle 
 # The measured joints, not the commands, are what the robot's speed monitor watches: the motion
 # slows by `safety.MeasuredSpeed.pace` within SLOW_S (and speeds up again over RAMP_S)
 SLOW_S = 0.2
-SUPPORT_DECLINE_N_S = 1.0  # the lowering slows once the spring lets go of the arm faster than this
-SUPPORT_CREEP = 0.1  # and at twice that, it creeps at this share of its rate
-SUPPORT_WINDOW_S = 0.5
-REVERSE_SHARE = 0.5  # the lowering's set point goes back up at up to this share of the limit (the brake)
 
 
 SETPOINT_INSET_MM = 10.0  # the set point keeps this far inside the application's workspace
@@ -143,7 +139,7 @@ class ActiveMotion:
         self.t_s = 0.0
         self.cmd = self.q_start.copy()
         self.history = [self.cmd.copy()]
-        self.support: list[tuple[float, float]] = []  # (t_s, |lift force| N) over SUPPORT_WINDOW_S
+        self.support = safety.SupportWatch()
         self.setpoint = np.zeros(3)  # (x mm, z mm, psi rad) in S of the last command
         self.ref: np.ndarray | None = None
         self.meas: Measured | None = None
@@ -189,9 +185,7 @@ class ActiveMotion:
         x, z, psi = grasp_point(self.frame, sample.position_m, sample.quaternion_wxyz)
         lift = -np.array([force_base_n @ self.frame.x_hat, force_base_n @ self.frame.z_hat])
         self.meas = Measured(np.array([x, z]), psi, lift)
-        self.support.append((sample.t_robot_ns * 1e-9, float(np.linalg.norm(lift))))
-        while len(self.support) > 2 and self.support[-1][0] - self.support[1][0] >= SUPPORT_WINDOW_S:
-            self.support.pop(0)
+        self.support.add(sample.t_robot_ns * 1e-9, float(np.linalg.norm(lift)))
         self.joints_measured = np.asarray(sample.joints_rad, float)
         if sample.joints_rad is not None:
             self.measured_speed.add(sample.t_robot_ns * 1e-9, self.joints_measured)
@@ -555,20 +549,6 @@ class ActiveMotion:
         seg = np.abs(np.diff(np.array(self.history), axis=0))
         self.cum_s = np.concatenate([[0.0], np.cumsum(np.max(seg / (self.limit * RATE_SHARE), axis=1))])
 
-    def _support_pace(self) -> float:
-        """The lowering's share of its rate while the spring lets go of the arm faster than
-        SUPPORT_DECLINE_N_S: a forearm propped on its hand does not follow its set point down until
-        the spring has let go of most of it, and a set point run on fast below it then lets it fall
-        nearly unsupported once it slides (330/200 at 10 % of joint speed: 8 to 3 N in 1 s, and
-        the fall took the robot's joints to 1.0 x their limit)."""
-        if len(self.support) < 2:
-            return 1.0
-        (t0, f0), (t1, f1) = self.support[0], self.support[-1]
-        if t1 - t0 < 0.5 * SUPPORT_WINDOW_S:
-            return 1.0
-        decline = (f0 - f1) / (t1 - t0)
-        return float(np.clip(2.0 - decline / SUPPORT_DECLINE_N_S, SUPPORT_CREEP, 1.0))
-
     def _remaining_s(self) -> float:
         """Time the lowering still needs at the full rate, from the cursor back to the grasp pose."""
         k = int(self.cursor)
@@ -579,12 +559,12 @@ class ActiveMotion:
     def _lower(self, dt_s: float) -> None:
         remaining = self._remaining_s()
         goal = 0.0 if self.held else min(RATE_SHARE, math.sqrt(max(remaining, 0.0) / RAMP_S) + 0.05)
-        goal *= min(self.measured_speed.pace(), self._support_pace())
+        goal *= min(self.measured_speed.pace(), self.support.pace())
         brake = self.measured_speed.brake()
         if brake > 0.0 and not self.held:
             # the arm runs on down past GOVERN_STOP: the set point goes back up its own way a
             # little, so the spring takes up the arm's weight sooner than its fall alone would
-            self.share = -brake * REVERSE_SHARE
+            self.share = -brake * safety.REVERSE_SHARE
         elif goal > self.share:
             self.share = min(goal, max(self.share, 0.0) + dt_s / RAMP_S)
         else:

@@ -28,6 +28,10 @@ HOST_STALL_S = 0.5  # a gap between the loop's turns longer than this is a stall
 # nothing at GOVERN_STOP: the arm, once the set point stops, runs on by what the spring stored
 # (the prop's release at the end of 330/200's lowering: from 0.7 to 0.96 x)
 GOVERN_FROM, GOVERN_STOP = 0.5, 0.8
+REVERSE_SHARE = 0.5  # past GOVERN_STOP a motion's set point goes back its own way at up to this share
+SUPPORT_DECLINE_N_S = 1.0  # a lowering slows once the spring lets go of the arm faster than this
+SUPPORT_CREEP = 0.1  # and at twice that, it creeps at this share of its rate
+SUPPORT_WINDOW_S = 0.5
 
 
 class MeasuredSpeed:
@@ -60,6 +64,35 @@ class MeasuredSpeed:
     def brake(self) -> float:
         """How far past GOVERN_STOP the measured joints run: 0 there, 1 at the limit itself."""
         return float(np.clip((self.share - GOVERN_STOP) / (1.0 - GOVERN_STOP), 0.0, 1.0))
+
+
+class SupportWatch:
+    """How fast the spring lets go of the arm: the grasp force's decline over SUPPORT_WINDOW_S.
+
+    A forearm propped on its hand does not follow its set point down until the spring has let go
+    of most of it, and a set point run on fast below it then lets it fall nearly unsupported once
+    it slides (330/200 at 10 % of joint speed: 8 to 3 N in 1 s, and the fall took the robot's
+    joints to 1.0 x their limit on the active motion, 1.34 x on the eq. 3 line).
+    """
+
+    def __init__(self) -> None:
+        self._history: list[tuple[float, float]] = []  # (t_s, |force| N)
+
+    def add(self, t_s: float, force_n: float) -> None:
+        self._history.append((t_s, force_n))
+        while len(self._history) > 2 and t_s - self._history[1][0] >= SUPPORT_WINDOW_S:
+            self._history.pop(0)
+
+    def pace(self) -> float:
+        """The share of its rate a lowering may take now: 1 while the force declines slower than
+        SUPPORT_DECLINE_N_S, SUPPORT_CREEP from twice that."""
+        if len(self._history) < 2:
+            return 1.0
+        (t0, f0), (t1, f1) = self._history[0], self._history[-1]
+        if t1 - t0 < 0.5 * SUPPORT_WINDOW_S:
+            return 1.0
+        decline = (f0 - f1) / (t1 - t0)
+        return float(np.clip(2.0 - decline / SUPPORT_DECLINE_N_S, SUPPORT_CREEP, 1.0))
 
 
 class SpeedBound:

@@ -233,7 +233,7 @@ class _Loop:
             self._final_estimate()
         self.robot.command_joints(q)
         if self.cfg.view is not None:
-            self.cfg.view.sample(t_s, sample.t_host_ns, x, z, force, cmd.phase, cmd.stopped)
+            self.cfg.view.sample(t_s, sample.t_host_ns, x, z, force, cmd.phase, cmd.stopped, psi)
         if cmd.done and self.t_rest_ns is None:
             self.t_rest_ns, self.lowered = t_ns, True
         if self.cfg.on_status is not None:

@@ -9,6 +9,9 @@ path so far with the current arm, since rerun's web viewer ingests incoming mess
 10 ms of each frame it draws (rerun-io/rerun#7678) and a software-rendered page draws one or two
 frames a second: what it keeps up with is a count of messages, not of rows
 (tests/bench/live_view_bench.py).
+After the stop the estimate no longer changes, but the arm moves: from then on the estimated arm is
+the final estimate localised on the measured grasp (eq. 29: the elbow l_h2 behind the grasp along
+the forearm, the shoulder where it was estimated), so it comes down with the dummy.
 session.rrd of the same session shares this recording's id, application id, blueprint, `time`
 timeline and live viewer (`shared()`), so the dummy's true arm is drawn beside the estimate and
 the two files scrub together.
@@ -16,6 +19,7 @@ the two files scrub together.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -25,6 +29,7 @@ import numpy as np
 import rerun as rr
 from dummyarm import clock
 from dummyarm.arm.frame import SagittalFrame
+from dummyarm.arm.pose import elbow_from_grasp
 from dummyarm.capture.live import LiveViewer
 from dummyarm.capture.view import SharedRecording, open_recording
 from dummyarm.identify import blueprint as bp
@@ -56,6 +61,13 @@ def _thinned(kept: np.ndarray, new: np.ndarray) -> np.ndarray:
     return np.asarray(out).reshape(-1, 3)
 
 
+def _localised(snap: Snapshot, x_mm: float, z_mm: float, psi_rad: float) -> Snapshot:
+    """`snap`'s arm moved to the grasp (x_mm, z_mm, psi_rad) by eq. 29."""
+    grasp = np.array([[x_mm, z_mm]])
+    elbow = elbow_from_grasp(grasp, np.array([psi_rad]), snap.l2_mm)[0]
+    return dataclasses.replace(snap, elbow_xz_mm=tuple(elbow), grasp_xz_mm=(x_mm, z_mm))
+
+
 class IdentifyView:
     """identify.rrd (`path`, or none) and the live view (`live`); fed by identify's loop."""
 
@@ -80,6 +92,7 @@ class IdentifyView:
         self._live_path = np.empty((0, 3))  # the path so far, thinned (LIVE_PATH_STEP_MM)
         self._live_arm: np.ndarray | None = None  # the last estimated arm, as a strip
         self._snap: Snapshot | None = None
+        self._last_snap: Snapshot | None = None  # the estimate the arm is localised with after the stop
         self._phase: str | None = None
         self._stopped = False
         self._l1_determined = False
@@ -115,7 +128,7 @@ class IdentifyView:
 
     def estimate(self, snap: Snapshot, frame: SagittalFrame, target_mm: float) -> None:
         """The online estimate after a sample; logged with that sample (`sample`)."""
-        self._snap = snap
+        self._snap = self._last_snap = snap
 
     def _event(self, t: float, t_lift: float, text: str, level: str = "INFO") -> None:
         for key, value in zip(self._events, (t, t_lift, text, level), strict=True):
@@ -130,8 +143,10 @@ class IdentifyView:
         force_n: float,
         phase: str,
         stopped: object,
+        psi_rad: float | None = None,
     ) -> None:
-        """One robot sample of the lift: `t_s` on the lift clock, `stopped` the commander's StopRecord."""
+        """One robot sample of the lift: `t_s` on the lift clock, `stopped` the commander's StopRecord,
+        `psi_rad` the forearm's orientation in S (to localise the estimated arm after the stop)."""
         t = (t_host_ns - self.t0_host_ns) * 1e-9
         for key, value in zip(self._rows, (t, t_s, (x_mm, z_mm), force_n), strict=True):
             self._rows[key].append(value)
@@ -142,6 +157,8 @@ class IdentifyView:
             self._stopped = True
             self._event(t, t_s, f"stop: {stopped.reason} ({stopped.detail})", "WARN")
         snap, self._snap = self._snap, None
+        if snap is None and stopped is not None and psi_rad is not None and self._last_snap is not None:
+            snap = _localised(self._last_snap, x_mm, z_mm, psi_rad)
         if snap is not None:
             self._estimate_row(t, t_s, snap)
         waited = time.monotonic() - self._sent_at

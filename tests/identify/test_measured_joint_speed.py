@@ -58,3 +58,26 @@ def test_the_measured_joints_stay_within_the_limit_while_the_spring_carries_the_
     assert np.max(np.abs(rec.command_rad[-1] - rec.command_rad[0])) < 1e-3
     # identify.json reports the same as the bag
     assert doc["peak_joint_speed_share_after_stop"] < 1.0 and doc["peak_joint_speed_share"] < 1.0
+
+
+def test_the_paper_line_at_the_papers_speed_keeps_the_measured_joints_within_the_limit(tmp_path):
+    """The README's command with the eq. 3 line: the hand crossing its wrist range took the joints
+    to 1.49 x the limit in the lift and 2.0 x in the lowering before the wrist damper was 0.90 N m s
+    and the line's lowering braked (docs/identify.md, "The eq. 3 line's lowering")."""
+    out = tmp_path / "s"
+    cmd = [sys.executable, "-m", "dummyarm.cli", "identify", "--twin", "--out", str(out), "--no-rrd"]
+    paper = [*cmd, "--motion", "paper", "--l1", "300", "--l2", "200"]
+    run = subprocess.run(paper, capture_output=True, text=True, timeout=1800)
+    assert run.returncode == 0, run.stderr[-2000:]
+    doc = json.loads((out / "identify.json").read_text())
+    assert doc["speed_fraction"] == 0.025 and doc["motion"]["kind"] == "paper" and doc["lowered"]
+    rec = joint_speed.read(out)
+    limit = doc["speed_fraction"] * np.asarray(MAX_SPEED_RAD_S)
+    shares = joint_speed.speed_shares(rec.t_ns, rec.joints_rad, limit)
+    t_stop = rec.phases_ns["stopping"]
+    lifting = (rec.t_ns >= rec.phases_ns["lifting"]) & (rec.t_ns < t_stop)
+    after = rec.t_ns >= t_stop
+    assert lifting.sum() > 5000 and after.sum() > 5000  # the whole line and its lowering, in samples
+    peak_lifting, peak_after = float(np.max(shares[lifting])), float(np.max(shares[after]))
+    assert peak_lifting < 1.0 and peak_after < 1.0, (peak_lifting, peak_after)
+    assert np.max(joint_speed.speed_shares(rec.t_command_ns, rec.command_rad, limit)) <= 1.0

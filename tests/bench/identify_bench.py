@@ -10,7 +10,8 @@ twin runs on the robot's clock, so a run takes its simulated time or longer in w
 
 Per run: the stop and its time (robot clock) against the whole eq. 3 line's at the same speed,
 the humerus elevation (the dummy's highest shoulder flexion, ground truth), the forearm's turn at
-the stop, the commanded joints' travel (lift and lowering), the peak grasp force, |error| of
+the stop, the commanded joints' travel (lift and lowering), the peak grasp force, the robot's
+measured joints' peak speed over the limit while lifting and from the stop to rest, |error| of
 l_h1, l_h2 and the shoulder against the built arm, and whether "determined" was false (the flag
 true with an error over its target). The paper's Table 1 (HT and LS, whole line) beside.
 
@@ -52,7 +53,8 @@ MOTIONS = ("paper", "active")
 nan_ = float("nan")
 HEADER = (
     f"{'arm':<12} {'motion':<6} | {'stop':<10} {'time':>6} {'line':>6} {'%':>4} | {'elev':>5} {'turn':>5} "
-    f"{'travel':>6} {'F max':>5} | {'|e l1|':>6} {'|e l2|':>6} {'|e sh|':>6} {'false':>5} | {'wall':>5}"
+    f"{'travel':>6} {'F max':>5} {'v lift':>6} {'v low':>5} | {'|e l1|':>6} {'|e l2|':>6} {'|e sh|':>6} "
+    f"{'false':>5} | {'wall':>5}"
 )
 
 
@@ -154,6 +156,9 @@ def run_one(
         "travel_deg": d["motion"]["joint_travel_deg"],
         "peak_force_n": d["peak_force_n"],
         "excursions": len(d["force_excursions"]),
+        # the robot's measured joints' peak over the speed limit, lifting and from the stop to rest
+        "speed_lift": d["peak_joint_speed_share"],
+        "speed_after": d["peak_joint_speed_share_after_stop"],
         "e1": e1,
         "e2": e2,
         "esh": esh,
@@ -171,7 +176,8 @@ def _row(name: str, motion: str, r: dict) -> str:
     return (
         f"{name:<12} {motion:<6} | {r['reason'] or '-':<10} {t:>6.1f} {line:>6.1f} {share:>4.0f} | "
         f"{r['elevation_deg']:>5.1f} {turn:>5.1f} {r['travel_deg'] or nan_:>6.0f} "
-        f"{r['peak_force_n']:>5.1f} | {r['e1']:>6.2f} {r['e2']:>6.2f} {r['esh']:>6.2f} "
+        f"{r['peak_force_n']:>5.1f} {r['speed_lift']:>6.2f} {r['speed_after']:>5.2f} | "
+        f"{r['e1']:>6.2f} {r['e2']:>6.2f} {r['esh']:>6.2f} "
         f"{'YES' if r['false_determined'] else 'no':>5} | {r['wall_s']:>5.0f}"
     )
 
@@ -182,9 +188,11 @@ def _means(rows: list[dict], motion: str) -> str:
         return ""
     m = {k: float(np.nanmean([r[k] for r in mine])) for k in ("e1", "e2", "esh", "peak_force_n")}
     share = [r["time_s"] / r["line_s"] for r in mine if r["time_s"] and r["line_s"]]
+    speed = max(max(r["speed_lift"], r["speed_after"]) for r in mine)
     return (
         f"{motion:<6} mean |error| l_h1 {m['e1']:.2f} mm, l_h2 {m['e2']:.2f} mm, shoulder {m['esh']:.2f} mm; "
         f"peak force {max(r['peak_force_n'] for r in mine):.1f} N; "
+        f"measured joints at most {speed:.2f} x the limit; "
         f"time to the stop {100 * max(share):.0f} % of the line at most; "
         f"stops {sorted({r['reason'] for r in mine})}; "
         f"false determined {sum(r['false_determined'] for r in mine)}; "

@@ -156,12 +156,12 @@ def test_the_lowering_takes_its_command_back_up_the_line_while_the_arm_runs_on_d
     """330/200 on the eq. 3 line at 2.5 %: the forearm slid off its propped hand in the lowering
     and took the robot's joints to 2.2 x the limit with the set point standing still. Past the
     pace's stop the command goes back up the line (the spring takes up the arm), then lowers on."""
-    from dummyarm.identify.safety import GOVERN_STOP, REVERSE_SHARE
+    from dummyarm.identify.safety import LOWER_GOVERN_STOP, REVERSE_SHARE
     from dummyarm.robot.stream import RobotSample
 
     cmd = Commander(line)
     dt, t_ns, q_meas = 0.01, 0, line.joints_rad[0].copy()
-    share = 0.5 * (GOVERN_STOP + 1.0)  # the measured joints at 0.9 x the limit: half the brake
+    share = 0.5 * (LOWER_GOVERN_STOP + 1.0)  # the measured joints at 0.8 x the limit: half the brake
 
     def sample(moving: bool, force_n: float = 10.0) -> None:
         nonlocal t_ns, q_meas

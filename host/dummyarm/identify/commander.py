@@ -7,7 +7,8 @@ the line and then lowers: s runs back to 0, the grasp pose the arm rested at, al
 came. The line's end is a stop like any other. `held` (set by the loop while the grasp force is
 over its limit after a stop) brakes the lowering to rest where it is until it is cleared. In every
 phase the rate is paced by the robot's measured joints (`safety.MeasuredSpeed.pace`): under
-Cartesian impedance the arm and the spring move them, not the command alone. The lowering also
+Cartesian impedance the arm and the spring move them, not the command alone; the lowering from
+a lower share (`safety.LOWER_GOVERN_FROM`). The lowering also
 slows while the spring lets go of the arm fast (`safety.SupportWatch`), and when the measured
 joints run on past the pace's stop all the same (the forearm sliding off its propped hand) the
 command goes back up the line a little, so the spring takes up the arm's weight sooner than the
@@ -21,7 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from dummyarm.identify.path import LiftPath
-from dummyarm.identify.safety import REVERSE_SHARE, MeasuredSpeed, SupportWatch
+from dummyarm.identify.safety import (
+    LOWER_GOVERN_FROM,
+    LOWER_GOVERN_STOP,
+    REVERSE_SHARE,
+    MeasuredSpeed,
+    SupportWatch,
+)
 
 RAMP_S = 1.0  # time to reach (or leave) the limit rate
 SLOW_S = 0.2  # a slowing for the measured joints takes effect within this (from the full rate)
@@ -79,7 +86,8 @@ class Commander:
         both and a slowing takes effect within SLOW_S; `fast`: any change within SLOW_S."""
         step = self.accel * dt_s
         if pace is not None:
-            target_rate *= min(pace, self.measured_speed.pace())
+            govern = (LOWER_GOVERN_FROM, LOWER_GOVERN_STOP) if self.phase == LOWERING else ()
+            target_rate *= min(pace, self.measured_speed.pace(*govern))
             fast = fast or (abs(target_rate) < abs(self.rate) and target_rate * self.rate >= 0.0)
         if fast:
             step = max(step, abs(self.rate_max) * dt_s / SLOW_S)
@@ -103,7 +111,7 @@ class Commander:
         elif self.phase == LOWERING and self.held:
             self._toward(0.0, dt_s)  # the same ramp as a stop: never a jerk into the arm
         elif self.phase == LOWERING:
-            brake = self.measured_speed.brake()
+            brake = self.measured_speed.brake(LOWER_GOVERN_STOP)
             if brake > 0.0:  # the arm runs on down: the command goes back up the line
                 self._toward(brake * REVERSE_SHARE * self.rate_max, dt_s, fast=True)
             elif self.rate <= 0.0 and self.s <= self.rate**2 / (2.0 * self.accel):

@@ -28,6 +28,9 @@ HOST_STALL_S = 0.5  # a gap between the loop's turns longer than this is a stall
 # nothing at GOVERN_STOP: the arm, once the set point stops, runs on by what the spring stored
 # (the prop's release at the end of 330/200's lowering: from 0.7 to 0.96 x)
 GOVERN_FROM, GOVERN_STOP = 0.5, 0.8
+# The eq. 3 line's lowering gathers nothing and keeps a wider margin: coming down past vertical the
+# forearm runs ahead of its set point (docs/identify.md, "The eq. 3 line's lowering")
+LOWER_GOVERN_FROM, LOWER_GOVERN_STOP = 0.3, 0.6
 REVERSE_SHARE = 0.5  # past GOVERN_STOP a motion's set point goes back its own way at up to this share
 SUPPORT_DECLINE_N_S = 1.0  # a lowering slows once the spring lets go of the arm faster than this
 SUPPORT_CREEP = 0.1  # and at twice that, it creeps at this share of its rate
@@ -57,13 +60,13 @@ class MeasuredSpeed:
             self.share = float(np.max(np.abs(self._history[-1][1] - q0) / (t_s - t0) / self.limit_rad_s))
         return self.share
 
-    def pace(self) -> float:
-        """The share of its own rate a motion may take now (1 below GOVERN_FROM, 0 from GOVERN_STOP)."""
-        return float(np.clip((GOVERN_STOP - self.share) / (GOVERN_STOP - GOVERN_FROM), 0.0, 1.0))
+    def pace(self, start: float = GOVERN_FROM, stop: float = GOVERN_STOP) -> float:
+        """The share of its own rate a motion may take now (1 below `start`, 0 from `stop`)."""
+        return float(np.clip((stop - self.share) / (stop - start), 0.0, 1.0))
 
-    def brake(self) -> float:
-        """How far past GOVERN_STOP the measured joints run: 0 there, 1 at the limit itself."""
-        return float(np.clip((self.share - GOVERN_STOP) / (1.0 - GOVERN_STOP), 0.0, 1.0))
+    def brake(self, stop: float = GOVERN_STOP) -> float:
+        """How far past `stop` the measured joints run: 0 there, 1 at the limit itself."""
+        return float(np.clip((self.share - stop) / (1.0 - stop), 0.0, 1.0))
 
 
 class SupportWatch:

@@ -13,14 +13,18 @@ from dummyarm.dummy.calibration import nominal
 from dummyarm.dummy.protocol import Sample
 from dummyarm.session.reader import load
 
-from tests.support.capture_helpers import at_least, capture
+from tests.support.capture_helpers import SessionWatch, at_least, capture
+from tests.support.waits import EVENT_WAIT_S
 
 FRAME_BYTES = 26  # a SAMPLE on the wire
 
 
-def tamper(bench, edits, after_s, every=1):
-    """From `after_s` on, replace every `every`-th sample frame the device queues by
-    `edits[i](frame, seq) -> (frame, seq)` in turn; returns the list of seqs it sent so."""
+def tamper(bench, edits, after_s, every=1, session=None):
+    """From `after_s` after the capture's session in `session` has started on, replace every
+    `every`-th sample frame the device queues by `edits[i](frame, seq) -> (frame, seq)` in turn;
+    returns the list of seqs it sent so. Armed on the bench's start instead, a loaded host sent the
+    first edit before the session began: its decoder counted it, its raw bytes were not recorded
+    (`before_session`), and replay counted one fewer."""
     device = bench.emulated_dummy.device
     queue_frame = device._queue
     sent, start, todo = [], [None], list(edits)
@@ -41,6 +45,9 @@ def tamper(bench, edits, after_s, every=1):
     device._queue = hook
 
     def arm(_bench):
+        deadline = time.monotonic() + EVENT_WAIT_S
+        while session is not None and not SessionWatch(session).started() and time.monotonic() < deadline:
+            time.sleep(0.01)
         time.sleep(after_s)
         start[0] = True
 
@@ -64,7 +71,7 @@ def test_samples_the_firmware_cannot_send_are_refused_and_counted_by_reason(tmp_
     state = {}
 
     def during(bench):
-        sent, arm = tamper(bench, edits, 0.0, every=7)
+        sent, arm = tamper(bench, edits, 0.0, every=7, session=tmp_path / "s")
         state["sent"] = sent
         arm(bench)
 
@@ -90,7 +97,8 @@ def test_seq_jumps_longer_than_the_time_allows_are_not_loss(tmp_path):
 
     def during(bench):
         state["bench"] = bench
-        sent, arm = tamper(bench, [lambda f, s: (f, (s + 30_000) & 0xFFFF)] * n, 0.3, every=4)
+        jump = [lambda f, s: (f, (s + 30_000) & 0xFFFF)] * n
+        sent, arm = tamper(bench, jump, 0.3, every=4, session=tmp_path / "j")
         state["sent"] = sent
         arm(bench)
 

@@ -177,8 +177,13 @@ def _read_columns(path: Path, columns: tuple[str, ...]) -> tuple[dict[str, np.nd
         reader = pacsv.open_csv(
             path,
             # the header's names as read above (spaces after the commas stripped, as `t, x, z, psi`
-            # from a hand-edited file); pyarrow itself takes the values' leading spaces
-            read_options=pacsv.ReadOptions(block_size=1 << 22, column_names=header, skip_rows=1),
+            # from a hand-edited file); pyarrow itself takes the values' leading spaces. On this
+            # thread: with use_threads the reader reads ahead on pyarrow's pool, and a command that
+            # refuses the file right after could exit while a read task still ran (apache/arrow
+            # #43604): SIGABRT, seen once under load, after the refusal had been printed
+            read_options=pacsv.ReadOptions(
+                block_size=1 << 22, column_names=header, skip_rows=1, use_threads=False
+            ),
             parse_options=pacsv.ParseOptions(invalid_row_handler=skip),
             convert_options=pacsv.ConvertOptions(
                 include_columns=list(columns), column_types={c: pa.float64() for c in columns}

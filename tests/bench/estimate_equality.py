@@ -9,7 +9,8 @@ shoulder, intervals, flags, reasons, warnings, diagnostics, and a fingerprint of
 pose) are compared with the golden file written before the change.
 
     python tests/bench/estimate_equality.py            # compare all 36 paths, print a table
-    python tests/bench/estimate_equality.py 1          # the smallest size: the first path's 12 cases
+    python tests/bench/estimate_equality.py 1          # the first path's 12 cases
+    python tests/bench/estimate_equality.py 1 --cases 1   # the smallest size: one case, all methods
     python tests/bench/estimate_equality.py --write    # re-record the golden file (after a
                                                        # change that is meant to move outputs)
     python tests/bench/estimate_equality.py --record-paths   # regenerate the inputs from the twin
@@ -159,7 +160,7 @@ def compare(n_specs: int, n_cases: int | None = None) -> list[str]:
     return diffs
 
 
-def main(n_specs: int = len(SPEC_INDEX)) -> int:
+def main(n_specs: int = len(SPEC_INDEX), n_cases: int | None = None) -> int:
     warnings.simplefilter("ignore")
     if "--record-paths" in sys.argv:
         record_paths()
@@ -169,9 +170,11 @@ def main(n_specs: int = len(SPEC_INDEX)) -> int:
         GOLDEN_FILE.write_text("{\n" + ",\n".join(lines) + "\n}\n")  # one estimate a line
         print(f"wrote {len(got)} outputs to {GOLDEN_FILE}")
         return 0
-    return 1 if compare(n_specs) else 0
+    return 1 if compare(n_specs, n_cases) else 0
 
 
 if __name__ == "__main__":
-    sizes = [a for a in sys.argv[1:] if a.isdigit()]
-    sys.exit(main(int(sizes[0]) if sizes else len(SPEC_INDEX)))
+    args = sys.argv[1:]
+    n_cases = int(args.pop(args.index("--cases") + 1)) if "--cases" in args else None
+    sizes = [a for a in args if a.isdigit()]
+    sys.exit(main(int(sizes[0]) if sizes else len(SPEC_INDEX), n_cases))

@@ -22,7 +22,7 @@ QUICK_ARGS: dict[str, list[str]] = {
     "capture_bench": ["--seconds", "0.5", "--repeats", "1"],
     "estimate_bench": ["1"],
     "estimate_decimation_bench": ["--paths", "1"],
-    "estimate_equality": ["1"],
+    "estimate_equality": ["1", "--cases", "1"],  # tests/estimate/test_equality.py compares 3
     "estimate_memory": ["10000"],
     "estimate_online_bench": ["--quick"],
     "estimate_trust": ["--paths", "1"],

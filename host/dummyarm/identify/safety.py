@@ -74,8 +74,10 @@ class SupportWatch:
 
     A forearm propped on its hand does not follow its set point down until the spring has let go
     of most of it, and a set point run on fast below it then lets it fall nearly unsupported once
-    it slides (330/200 at 10 % of joint speed: 8 to 3 N in 1 s, and the fall took the robot's
-    joints to 1.0 x their limit on the active motion, 1.34 x on the eq. 3 line).
+    it slides (330/200 at 10 % of joint speed, the active motion: 8 to 3 N in 1 s, and the fall
+    took the robot's joints to 1.0 x their limit). A forearm tipping past vertical runs ahead of
+    its set point the same way (the eq. 3 line's lowering, same arm and speed: the elbow 95 to
+    63 deg in 3 s, 1.34 x).
     """
 
     def __init__(self) -> None:

@@ -7,28 +7,23 @@ import dataclasses
 import numpy as np
 from dummyarm import params as hw
 from dummyarm.identify import limits
-from dummyarm.identify.online import Snapshot
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import TcpTransform
 
+from tests.support.snapshots import determined_snapshot
+
 Q = np.radians([-99.0, 40.0, 10.0, -102.0, 12.0, 36.0, -99.0])
 RULES = limits.StopRules.for_arm(hw.load())
-LIFTED = Snapshot(
-    t_s=10.0,
-    l1_mm=300.0,
+LIFTED = determined_snapshot(
     l1_halfwidth_mm=4.0,
-    l2_mm=200.0,
     l2_halfwidth_mm=0.5,
-    flagged_determined=True,
     elbow_travel_mm=60.0,
     q1_deg=15.0,
     q2_deg=100.0,
     shoulder_xz_mm=(-500.0, -50.0),
     elbow_xz_mm=(-210.0, 30.0),
     grasp_xz_mm=(-250.0, 220.0),
-    l2_flagged=True,
     shoulder_halfwidth_mm=4.0,
-    shoulder_flagged=True,
 )
 
 

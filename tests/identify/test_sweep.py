@@ -22,6 +22,8 @@ from dummyarm.identify.path import plan
 from dummyarm.identify.sweep import SweepMotion, check_sweep_deg
 from dummyarm.robot import kinematics
 
+from tests.support.snapshots import determined_snapshot
+
 DT_S = 0.05  # a coarse FRI cycle keeps the test short; the bound is per cycle whatever its length
 SHOULDER_S_MM = (-480.0, 90.0)  # the sagittal estimate's shoulder (the sweep turns about fit3d's)
 
@@ -39,23 +41,7 @@ def line():
 
 def _determined_in_s() -> Snapshot:
     """The sagittal estimate the stop reads as determined: the sweep's cue."""
-    return Snapshot(
-        t_s=20.0,
-        l1_mm=300.0,
-        l1_halfwidth_mm=2.0,
-        l2_mm=200.0,
-        l2_halfwidth_mm=2.0,
-        flagged_determined=True,
-        elbow_travel_mm=40.0,
-        q1_deg=10.0,
-        q2_deg=30.0,
-        shoulder_xz_mm=SHOULDER_S_MM,
-        elbow_xz_mm=(-185.0, 140.0),
-        grasp_xz_mm=(0.0, 200.0),
-        l2_flagged=True,
-        shoulder_halfwidth_mm=2.0,
-        shoulder_flagged=True,
-    )
+    return determined_snapshot(t_s=20.0, q1_deg=10.0, q2_deg=30.0, shoulder_xz_mm=SHOULDER_S_MM)
 
 
 def test_the_sweep_turns_the_grasp_about_the_shoulders_vertical_within_the_speed_limit(line):

@@ -10,24 +10,12 @@ from dummyarm.identify.commander import StopRecord
 from dummyarm.identify.online import Snapshot
 from dummyarm.identify.view import IdentifyView
 
+from tests.support.snapshots import determined_snapshot
+
 
 def _snapshot(shoulder: np.ndarray, elbow: np.ndarray, grasp: np.ndarray) -> Snapshot:
-    return Snapshot(
-        t_s=10.0,
-        l1_mm=300.0,
-        l1_halfwidth_mm=2.0,
-        l2_mm=200.0,
-        l2_halfwidth_mm=2.5,
-        flagged_determined=True,
-        elbow_travel_mm=40.0,
-        q1_deg=20.0,
-        q2_deg=60.0,
-        shoulder_xz_mm=tuple(shoulder),
-        elbow_xz_mm=tuple(elbow),
-        grasp_xz_mm=tuple(grasp),
-        l2_flagged=True,
-        shoulder_halfwidth_mm=3.0,
-        shoulder_flagged=True,
+    return determined_snapshot(
+        shoulder_xz_mm=tuple(shoulder), elbow_xz_mm=tuple(elbow), grasp_xz_mm=tuple(grasp)
     )
 
 

@@ -57,9 +57,17 @@ def _free_udp_port() -> int:
 
 
 def _discard_backlog(*streams: object) -> None:
-    """Records queued between runs would inflate the next run's rates."""
+    """Records queued between runs would inflate the next run's rates.
+
+    Only those received before the call: on a busy machine decoding a 1 kHz stream's records
+    can take longer than they take to arrive, and draining until the queue is empty then never
+    ends (the suite at its smallest size sat here for minutes).
+    """
+    from dummyarm import clock
+
+    now_ns = clock.now_ns()
     for stream in streams:
-        while stream.recv(timeout=0) is not None:
+        while (record := stream.recv(timeout=0)) is not None and record.t_host_ns < now_ns:
             pass
 
 

@@ -1,7 +1,10 @@
 """`dummyarm identify` checks its options before it opens a port: exit 2, the option named, no DIR."""
 
+from pathlib import Path
+
 import pytest
 from dummyarm.cli import main
+from dummyarm.params import load
 
 BAD = {
     "no_dummy_on_a_bench": (["--fri", "30200", "--no-dummy"], "--no-dummy is for --twin"),
@@ -19,4 +22,24 @@ def test_a_bad_option_is_refused_before_a_port_is_opened(tmp_path, capsys, case)
     assert main(["identify", "--out", str(out), *extra]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_the_twin_is_the_dummy_of_the_params_file_the_host_reads(tmp_path, capsys):
+    """--params builds the twin's dummy too: a posture inside the packaged shoulder's range but
+    outside the file's is refused with the file's range (the twin once read the packaged file)."""
+    packaged = load()
+    text = Path(packaged.source).read_text(encoding="utf-8")
+    narrow = text.replace(
+        'name = "shoulder_abduction"\nblock = "shoulder"\nrange_deg = [0.0, 90.0]',
+        'name = "shoulder_abduction"\nblock = "shoulder"\nrange_deg = [0.0, 30.0]',
+    )
+    assert narrow != text
+    params = tmp_path / "params.toml"
+    params.write_text(narrow, encoding="utf-8")
+    out = tmp_path / "session"
+    args = ["identify", "--twin", "--params", str(params), "--abduction-deg", "40", "--out", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "outside the dummy's range 0..30 deg" in err and "Traceback" not in err
     assert not out.exists()

@@ -111,7 +111,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "and print its address (default: none)",
     )
     p.add_argument("--no-rrd", action="store_true", help="skip the rerun recordings")
-    p.add_argument("--params", metavar="FILE", help="hardware parameter file (default hardware/params.toml)")
+    p.add_argument(
+        "--params",
+        metavar="FILE",
+        help="hardware parameter file (default hardware/params.toml); with --twin, the twin's dummy too",
+    )
     twin = p.add_argument_group("with --twin")
     twin.add_argument("--l1", type=float, default=300.0, metavar="MM", help="the twin's humerus l_h1")
     twin.add_argument("--l2", type=float, default=200.0, metavar="MM", help="the twin's grasp distance l_h2")

@@ -75,6 +75,7 @@ class TwinConfig:
     rotation_deg: float = 0.0
     person: Person = field(default_factory=Person)  # the dummy by default: fixed shoulder, no tissue
     sweep: bool = False  # `identify --3d`: the application's process data allows the sweep's workspace
+    params: hw.HardwareParams | None = None  # the dummy as built (None: the packaged params.toml)
 
 
 class LockstepBench(EmulatedBench):
@@ -146,7 +147,7 @@ def run_twin(
     cfg: TwinConfig, out_dir: str | Path, icfg: IdentifyConfig, stop: threading.Event, force: bool = False
 ) -> tuple[Outcome, dict[str, Any]]:
     """Identify the twin's arm of `cfg`'s lengths; returns the outcome and the twin's truth at the stop."""
-    params = hw.load().with_lengths(cfg.l1_mm, cfg.l2_mm)
+    params = (cfg.params or hw.load()).with_lengths(cfg.l1_mm, cfg.l2_mm)
     out = prepare_out_dir(out_dir, force)
     twin = Twin(
         params,
@@ -276,10 +277,11 @@ def check_ring(params: hw.HardwareParams, ring: str, ring_slip_mm: float, grasp_
 def run_from_cli(args: Any, icfg: IdentifyConfig, stop: threading.Event) -> Outcome:
     """`dummyarm identify --twin`'s run: the twin's options checked, the run, truth.json beside it."""
     patient = ActivePatient.parse(args.active_patient) if args.active_patient else None
-    check_posture(hw.load(), np.radians(args.abduction_deg), np.radians(args.rotation_deg))
+    params = hw.load(args.params)  # the twin's dummy is the one the host calibrates with
+    check_posture(params, np.radians(args.abduction_deg), np.radians(args.rotation_deg))
     person = Person(args.shoulder_rise_mm, args.tissue_mm)  # a one-line error for a bad rise or tissue
     ring = args.ring or "set-screw"
-    check_ring(hw.load(), ring, args.ring_slip_mm, args.grasp_slip_mm)
+    check_ring(params, ring, args.ring_slip_mm, args.grasp_slip_mm)
     cfg = TwinConfig(
         l1_mm=args.l1,
         l2_mm=args.l2,
@@ -293,6 +295,7 @@ def run_from_cli(args: Any, icfg: IdentifyConfig, stop: threading.Event) -> Outc
         sweep=args.three_d,
         ring=ring,
         slip_mm=args.ring_slip_mm,
+        params=params,
     )
     cfg.bench.validate()
     previous = sys.getswitchinterval()

@@ -20,9 +20,9 @@ from tests.support.trust_3d import _noisy  # the trust bench's own noise draws
 
 def test_a_forearm_of_a_millimetre_is_not_determined():
     """HT on this path once returned l_h2 = 1 mm flagged determined (the resting samples' tiny
-    circle won the vote). Since the wrist damper is 0.90 N m s the twin's path differs and the same
-    seed gives an l_h2 far off but undetermined on its interval; the rule is checked on what HT
-    returned then."""
+    circle won the vote). Since the wrist damper was raised from 0.30 N m s the twin's path
+    differs and the same seed gives an l_h2 far off but undetermined on its interval; the rule is
+    checked on what HT returned then."""
     path, _, _, _, _ = _noisy(TwinPathSpec(300.0, 190.0, 130.0, shoulder_rise_mm=15.0), 1)
     r = estimate(path, "ht")
     assert not (r.l1_determined or r.l2_determined or r.shoulder_determined)

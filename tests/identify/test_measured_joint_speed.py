@@ -62,8 +62,8 @@ def test_the_measured_joints_stay_within_the_limit_while_the_spring_carries_the_
 
 def test_the_paper_line_at_the_papers_speed_keeps_the_measured_joints_within_the_limit(tmp_path):
     """The README's command with the eq. 3 line: the hand crossing its wrist range took the joints
-    to 1.49 x the limit in the lift and 2.0 x in the lowering before the wrist damper was 0.90 N m s
-    and the line's lowering braked (docs/identify.md, "The eq. 3 line's lowering")."""
+    to 1.49 x the limit in the lift and 2.0 x in the lowering before the wrist damper was raised
+    from 0.30 N m s and the line's lowering braked (docs/identify.md, "The eq. 3 line's lowering")."""
     out = tmp_path / "s"
     cmd = [sys.executable, "-m", "dummyarm.cli", "identify", "--twin", "--out", str(out), "--no-rrd"]
     paper = [*cmd, "--motion", "paper", "--l1", "300", "--l2", "200"]

@@ -20,6 +20,7 @@ state lives beside it (`limits`, `safety`, `commander`, `active`, `recording`, `
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import logging
 import math
@@ -55,9 +56,52 @@ from dummyarm.stream import RawRecord
 log = logging.getLogger(__name__)
 
 REST_HOLD_S = 0.5  # the arm rests this long after lowering before the session ends
+# ... and until the robot's measured joints have moved no more than this over the last REST_HOLD_S:
+# the command reaches rest before the dummy does (a damped hand settles for seconds after it)
+REST_STILL_RAD = 0.002
+REST_SETTLE_MAX_S = 20.0  # at most this long after lowering; a dummy still moving then is reported
 RECORD_FINISH_S = 600.0  # after the first 30 s, how much longer the recording may take to finish
 REPLAN_TOLERANCE_RAD = 1e-3  # the robot's held position moved: plan the line again
 COMMANDING = (SessionState.COMMANDING_WAIT, SessionState.COMMANDING_ACTIVE)
+
+
+class RestWatch:
+    """Whether the arm has come to rest after the lowering: the robot's measured joints still.
+
+    The robot's command reaches its rest pose while the dummy may still move (its damped hand
+    creeps back for seconds), and the compliant robot moves with it; a session ended then is not
+    at rest. `settle_s` is how long after the lowering the joints came to rest, or None.
+    """
+
+    def __init__(self) -> None:
+        self._window: collections.deque[tuple[int, np.ndarray]] = collections.deque()
+        self.settle_s: float | None = None
+
+    def sample(self, t_ns: int, joints_rad: np.ndarray) -> None:
+        self._window.append((t_ns, np.asarray(joints_rad, float)))
+        while t_ns - self._window[0][0] > REST_HOLD_S * 1e9:
+            self._window.popleft()
+
+    def ended(self, resting_s: float) -> bool:
+        """The session may end: the joints are still over REST_HOLD_S, or REST_SETTLE_MAX_S passed."""
+        if resting_s < REST_HOLD_S or not self._window:
+            return False
+        span_s = (self._window[-1][0] - self._window[0][0]) / 1e9
+        joints = np.array([q for _, q in self._window])
+        if span_s >= 0.9 * REST_HOLD_S and np.ptp(joints, axis=0).max() <= REST_STILL_RAD:
+            if self.settle_s is None:
+                self.settle_s = resting_s
+            return True
+        if resting_s >= REST_SETTLE_MAX_S:
+            log.warning(
+                "the arm was still moving %.0f s after the lowering (the robot's joints moved %.2f deg "
+                "in the last %.1f s); the session ends with the robot holding the grasp at rest",
+                REST_SETTLE_MAX_S,
+                np.degrees(np.ptp(joints, axis=0).max()),
+                REST_HOLD_S,
+            )
+            return True
+        return False
 
 
 @dataclass
@@ -132,6 +176,7 @@ class _Loop:
         self.force_watch = limits.ForceWatch(cfg.rules.max_force_n)
         self.force_at_stop_n: float | None = None
         self.lowered = False
+        self.rest = RestWatch()
         self.t_stop_ns: int | None = None
         self.t_rest_ns: int | None = None
 
@@ -236,6 +281,8 @@ class _Loop:
             self.cfg.view.sample(t_s, sample.t_host_ns, x, z, force, cmd.phase, cmd.stopped, psi)
         if cmd.done and self.t_rest_ns is None:
             self.t_rest_ns, self.lowered = t_ns, True
+        if self.t_rest_ns is not None:
+            self.rest.sample(t_ns, sample.joints_rad)
         if self.cfg.on_status is not None:
             self.cfg.on_status(self.status(t_s, force))
 
@@ -431,7 +478,7 @@ def identify(
                 problem = f"{e}; the arm could not be lowered: the robot holds its last commanded position"
                 break
             last_sample = time.monotonic()  # a long full fit is not a silent robot
-            if loop.t_rest_ns is not None and sample.t_robot_ns - loop.t_rest_ns >= REST_HOLD_S * 1e9:
+            if loop.t_rest_ns is not None and loop.rest.ended((sample.t_robot_ns - loop.t_rest_ns) * 1e-9):
                 break
     finally:
         record_stop.set()

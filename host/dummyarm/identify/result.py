@@ -68,6 +68,8 @@ class Outcome:
             "estimate": None if est is None else est.to_json(),
             "lowered": bool(loop.lowered),
             "lowering_time_s": lowering_s,
+            # after the lowering, until the robot's measured joints were still (None: never, or no rest)
+            "rest_settle_s": loop.rest.settle_s,
             "problem": problem,
             "peak_force_n": loop.peak_force_n,
             "force_excursions": [dataclasses.asdict(e) for e in loop.force_watch.excursions],

@@ -8,10 +8,14 @@ rendered page on a loaded machine ingests slowly, so the watch is a wait, never 
 from __future__ import annotations
 
 import os
+import pty
+import signal
+import socket
 import subprocess
 import sys
 import threading
 import time
+import urllib.parse
 import urllib.request
 from pathlib import Path
 
@@ -61,30 +65,54 @@ def _watch(url: str, shot: Path) -> dict[str, bool]:
 
 @pytest.mark.slow
 def test_identify_view_serve_prints_an_address_whose_page_renders_the_recording(tmp_path):
+    """Run from a terminal (a pty), as a lab user does. The relay goes with the recording that
+    hosts it, and the page would then say "Data source failed" at the end of a run that went
+    well: identify keeps the page's server once the session is saved, says so, and closes it on
+    Ctrl-C with status 0."""
     out = tmp_path / "s"
+    terminal, stdin = pty.openpty()
     cmd = [sys.executable, "-m", "dummyarm.cli", "identify", "--twin", "--out", str(out)]
     proc = subprocess.Popen(
         [*cmd, "--speed-fraction", "0.1", "--view", "serve"],
+        stdin=stdin,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+    os.close(stdin)
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True).start()
+
+    def line(prefix: str) -> str | None:
+        deadline = time.monotonic() + RENDER_WAIT_S
+        while time.monotonic() < deadline and proc.poll() is None:
+            found = [x for x in lines if x.startswith(prefix)]
+            if found:
+                return found[0]
+            time.sleep(0.2)
+        return None
+
     try:
-        url, before = None, []
-        for line in proc.stderr:
-            if line.startswith("live view: "):
-                url = line.split()[2]
-                break
-            before.append(line)
-        assert url is not None and url.startswith("http://127.0.0.1:"), "no address: " + "".join(before)
-        rest: list[str] = []
-        threading.Thread(target=lambda: rest.extend(proc.stderr), daemon=True).start()
+        first = line("live view: http")
+        assert first is not None, "no address: " + "".join(lines)
+        url = first.split()[2]
+        assert url.startswith("http://127.0.0.1:")
         page = urllib.request.urlopen(url, timeout=EVENT_WAIT_S).read().decode()
         assert "<html" in page.lower()
         shot = tmp_path / "live_view.png"
         seen = _watch(url, shot)
-        assert proc.wait(timeout=1200) == 0, "".join(rest[-20:])
+        held = line("live view: still at ")
+        assert held is not None, "".join(lines[-20:])
+        assert "Ctrl-C closes it" in held and str(out) in held and (out / "identify.json").is_file()
+        relay = urllib.parse.urlparse(urllib.parse.parse_qs(urllib.parse.urlparse(url).query)["url"][0])
+        socket.create_connection((relay.hostname, relay.port), timeout=EVENT_WAIT_S).close()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=EVENT_WAIT_S) == 0, "".join(lines[-20:])
+        assert not any("Traceback" in x for x in lines), "".join(lines)
+        with pytest.raises(OSError):  # the relay has gone with the command
+            socket.create_connection((relay.hostname, relay.port), timeout=EVENT_WAIT_S).close()
     finally:
+        os.close(terminal)
         if proc.poll() is None:
             proc.kill()
             proc.wait()
@@ -94,6 +122,22 @@ def test_identify_view_serve_prints_an_address_whose_page_renders_the_recording(
     assert ids[0] == ids[1] and ids[0][0] == "dummyarm"
     assert seen.pop("page title is the viewer")
     assert all(seen.values()), f"not drawn: {seen} (screenshot {shot})"
+
+
+def test_only_a_served_view_in_a_terminal_is_held_at_the_end(monkeypatch):
+    """Run from a script (stdin not a terminal) or with the native viewer, nothing waits."""
+    with open(os.devnull) as null:
+        monkeypatch.setattr(sys, "stdin", null)
+        assert not LiveViewer("serve").holds and not LiveViewer("serve").keep(object())
+    terminal, other = pty.openpty()
+    try:
+        with os.fdopen(other) as tty:
+            monkeypatch.setattr(sys, "stdin", tty)
+            assert LiveViewer("serve").holds
+            if viewer_executable() is not None:
+                assert not LiveViewer("spawn").holds
+    finally:
+        os.close(terminal)
 
 
 def _store_id(path: Path) -> tuple[str, str]:

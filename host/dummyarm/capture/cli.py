@@ -133,6 +133,8 @@ def cmd_capture(args: argparse.Namespace) -> int:
     )
     for event in result.meta["events"][-10:]:
         print(f"  {event}", file=sys.stderr)
+    if live is not None:
+        live.hold(f"saved in {out}")
     return 0 if result.ended_cleanly else 1
 
 

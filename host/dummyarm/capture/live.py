@@ -5,13 +5,21 @@ they share one viewer: the first recording opens it (`--view serve`: it hosts th
 rerun's web viewer is served beside it; `--view spawn`: the native viewer is started), the others
 connect to it. Everything that can fail for a reason the user can fix is checked when the
 LiveViewer is made, before the command creates its session directory.
+
+The served view's relay lives in the recording that opened it, and goes when that recording is
+disconnected: the page then shows rerun's "Data source failed" toast, which a person reads as a
+fault at the end of a run that went well. So when the command runs in a terminal, the recording
+that hosts the relay is kept (`keep`) and the command ends with `hold`: the page stays live,
+with the whole session, until Ctrl-C. Run from a script (stdin not a terminal), nothing waits.
 """
 
 from __future__ import annotations
 
 import shutil
+import signal
 import socket
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -58,6 +66,8 @@ class LiveViewer:
         if mode not in MODES:
             raise DummyarmError(f"--view must be one of {', '.join(MODES)}; got {mode!r}")
         self.mode, self.announce = mode, announce
+        self.holds = mode == "serve" and sys.stdin is not None and sys.stdin.isatty()
+        self._kept: list[Any] = []  # the recording that hosts the served view's relay, once ended
         self.grpc_uri: str | None = None
         self.web_url: str | None = None
         self.executable: str | None = None
@@ -90,3 +100,31 @@ class LiveViewer:
         self.web_url = f"http://{HOST}:{web_port}/?url={quote(self.grpc_uri, safe='')}&hide_welcome_screen"
         self.announce(f"live view: {self.web_url}  (native viewer: rerun --connect {self.grpc_uri})")
         return relay
+
+    def keep(self, rec: Any) -> bool:
+        """Whether `rec`, at its command's end, stays connected until `hold` ends (it may host the
+        served view's relay); a recording not kept is disconnected by its owner as usual."""
+        if not self.holds:
+            return False
+        self._kept.append(rec)
+        return True
+
+    def hold(self, saved: str) -> None:
+        """At the command's end: keep the served view live until Ctrl-C or SIGTERM, then close it.
+        `saved` says where the session is (the last line a person reads before the wait)."""
+        if not self._kept:
+            return
+        self.announce(
+            f"live view: still at {self.web_url} with the whole session ({saved}); Ctrl-C closes it"
+        )
+        done = threading.Event()
+        previous = {s: signal.signal(s, lambda *_: done.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            done.wait()
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+            for rec in self._kept:
+                rec.flush()
+                rec.disconnect()
+            self._kept.clear()

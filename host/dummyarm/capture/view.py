@@ -123,6 +123,7 @@ class SessionView:
         bp = bp or blueprint()
         # (stream, the entities it gets; None: all)
         self._streams: list[tuple[rr.RecordingStream, frozenset[str] | None]] = []
+        self._live = view if isinstance(view, LiveViewer) else None  # the last stream, if any, is its
         if live_entities is None or view is None:
             self._streams.append((open_recording(path, view, bp, recording_id), None))
         else:
@@ -235,7 +236,10 @@ class SessionView:
             self._true_arm(np.asarray(b["dummy_t"]), np.asarray(b["dummy_q"]), g)
 
     def close(self) -> None:
+        """Flush and disconnect every stream; the live one stays for the viewer's `hold` when it keeps it."""
         self.flush()
-        for rec, _ in self._streams:
+        for k, (rec, _) in enumerate(self._streams):
             rec.flush()
+            if k == len(self._streams) - 1 and self._live is not None and self._live.keep(rec):
+                continue
             rec.disconnect()

@@ -313,6 +313,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     print(file=sys.stderr)
     print(outcome.summary())
     print(f"{outcome.out_dir}: session.mcap, identify.json")
+    if live is not None:
+        live.hold(f"saved in {outcome.out_dir}")
     return 0 if outcome.doc["lowered"] and outcome.capture.ended_cleanly else 1
 
 

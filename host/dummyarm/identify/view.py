@@ -229,7 +229,10 @@ class IdentifyView:
                 v.clear()
 
     def close(self) -> None:
+        """Flush and disconnect both; the live one stays for the viewer's `hold` when it keeps it."""
         self.flush()
         for rec in self._streams():
             rec.flush()
+            if rec is self.live_rec and self.live is not None and self.live.keep(rec):
+                continue
             rec.disconnect()

@@ -210,6 +210,8 @@ def _run(args: argparse.Namespace) -> int:
         f"{counts.get('dummy_samples', 0)} dummy samples, {counts.get('robot_samples', 0)} robot poses, "
         f"truth.json (l1 {args.l1:g} mm, l2 {args.l2:g} mm)"
     )
+    if cfg.view is not None:
+        cfg.view.hold(f"saved in {result.out_dir}")
     return 0 if result.capture.ended_cleanly else 1
 
 

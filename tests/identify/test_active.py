@@ -75,17 +75,16 @@ def _gravity() -> planner.GravityFit:
 
 def test_the_planner_lifts_the_humerus_and_stays_inside_the_ranges_and_the_box():
     model = planner.ArmModel(np.array([-500.0, 90.0]), 300.0, 200.0)
-    info = planner.ShoulderInformation()
-    choice = planner.choose(model, _gravity(), info, math.radians(-8.0), math.radians(40.0), _limits())
+    choice = planner.choose(model, _gravity(), math.radians(-8.0), math.radians(40.0), _limits())
     assert choice is not None and choice.why == "information" and choice.dq_unit[0] > 0.0
     # near the elbow's upper end no stretch may flex it further
     q2_top = math.radians(145.0 - planner.RANGE_MARGIN_DEG - 1.0)
-    choice = planner.choose(model, _gravity(), info, 0.2, q2_top, _limits())
+    choice = planner.choose(model, _gravity(), 0.2, q2_top, _limits())
     assert choice is not None and choice.dq_unit[1] <= 0.2
     # a box that ends just above the grasp leaves no stretch at all
     q1, q2 = math.radians(-8.0), math.radians(40.0)
     z = model.grasp(q1, q2)[1]
-    assert planner.choose(model, _gravity(), info, q1, q2, _limits(box_z_mm=(-30.0, z + 1.0))) is None
+    assert planner.choose(model, _gravity(), q1, q2, _limits(box_z_mm=(-30.0, z + 1.0))) is None
 
 
 def test_a_lift_whose_pull_needs_the_set_point_outside_the_applications_workspace_is_not_chosen():
@@ -94,14 +93,13 @@ def test_a_lift_whose_pull_needs_the_set_point_outside_the_applications_workspac
     box bounds (lbr_application.WORKSPACE_X_MM); the planner then turns the forearm instead."""
     model = planner.ArmModel(np.array([-530.0, 90.0]), 330.0, 200.0)
     q1, q2 = math.radians(-8.0), math.radians(20.0)
-    info = planner.ShoulderInformation()
-    open_box = planner.choose(model, _gravity(), info, q1, q2, _limits(force_budget_n=60.0))
+    open_box = planner.choose(model, _gravity(), q1, q2, _limits(force_budget_n=60.0))
     assert open_box is not None and open_box.why == "information"
     force = _gravity().force(q1 + math.radians(3.0), q2)
     grasp_x = model.grasp(q1, q2)[0]
     assert force[0] > 10.0  # outwards along the forearm: tension
     tight = _limits(force_budget_n=60.0, setpoint_x_mm=(-600.0, grasp_x + 0.5 * force[0] / 0.1))
-    choice = planner.choose(model, _gravity(), info, q1, q2, tight)
+    choice = planner.choose(model, _gravity(), q1, q2, tight)
     assert choice is not None and choice.why == "force" and choice.dq_unit[0] < 1e-6
     assert not planner.can_lift(model, _gravity(), q1, q2, tight)
     assert planner.can_lift(model, _gravity(), q1, q2, _limits(force_budget_n=60.0))
@@ -166,20 +164,6 @@ def test_the_sunrise_application_holds_the_same_workspace():
         assert name in check
     assert "outsideWorkspace(rest, lbr.getCommandedCartesianPosition(grasp), workspaceYMm)" in source
     assert "hold.cancel()" in source[source.index("String outside") :]
-
-
-def test_information_grows_with_the_elbow_arc_and_not_with_a_forearm_turn():
-    shoulder = np.array([-500.0, 90.0])
-    model = planner.ArmModel(shoulder, 300.0, 200.0)
-    info = planner.ShoulderInformation()
-    for q in np.radians(np.linspace(-10.0, -5.0, 30)):
-        info.add(model.elbow(float(q)))
-    base = info.matrix(shoulder)
-    short = np.array([model.elbow(float(q)) for q in np.radians(np.linspace(-5.0, -3.0, 5))])
-    long = np.array([model.elbow(float(q)) for q in np.radians(np.linspace(-5.0, 5.0, 5))])
-    assert info.gain(base, long, shoulder) > info.gain(base, short, shoulder) > 0.0
-    same = np.repeat(model.elbow(math.radians(-5.0))[None], 5, axis=0)  # the elbow did not move
-    assert info.gain(base, same, shoulder) == 0.0
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,8 @@ robot sample with the online estimate (`observe`).
   circle, perpendicular to the measured forearm axis) only until l_h2 is determined.
 - Phase B lifts the elbow: the grasp moves as the arm's own chain (eq. 30) does when the humerus
   turns about the currently estimated shoulder, in the direction `planner.choose` picks for each
-  stretch (information on l_h1 and the shoulder per degree and per newton).
+  stretch (the robot time until the fit's l_h1 and shoulder intervals, foreseen with the slip in
+  them, would meet their targets, and the pull).
 
 How the grasp is made to move: the impedance set point is a reference on the arm's path plus a
 lead. The reference runs ahead of the measured grasp by at most `REF_AHEAD_MM`; the lead is the
@@ -41,6 +42,7 @@ from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
 from dummyarm.identify import ik, planner, safety
 from dummyarm.identify.commander import LIFTING, LOWERING, RAMP_S, REST, STOPPING, StopRecord
+from dummyarm.identify.foresight import Foresight
 from dummyarm.identify.limits import StopRules
 from dummyarm.identify.online import Snapshot
 from dummyarm.identify.path import LiftPath
@@ -147,7 +149,7 @@ class ActiveMotion:
         self.gravity = planner.GravityFit()
         self.resting = planner.RestingElbowFit(grasp_slip_mm)
         self.l2_phase_a: tuple[np.ndarray, float, float] | None = None
-        self.info = planner.ShoulderInformation()
+        self.foresight = Foresight(grasp_slip_mm, rules.target_mm, rules.shoulder_target_mm)
         self.elbow_rest: np.ndarray | None = None
         self.psi_rest = 0.0
         self.choice: planner.Choice | None = None
@@ -185,6 +187,7 @@ class ActiveMotion:
         x, z, psi = grasp_point(self.frame, sample.position_m, sample.quaternion_wxyz)
         lift = -np.array([force_base_n @ self.frame.x_hat, force_base_n @ self.frame.z_hat])
         self.meas = Measured(np.array([x, z]), psi, lift)
+        self.foresight.add(self.meas.xz_mm, psi)
         self.support.add(sample.t_robot_ns * 1e-9, float(np.linalg.norm(lift)))
         self.joints_measured = np.asarray(sample.joints_rad, float)
         if sample.joints_rad is not None:
@@ -248,8 +251,16 @@ class ActiveMotion:
             return np.array([-math.sin(ref[2]), math.cos(ref[2])]), 1.0 / model.l2_mm
         q1, q2 = model.joints(ref[:2], ref[2])
         if self.choice is None or self.t_s - self.t_choice >= STRETCH_S:
+            theta = np.array([model.l1_mm, model.l2_mm, *model.shoulder_xz])
             self.choice = planner.choose(
-                model, self.gravity, self.info, q1, q2, self.limits, self._seconds, self._reachable
+                model,
+                self.gravity,
+                q1,
+                q2,
+                self.limits,
+                self._seconds,
+                self._reachable,
+                lambda xz, psi: self.foresight.ratio(theta, xz, psi),
             )
             self.t_choice = self.t_s
             if self.choice is not None:
@@ -281,8 +292,6 @@ class ActiveMotion:
         self.gravity.add(q1, meas.psi_rad, meas.lift_force_n, elbow_up and self.stage == PHASE_B)
         if elbow_up and self.stage == PHASE_B and self.snap is not None and self._shoulder_known(self.snap):
             self.gravity.calibrate(q1, meas.psi_rad - q1, meas.lift_force_n)
-        if self.stage == PHASE_B and elbow_up:
-            self.info.add(elbow)
         if self.stage == PHASE_A:
             self.resting.add(meas.xz_mm, meas.psi_rad)
             fit = self.resting.solve()

@@ -4,12 +4,14 @@ The arm in S is the paper's 2-link chain (eq. 30): shoulder Σ_hS, humerus l_h1 
 to the grasp l_h2 at psi = q_h1 + q_h2. The planner works on the current online estimate of it
 (`ArmModel`) and chooses, every stretch, a direction (dq_h1, dq_h2) among a fan of candidates:
 
-- information: the elbow points a stretch adds, as rows of the shoulder circle's Jacobian
-  (|x_E - Σ_hS| - l_h1 = 0, the LS model of eq. 25 in its geometric form) with respect to
-  (s, t, l_h1); the gain is how much the stretch shrinks the trace of that fit's covariance
-  (A-optimality, the criterion behind Nahvi and Hollerbach's observability index O_4);
-- cost: per second of the robot's motion (its joint speed limits) and per newton of pull the
-  grasp needs there (per degree of the person's joint motion when no robot time is given),
+- information: what the stop waits for, the fit's l_h1 half-width and shoulder radius, foreseen
+  by the estimator's own consider analysis of the grasp's slip on the measured path so far with
+  the stretch's grasp points appended (`foresight`); a stretch is scored by the robot time until
+  they would meet their targets, the stretch and a lift of the humerus after it (a stretch's
+  worth shows only in the rise it prepares), the measure Nahvi and Hollerbach's observability
+  indices stand for, with the slip that bounds these intervals in it;
+- cost: the robot's time above (its joint speed limits), and per newton of pull the grasp needs
+  there (by the pull alone when no robot time or foresight is given: `can_lift`),
   the static force of eq. 2 with tau_h = 0, f = J_h^-T g_h(q_h), from a gravity model fitted
   to the grasp forces measured so far (`GravityFit`);
 - feasibility: inside the arm's safe ranges (params.toml less margins) and the workspace box
@@ -20,7 +22,7 @@ A stretch that lifts nothing is only chosen when no lifting one is feasible: it 
 to where lifting needs less force.
 
 Why one file of over 300 lines: the arm model, its statics (the gravity fit and phase A's
-resting-elbow fit), the shoulder's information and the limits are what `choose` weighs against
+resting-elbow fit), the time to the targets and the limits are what `choose` weighs against
 each other for every candidate; apart, each would be read without the others it is balanced by.
 """
 
@@ -38,9 +40,13 @@ STRETCH_DEG = 3.0  # one stretch moves the person's joints this much (|dq_h1| + 
 CANDIDATE_DEG = (-45.0, -20.0, 0.0, 20.0, 45.0, 70.0, 90.0, -90.0)  # direction in (q_h1, q_h2)
 RANGE_MARGIN_DEG = 12.0  # the stop rule's 5 deg plus the estimate's uncertainty of q_h1, q_h2
 LOW_END_SLACK_DEG = 3.0
-POINT_SPACING_MM = 1.0
-ELBOW_SIGMA_MM = 1.0  # scale of the elbow points' scatter; sets the prior's weight only
-PRIOR_SIGMA_MM = (300.0, 300.0, 150.0)  # before any arc: the shoulder and l_h1 unknown
+# With the intervals foreseen (`foresight`), a lifting stretch is judged by the robot time until
+# they would meet their targets: the stretch, then a lift of the humerus alone (the forearm turning
+# with it), foreseen after FOLLOW_RISE_DEG of rise each and interpolated in log(width) between. A
+# stretch that turns the forearm faster than the humerus adds little rise itself and yet can halve
+# the slip's share of the shoulder after the rise that follows it, which a one-stretch look misses.
+FOLLOW_RISE_DEG = (3.0, 8.0)
+PLAN_SPACING_S = 0.1  # the planned grasp points' spacing in robot time (the foresight's 10 Hz)
 # G_1 / G_2 before the elbow has lifted (GravityFit): with the paper's masses (m_1 1.55 kg,
 # m_2 1.317 kg, Section IV-B) and centres of mass near mid-humerus and near the grasp it is
 # about 1.6 (the twin's fits: 20.0 / 12.2 N); a lower prior starts the lift too early, with the
@@ -240,76 +246,97 @@ class Choice:
     why: str  # "information" or "force": lifting, or only turning the forearm to lift for less
 
 
-@dataclass
-class ShoulderInformation:
-    """The elbow points seen since the elbow began to move, for the shoulder circle's information."""
+def _unit(a_deg: float) -> tuple[float, float]:
+    """(dq_h1, dq_h2) of direction `a_deg` in the joint plane, |dq1| + |dq2| = 1."""
+    a = math.radians(a_deg)
+    d1, d2 = math.cos(a), math.sin(a)
+    norm = abs(d1) + abs(d2)
+    return d1 / norm, d2 / norm
 
-    points: list[np.ndarray] = field(default_factory=list)
 
-    def add(self, elbow_xz: np.ndarray) -> None:
-        if not self.points or np.linalg.norm(elbow_xz - self.points[-1]) >= POINT_SPACING_MM:
-            self.points.append(np.asarray(elbow_xz, float))
+def _piece(
+    model: ArmModel,
+    q1: float,
+    q2: float,
+    d: tuple[float, float],
+    length: float,
+    seconds: Callable[[np.ndarray, float], float],
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The grasp points (x, z; psi) of `length` rad of joint motion along d from (q1, q2), one per
+    PLAN_SPACING_S of the robot's time, and that time."""
+    t = seconds(
+        model.grasp(q1 + length * d[0], q2 + length * d[1]) - model.grasp(q1, q2), length * (d[0] + d[1])
+    )
+    k = np.linspace(0.0, 1.0, max(int(t / PLAN_SPACING_S), 1) + 1)[1:]
+    a1, a2 = q1 + length * d[0] * k, q2 + length * d[1] * k
+    xz = np.array([model.grasp(u, v) for u, v in zip(a1, a2, strict=True)])
+    return xz, a1 + a2, t
 
-    def _spaced(self, points: np.ndarray) -> np.ndarray:
-        """The points a stretch adds, one per POINT_SPACING_MM of elbow travel: the information is
-        in the arc, and standing still adds no more (the slip is a bias, not noise)."""
-        kept, last = [], self.points[-1] if self.points else None
-        for p in np.atleast_2d(points):
-            if last is None or np.linalg.norm(p - last) >= POINT_SPACING_MM:
-                kept.append(p)
-                last = p
-        return np.array(kept).reshape(-1, 2)
 
-    @staticmethod
-    def _rows(points: list[np.ndarray] | np.ndarray, shoulder: np.ndarray) -> np.ndarray:
-        p = np.atleast_2d(np.asarray(points, float))
-        d = p - shoulder
-        n = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
-        return np.column_stack([-n, -np.ones(len(p))]) / ELBOW_SIGMA_MM
-
-    def matrix(self, shoulder: np.ndarray) -> np.ndarray:
-        info = np.diag(1.0 / np.square(PRIOR_SIGMA_MM))
-        if self.points:
-            rows = self._rows(self.points, shoulder)
-            info = info + rows.T @ rows
-        return info
-
-    def gain(self, info: np.ndarray, new_points: np.ndarray, shoulder: np.ndarray) -> float:
-        """How much the new elbow points shrink tr(cov) of (s, t, l_h1), mm^2."""
-        new_points = self._spaced(new_points)
-        if not len(new_points):
-            return 0.0
-        rows = self._rows(new_points, shoulder)
-        return float(np.trace(np.linalg.inv(info)) - np.trace(np.linalg.inv(info + rows.T @ rows)))
+def time_to_target(
+    model: ArmModel,
+    q1: float,
+    q2: float,
+    d: tuple[float, float],
+    limits: Limits,
+    seconds: Callable[[np.ndarray, float], float],
+    foresee: Callable[[np.ndarray, np.ndarray], float],
+) -> tuple[float, float]:
+    """(robot seconds until the foreseen intervals meet their targets, inf where they do not
+    shrink; the foreseen ratio at the last look) for a stretch along d and the lift after it."""
+    stretch = math.radians(STRETCH_DEG)
+    xz, psi, t = _piece(model, q1, q2, d, stretch, seconds)
+    ratio = foresee(xz, psi)
+    if ratio <= 1.0:
+        return t * ratio, ratio  # met within the stretch: about where (the width shrinks with it)
+    p1, p2, done_rad = q1 + stretch * d[0], q2 + stretch * d[1], 0.0
+    looks = [(t, ratio)]
+    for rise_deg in FOLLOW_RISE_DEG:
+        length = math.radians(rise_deg) - done_rad
+        if limits.admits(model, p1 + length, p2) is not None:
+            break
+        xz_b, psi_b, t_b = _piece(model, p1, p2, (1.0, 0.0), length, seconds)
+        xz, psi, t = np.vstack([xz, xz_b]), np.concatenate([psi, psi_b]), t + t_b
+        p1, done_rad = p1 + length, done_rad + length
+        looks.append((t, foresee(xz, psi)))
+        if looks[-1][1] <= 1.0:
+            break
+    (t0, r0), (t1, r1) = looks[-2] if len(looks) > 1 else looks[-1], looks[-1]
+    if r1 <= 1.0:  # between the last two looks, log(ratio) taken as linear in time
+        return t0 + (t1 - t0) * math.log(r0) / max(math.log(r0 / r1), 1e-9), r1
+    if len(looks) > 1 and r1 < r0 and math.isfinite(r0):  # beyond the last look, at the same rate
+        return t1 + (t1 - t0) * math.log(r1) / math.log(r0 / r1), r1
+    return math.inf, r1
 
 
 def choose(
     model: ArmModel,
     gravity: GravityFit,
-    info: ShoulderInformation,
     q1: float,
     q2: float,
     limits: Limits,
     seconds: Callable[[np.ndarray, float], float] | None = None,
     reachable: Callable[[np.ndarray, float], bool] | None = None,
+    foresee: Callable[[np.ndarray, np.ndarray], float] | None = None,
 ) -> Choice | None:
     """The next stretch's direction from (q_h1, q_h2), or None when none is admissible.
 
     `seconds(d_xz_mm, d_psi_rad)`: how long the robot needs, within its joint speed limits, to
-    move the grasp by that much; a lifting stretch's information is then counted per second (the
-    lift's length is the robot's time) as well as per newton. Without it, per degree of joint
-    motion. `reachable(setpoint_xz_mm, psi_rad)`: whether the robot can take that set point with
-    room (it leads the grasp by the pull / K, so the robot's reach runs out before the grasp's);
-    a lift it cannot reach is left out, and a forearm turn (which brings the grasp back towards
-    the shoulder, and the robot) is then taken whatever its pull.
+    move the grasp by that much; `foresee(grasp_xz_mm, psi_rad)`: the fit's widths over their
+    targets on the path so far plus those planned grasp points (`Foresight.ratio` at the current
+    estimate). With both, a lifting stretch scores 1 / (the robot seconds until the targets would
+    be met, `time_to_target`) per newton; without them, by its pull alone.
+    `reachable(setpoint_xz_mm, psi_rad)`: whether the robot can take that set point with room (it
+    leads the grasp by the pull / K, so the robot's reach runs out before the grasp's); a lift it
+    cannot reach is left out, and a forearm turn (which brings the grasp back towards the
+    shoulder, and the robot) is then taken whatever its pull.
 
     Ranges and workspace exclude a candidate; the force model (fitted, so only as good as the
-    forces seen so far) ranks them: a lifting stretch within the budget first, by information
-    per degree and per newton; else a forearm turn that lowers the force lifting needs; else
-    the lifting stretch that needs least (the set point's spring stays bounded by the budget
-    whatever the model says, and an arm that does not follow is a stop on force).
+    forces seen so far) ranks them: a lifting stretch within the budget first, by its score;
+    else a forearm turn that lowers the force lifting needs; else the lifting stretch that needs
+    least (the set point's spring stays bounded by the budget whatever the model says, and an
+    arm that does not follow is a stop on force).
     """
-    base = info.matrix(model.shoulder_xz)
     f_now = float(np.linalg.norm(gravity.force(q1, q2)))
     within: Choice | None = None
     least: Choice | None = None
@@ -318,10 +345,7 @@ def choose(
     out_of_reach = False
     stretch = math.radians(STRETCH_DEG)
     for a_deg in CANDIDATE_DEG:
-        a = math.radians(a_deg)
-        d1, d2 = math.cos(a), math.sin(a)
-        norm = abs(d1) + abs(d2)
-        d1, d2 = d1 / norm, d2 / norm
+        d1, d2 = _unit(a_deg)
         e1, e2 = q1 + stretch * d1, q2 + stretch * d2
         if limits.admits(model, e1, e2) is not None:
             continue
@@ -334,13 +358,13 @@ def choose(
             if reachable is not None and math.isfinite(f_end) and not reachable(setpoint, e1 + e2):
                 out_of_reach = True
                 continue
-            steps = np.linspace(0.1, 1.0, 10)
-            elbows = np.array([model.elbow(q1 + stretch * d1 * k) for k in steps])
-            gain = info.gain(base, elbows, model.shoulder_xz)
-            cost = STRETCH_DEG
-            if seconds is not None:
-                cost = seconds(model.grasp(e1, e2) - model.grasp(q1, q2), stretch * (d1 + d2))
-            choice = Choice((d1, d2), gain / (max(cost, 1e-9) * max(f_end, 1.0)), f_end, "information")
+            if foresee is not None and seconds is not None:
+                t_target, ratio = time_to_target(model, q1, q2, (d1, d2), limits, seconds, foresee)
+                # past the horizon: ranked below every stretch that meets the targets, by how far off
+                score = 1.0 / t_target if math.isfinite(t_target) else 1e-6 / max(ratio, 1.0)
+            else:
+                score = 1.0
+            choice = Choice((d1, d2), score / max(f_end, 1.0), f_end, "information")
             if f_end <= limits.force_budget_n and (within is None or choice.score > within.score):
                 within = choice
             if least is None or f_end < least.force_n:
@@ -361,5 +385,5 @@ def can_lift(
     reachable: Callable[[np.ndarray, float], bool] | None = None,
 ) -> bool:
     """Whether a stretch that lifts the humerus from (q_h1, q_h2) is admissible within the force budget."""
-    choice = choose(model, gravity, ShoulderInformation(), q1, q2, limits, reachable=reachable)
+    choice = choose(model, gravity, q1, q2, limits, reachable=reachable)
     return choice is not None and choice.why == "information" and choice.force_n <= limits.force_budget_n

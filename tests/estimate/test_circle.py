@@ -156,3 +156,25 @@ def test_the_float32_screen_leaves_the_kernel_vote_as_the_full_float64_vote(seed
     width = float(rng.uniform(1.0, 3.0))
     # the same cell, radius and score, bit for bit, window walks included
     assert hough_circle_kernel(pts, start, width_mm=width) == _kernel_vote_in_full(pts, start, width)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_block_bound_is_above_every_cells_score_in_the_block(seed):
+    from dummyarm.estimate.kernel import _block_bounds, _kernel_votes
+
+    rng = np.random.default_rng(seed)
+    a = np.linspace(-0.2, 0.25, int(rng.integers(15, 80)))
+    centre = np.array([-480.0, 85.0])
+    pts = centre + 300.0 * np.column_stack((np.cos(a), np.sin(a))) + rng.normal(0, 0.5, (a.size, 2))
+    pts[:3] += rng.uniform(20.0, 60.0, (3, 2))  # outliers, which a bound must not forget
+    width = float(rng.uniform(1.0, 3.0))
+    s0 = np.round(centre[0] + rng.uniform(-30.0, 30.0, 40))
+    t0 = np.round(centre[1] + rng.uniform(-30.0, 30.0, 40))
+    half = 4  # blocks of 9 x 9 cells: their sides see the arc from other directions than the centre
+    bound = _block_bounds(pts, s0, t0, float(half), width)
+    e = np.arange(-half, half + 1)
+    ds, dt = (v.ravel() for v in np.meshgrid(e, e, indexing="ij"))
+    _, score = _kernel_votes(pts, (s0[:, None] + ds).ravel(), (t0[:, None] + dt).ravel(), 2.0 * width**2)
+    best = score.reshape(s0.size, -1).max(axis=1)
+    assert np.all(bound >= best)
+    assert np.mean(bound < 0.9 * pts.shape[0]) > 0.2  # and one that prunes: far blocks score low

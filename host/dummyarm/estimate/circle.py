@@ -263,7 +263,7 @@ def circle_covariance(
 
 # np.linalg's LAPACK routines (the same values: dsyevd for eigvalsh, dgesv for solve and inv)
 # called through scipy's direct bindings: np.linalg's argument handling costs 5-6 us a call, the
-# 3x3 solve itself 1 us, and an estimate takes eight of them
+# 3x3 solve itself 1 us, and an estimate takes eight of them (dgelsd for lstsq: 18 -> 7 us)
 
 
 def eigvalsh(a: np.ndarray) -> np.ndarray:
@@ -272,6 +272,20 @@ def eigvalsh(a: np.ndarray) -> np.ndarray:
     if info:
         raise np.linalg.LinAlgError("Eigenvalues did not converge")
     return w
+
+
+def lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.linalg.lstsq(a, b, rcond=None)[0] of a tall (m >= n) system: the same dgelsd call."""
+    m, n = a.shape
+    if m < n:
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+    rcond = np.finfo(float).eps * m
+    rhs = b if b.ndim == 2 else b[:, None]
+    work, iwork, _ = lapack.dgelsd_lwork(m, n, rhs.shape[1], rcond)
+    x, _, _, info = lapack.dgelsd(a, rhs, int(work), iwork, rcond)
+    if info:
+        raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
+    return x[:n] if b.ndim == 2 else x[:n, 0]
 
 
 def median(a: np.ndarray) -> float:

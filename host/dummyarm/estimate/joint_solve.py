@@ -7,7 +7,7 @@ import numpy as np
 from scipy import optimize
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.circle import median
+from dummyarm.estimate.circle import lstsq, median
 from dummyarm.estimate.model import Misfit, residuals
 
 OUTLIER_SIGMAS = 5.0
@@ -104,7 +104,7 @@ def _polish(misfit: Misfit, theta: np.ndarray, bounds: tuple[np.ndarray, np.ndar
     """
     r = misfit.residuals(theta)
     for _ in range(POLISH_STEPS):
-        step = np.linalg.lstsq(misfit.jacobian(theta), -r, rcond=None)[0]
+        step = lstsq(misfit.jacobian(theta), -r)
         nxt = theta + step
         if np.any(nxt <= bounds[0]) or np.any(nxt >= bounds[1]) or not np.all(np.isfinite(nxt)):
             break

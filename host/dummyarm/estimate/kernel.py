@@ -11,12 +11,14 @@ win, and only those are voted in float64, which decides.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from dummyarm.estimate.circle import HOUGH_BIN_MM, RHO_MM, Circle, check_points, scratch
 
-BLOCK = 3  # cells a side of the blocks whose scores are bounded at once
-SEED_CELLS = 36  # the best-bounded cells screened first: their best float64 score prunes the rest
+BLOCK = 5  # cells a side of the blocks whose scores are bounded at once (3 prunes more, 5 costs less)
+SEED_BLOCKS = 4  # the best-bounded blocks whose centres are voted first: their best score prunes the rest
 # the bound's steps, in kernel widths: a vote within tau_j of r is at most exp(-tau_{j-1}^2 / 2 w^2)
 BOUND_STEPS = np.array([0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.5])
 COUNT_TESTS = (0, 1, 2, 3, 4, 6, 8, 11, 15, 20)  # the counts tried: every point but these many
@@ -98,10 +100,11 @@ class _Grid:
         """Vote the window of n x n cells at `corner` (grid indices) until its winner is known; its slice."""
         win = np.s_[corner[0] : corner[0] + n, corner[1] : corner[1] + n]
         bound = self._window_bounds(corner, n)
-        top = np.partition(bound.ravel(), -SEED_CELLS)[-SEED_CELLS] if bound.size > SEED_CELLS else -np.inf
-        seed = bound >= top
-        self._screen(win, corner, seed)
-        self._vote_exactly(win, corner, seed)
+        # a first score to prune by: the float64 vote of the best-bounded blocks' centre cells
+        rows, cols = (np.arange(c, c + n) % BLOCK == BLOCK // 2 for c in corner)
+        centres = np.where(rows[:, None] & cols[None, :], bound, -np.inf)
+        top = np.partition(centres.ravel(), -SEED_BLOCKS)[-SEED_BLOCKS]
+        self._vote(win, corner, (centres >= top) & np.isfinite(centres))
         # no cell whose bound is below a score voted in this window can win it
         floor = float(self.score_of[win][self.voted[win]].max())
         may_win = bound >= floor - 1e-9
@@ -156,17 +159,23 @@ class _Grid:
         top = float(screen.max())
         todo = cells & ~exact & (screen >= top - SCREEN_MARGIN * abs(top) - 1e-9)
         while todo.any():
-            ii, jj = np.nonzero(todo)
+            self._vote(win, corner, todo)
+            exact = self.voted[win] & cells
+            voted_scores = self.score_of[win][exact]
+            err = float(np.abs(screen[exact] - voted_scores).max())
+            todo = cells & ~exact & (screen + 10.0 * err + 1e-9 >= float(voted_scores.max()))
+
+    def _vote(self, win: tuple[slice, slice], corner: tuple[int, int], cells: np.ndarray) -> None:
+        """Vote in float64 the window's `cells` not voted yet."""
+        new = cells & ~self.voted[win]
+        if new.any():
+            ii, jj = np.nonzero(new)
             s_mm = (ii + self.origin[0] + corner[0]) * self.b
             t_mm = (jj + self.origin[1] + corner[1]) * self.b
             r, score = _kernel_votes(self.xz, s_mm, t_mm, self.w2, np.float64)
             score[(r < self.b) | (r > self.rho_mm)] = -1.0
             self.r_of[win][ii, jj], self.score_of[win][ii, jj] = r, score
-            self.voted[win][ii, jj] = True
-            exact = self.voted[win] & cells
-            voted_scores = self.score_of[win][exact]
-            err = float(np.abs(screen[exact] - voted_scores).max())
-            todo = cells & ~exact & (screen + 10.0 * err + 1e-9 >= float(voted_scores.max()))
+            self.voted[win] |= new
 
 
 def _block_bounds(
@@ -202,10 +211,8 @@ def _block_bounds(
     tau = width_mm * BOUND_STEPS
     reach = 2.0 * (tau[:, None] + spread[None, :])  # (steps, blocks)
     # the span of the m closest-together distances, for the tested m (ascending), in one gather
-    m = np.array(sorted({n - k for k in COUNT_TESTS if n - k >= 2}))
-    first = np.concatenate([np.arange(n - k + 1) for k in m])
-    starts = np.concatenate(([0], np.cumsum(n - m + 1)[:-1]))
-    span = np.minimum.reduceat(srt[first + np.repeat(m - 1, n - m + 1)] - srt[first], starts, axis=0)
+    m, first, last, starts = _count_tests(n)
+    span = np.minimum.reduceat(srt[last] - srt[first], starts, axis=0)
     # at most one point fewer than the fewest tested that do not fit (counts round up between
     # tests, which keeps the bound a bound), or every point
     fails = span[:, None, :] > reach[None, :, :]
@@ -213,6 +220,15 @@ def _block_bounds(
     vote = np.exp(-(tau**2) / (2.0 * width_mm**2))
     weight = np.concatenate(([1.0], vote[:-1])) - vote
     return weight @ count + n * vote[-1]
+
+
+@functools.cache
+def _count_tests(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(the tested counts m, ascending; the first and last rank of every run of m consecutive
+    sorted distances; where each m's runs start among them) for n points."""
+    m = np.array(sorted({n - k for k in COUNT_TESTS if n - k >= 2}))
+    first = np.concatenate([np.arange(n - k + 1) for k in m])
+    return m, first, first + np.repeat(m - 1, n - m + 1), np.concatenate(([0], np.cumsum(n - m + 1)[:-1]))
 
 
 CHUNK_CELLS = 256  # cells voted at once: their (cells, points) temporaries stay in the cache

@@ -19,6 +19,7 @@ from dummyarm.estimate.circle import (
     circle_residuals,
     hough_circle,
     ls_circle,
+    lstsq,
     median,
 )
 from dummyarm.estimate.decimate import unwrap
@@ -63,7 +64,7 @@ def _elbow_sensitivity(
     rhs = np.empty((dres.size, 2))
     rhs[:, 0] = dres
     np.multiply(dres, weight[inliers], out=rhs[:, 1])
-    return -np.linalg.lstsq(jac, rhs, rcond=None)[0]
+    return -lstsq(jac, rhs)
 
 
 def _rise_progress(angle_rad: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.numeric import correlation_time, eigvalsh, median
 
 RHO_MM = 500  # eq. 17: no circle with a radius above rho
 HOUGH_BIN_MM = 1.0  # eq. 16: the accumulator's grid in r, s and t (the paper's 1 mm)
@@ -259,96 +260,6 @@ def circle_covariance(
         return np.full((3, 3), np.inf), jac
     tau, _ = correlation_time(res[inl])
     return lapack.dgesv(jtj, np.eye(3))[2] * rms**2 * tau, jac
-
-
-# np.linalg's LAPACK routines (the same values: dsyevd for eigvalsh, dgesv for solve and inv)
-# called through scipy's direct bindings: np.linalg's argument handling costs 5-6 us a call, the
-# 3x3 solve itself 1 us, and an estimate takes eight of them (dgelsd for lstsq: 18 -> 7 us)
-
-
-def eigvalsh(a: np.ndarray) -> np.ndarray:
-    """np.linalg.eigvalsh(a) of a small finite symmetric matrix (its lower triangle), ascending."""
-    w, _, info = lapack.dsyevd(a, compute_v=0, lower=1)
-    if info:
-        raise np.linalg.LinAlgError("Eigenvalues did not converge")
-    return w
-
-
-def lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """np.linalg.lstsq(a, b, rcond=None)[0] of a tall (m >= n) system: the same dgelsd call."""
-    m, n = a.shape
-    if m < n:
-        return np.linalg.lstsq(a, b, rcond=None)[0]
-    rcond = np.finfo(float).eps * m
-    rhs = b if b.ndim == 2 else b[:, None]
-    work, iwork, _ = lapack.dgelsd_lwork(m, n, rhs.shape[1], rcond)
-    x, _, _, info = lapack.dgelsd(a, rhs, int(work), iwork, rcond)
-    if info:
-        raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
-    return x[:n] if b.ndim == 2 else x[:n, 0]
-
-
-def median(a: np.ndarray) -> float:
-    """np.median of a 1-D array, the same value, without its overhead (it is called on every circle)."""
-    k = a.size // 2
-    if a.size % 2:
-        return float(np.partition(a, k)[k])
-    p = np.partition(a, (k - 1, k))
-    return float((p[k - 1] + p[k]) / 2.0)
-
-
-LAG_BLOCK = 8  # the autocorrelation's lags a block at a time (each block twice the last) ...
-FFT_SAMPLES = 1024  # ... up to this many samples, and all lags at once by FFT above
-
-
-def correlation_time(r: np.ndarray) -> tuple[float, float]:
-    """(integrated autocorrelation time tau in samples, lag-1 autocorrelation) of residuals in time order.
-
-    tau = 1 + 2 sum_k acf(k), summed up to the first non-positive lag (Geyer's initial positive
-    sequence, simplified); 1 for independent errors. Capped at n / 10. The lags come a block at
-    a time (`_lags_to_first_nonpositive`): white residuals stop within the first block of
-    LAG_BLOCK, a misfit's within a few tens of lags or at the cap, so only those lags are
-    computed, not all n of them.
-    """
-    n = r.size
-    d = r - r.sum() / n  # r.mean()'s value, without its overhead
-    var = float(d @ d)
-    if n < 4 or var == 0.0:
-        return 1.0, 0.0
-    if n <= FFT_SAMPLES:
-        tau, lag1 = _lags_to_first_nonpositive(d, var, n / 10.0)
-        return min(max(tau, 1.0), n / 10.0), lag1
-    f = np.fft.rfft(d, 2 * n)
-    full = np.fft.irfft(f * np.conj(f))[:n]
-    lags = full[1:] / full[0]
-    first = np.flatnonzero(lags <= 0.0)
-    stop = int(first[0]) if first.size else lags.size
-    tau = 1.0 + 2.0 * float(sum(lags[:stop].tolist()))  # in lag order, as a Python sum adds
-    return min(max(tau, 1.0), n / 10.0), float(lags[0])
-
-
-def _lags_to_first_nonpositive(d: np.ndarray, var: float, cap: float) -> tuple[float, float]:
-    """(1 + 2 sum of the lags before the first non-positive one, lag-1 autocorrelation) of centred residuals.
-
-    The sum runs over positive lags only, so it only grows: once it reaches `cap` (the caller's
-    n / 10), tau is the cap whatever the later lags, and they are not computed.
-    """
-    n = d.size
-    padded = np.concatenate((d, np.zeros(n)))  # lag k's sum is d times padded[k : k + n]
-    total, lag1, k0, size = 0.0, float("nan"), 1, LAG_BLOCK
-    while k0 < n:
-        k1 = min(k0 + size, n)
-        block = (np.correlate(padded[k0 : k1 + n - 1], d, mode="valid") / var).tolist()
-        if k0 == 1:
-            lag1 = block[0]
-        for v in block:  # in lag order, as a Python sum adds
-            if v <= 0.0:
-                return 1.0 + 2.0 * total, lag1
-            total += v
-        if 1.0 + 2.0 * total >= cap:
-            break
-        k0, size = k1, 2 * size
-    return 1.0 + 2.0 * total, lag1
 
 
 def thin_path(xz_mm: np.ndarray, min_step_mm: float = 2.0) -> np.ndarray:

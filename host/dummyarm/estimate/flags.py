@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dummyarm.estimate.circle import eigvalsh
+from dummyarm.estimate.numeric import eigvalsh
 from dummyarm.estimate.quantiles import chi2_95
 
 DEFAULT_TOLERANCE_MM = 10.0

@@ -21,12 +21,12 @@ import numpy as np
 from dummyarm.arm.path import GraspPath
 from dummyarm.arm.pose import joint_angles
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.circle import correlation_time
 from dummyarm.estimate.decimate import unwrapped_span
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip, fault_covariance
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, shoulder_radius_mm
 from dummyarm.estimate.joint_solve import robust_sigma, scaled_condition, solve
 from dummyarm.estimate.model import Misfit, PlanarArm, residuals
+from dummyarm.estimate.numeric import correlation_time
 from dummyarm.estimate.paper import Z95, check_grasp_arc
 from dummyarm.estimate.path import path_warnings, reduce_path
 from dummyarm.estimate.quantiles import t975

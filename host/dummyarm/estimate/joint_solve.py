@@ -7,8 +7,8 @@ import numpy as np
 from scipy import optimize
 
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.circle import lstsq, median
 from dummyarm.estimate.model import Misfit, residuals
+from dummyarm.estimate.numeric import lstsq, median
 
 OUTLIER_SIGMAS = 5.0
 BASIN_MM = 1.0  # a robust start this close to a minimum found is in its basin (_robust_solve)

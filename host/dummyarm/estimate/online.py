@@ -42,7 +42,7 @@ import numpy as np
 
 from dummyarm.arm.path import GraspPath
 from dummyarm.errors import DummyarmError
-from dummyarm.estimate.circle import Circle, correlation_time
+from dummyarm.estimate.circle import Circle
 from dummyarm.estimate.faults import (
     DEFAULT_GRASP_SLIP_MM,
     Z95,
@@ -53,6 +53,7 @@ from dummyarm.estimate.faults import (
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, Flag, decide, shoulder_radius_mm
 from dummyarm.estimate.joint import L1_MAX_MM, L2_MAX_MM, MODEL_FLOOR_MM, estimate_fit
 from dummyarm.estimate.model import jacobian, residuals
+from dummyarm.estimate.numeric import correlation_time
 from dummyarm.estimate.online_person import PersonBudget
 from dummyarm.estimate.online_solve import STEP_WORK, Solution, solve
 from dummyarm.estimate.paper import L1_PLAUSIBLE_MM

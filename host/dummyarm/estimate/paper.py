@@ -19,8 +19,6 @@ from dummyarm.estimate.circle import (
     circle_residuals,
     hough_circle,
     ls_circle,
-    lstsq,
-    median,
 )
 from dummyarm.estimate.decimate import unwrap
 from dummyarm.estimate.elbow import ElbowArc, elbow_arc
@@ -28,6 +26,7 @@ from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, Z95, check_grasp_sli
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radius_mm
 from dummyarm.estimate.kernel import hough_circle_kernel
 from dummyarm.estimate.model import PlanarArm
+from dummyarm.estimate.numeric import lstsq, median
 from dummyarm.estimate.path import check_units, extent, path_warnings, reduce_path
 from dummyarm.estimate.result import PlanarResult, build_result, timed
 

@@ -109,9 +109,14 @@ def hough_circle(
         keys, (1 << bits) - 1, out=scratch("bucket", keys.shape, np.intp), casting="unsafe"
     )
     counts = np.bincount(bucket, minlength=1 << bits)
-    _, c = np.unique(keys[bucket == np.argmax(counts)], return_counts=True)
-    lower = c.max()  # an exact count: no cell can win with fewer votes
-    vals, c = np.unique(keys[np.take(counts >= lower, bucket)], return_counts=True)
+    # the keys of the buckets holding at least half the fullest's votes, counted exactly: when the
+    # best of them has that many, no key elsewhere (its bucket has fewer) can beat or tie it
+    half = (int(counts.max()) + 1) // 2
+    vals, c = np.unique(keys[np.take(counts >= half, bucket)], return_counts=True)
+    if c.max() < half:  # the votes are spread thin: bound the best from below first
+        _, c = np.unique(keys[bucket == np.argmax(counts)], return_counts=True)
+        lower = c.max()  # an exact count: no cell can win with fewer votes
+        vals, c = np.unique(keys[np.take(counts >= lower, bucket)], return_counts=True)
     best = int(vals[np.argmax(c)])  # unique() sorts, so the first maximum is the smallest key
     rest, t_idx = divmod(best, height)
     r_idx, s_idx = divmod(rest, width)

@@ -231,7 +231,7 @@ def _count_tests(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     return m, first, first + np.repeat(m - 1, n - m + 1), np.concatenate(([0], np.cumsum(n - m + 1)[:-1]))
 
 
-CHUNK_CELLS = 256  # cells voted at once: their (cells, points) temporaries stay in the cache
+CHUNK_CELLS = 1024  # cells voted at once: temporaries of a few 100 kB and few calls (256: 25 % slower)
 
 
 def _kernel_votes(

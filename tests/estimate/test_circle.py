@@ -178,3 +178,14 @@ def test_the_block_bound_is_above_every_cells_score_in_the_block(seed):
     best = score.reshape(s0.size, -1).max(axis=1)
     assert np.all(bound >= best)
     assert np.mean(bound < 0.9 * pts.shape[0]) > 0.2  # and one that prunes: far blocks score low
+
+
+def test_a_window_smaller_than_a_block_is_voted_in_full():
+    rng = np.random.default_rng(7)
+    a = np.linspace(-0.15, 0.2, 60)
+    pts = np.array([-480.0, 85.0]) + 300.0 * np.column_stack((np.cos(a), np.sin(a)))
+    pts += rng.normal(0, 0.3, pts.shape)
+    start = Circle(298.0, -479.0, 86.0, 0.0)
+    for half in (1, 2):  # 3 x 3 and 5 x 5 windows: no block centre in some of them
+        got = hough_circle_kernel(pts, start, width_mm=1.5, half_mm=float(half))
+        assert got == _kernel_vote_in_full(pts, start, 1.5, half=half)

@@ -106,7 +106,7 @@ class _Grid:
         top = np.partition(centres.ravel(), -SEED_BLOCKS)[-SEED_BLOCKS]
         self._vote(win, corner, (centres >= top) & np.isfinite(centres))
         # no cell whose bound is below a score voted in this window can win it
-        floor = float(self.score_of[win][self.voted[win]].max())
+        floor = float(np.max(self.score_of[win], where=self.voted[win], initial=-np.inf))
         may_win = bound >= floor - 1e-9
         self._screen(win, corner, may_win)
         self._vote_exactly(win, corner, may_win)

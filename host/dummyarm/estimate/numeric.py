@@ -22,12 +22,15 @@ def eigvalsh(a: np.ndarray) -> np.ndarray:
     return w
 
 
+EPS = float(np.finfo(float).eps)  # np.finfo() costs microseconds a call
+
+
 def lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """np.linalg.lstsq(a, b, rcond=None)[0] of a tall (m >= n) system: the same dgelsd call."""
     m, n = a.shape
     if m < n:
         return np.linalg.lstsq(a, b, rcond=None)[0]
-    rcond = np.finfo(float).eps * m
+    rcond = EPS * m
     rhs = b if b.ndim == 2 else b[:, None]
     work, iwork, _ = lapack.dgelsd_lwork(m, n, rhs.shape[1], rcond)
     x, _, _, info = lapack.dgelsd(a, rhs, int(work), iwork, rcond)

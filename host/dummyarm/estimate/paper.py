@@ -70,7 +70,7 @@ def _rise_progress(angle_rad: np.ndarray) -> np.ndarray:
     """0 at the elbow's rest (its first points), 1 at its largest rise about the shoulder."""
     rest = median(angle_rad[: max(1, angle_rad.size // 20)])
     rise = np.abs(angle_rad - rest)
-    return np.clip(rise / max(float(rise.max()), 1e-9), 0.0, 1.0)
+    return np.minimum(np.maximum(rise / max(float(rise.max()), 1e-9), 0.0), 1.0)  # np.clip's values
 
 
 @dataclass(frozen=True)
@@ -175,8 +175,8 @@ def _elbow_covariance(
     # the grasp's slip along the forearm moves the elbow as l_h2 would, in proportion to the rise
     # (a consider term with the stated budget, as the fit's)
     g = _elbow_sensitivity(jac, fit[4], pts.normal_of, _rise_progress(angle_rad))
-    cov = cov + np.outer(g[:, 0], g[:, 0]) * var_l2
-    cov = cov + np.outer(g[:, 1], g[:, 1]) * (slip_mm / Z95) ** 2
+    cov = cov + g[:, 0, None] * g[None, :, 0] * var_l2  # np.outer's values, without its wrapper
+    cov = cov + g[:, 1, None] * g[None, :, 1] * (slip_mm / Z95) ** 2
     return cov + np.eye(3) * grid_var if grid_var else cov
 
 

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from dummyarm.capture import urdf
 from dummyarm.capture.decoders import describe_robot
@@ -64,6 +63,18 @@ class Event:
 
 
 Annotation = JointCommand | EstimateUpdate | Event
+
+
+def _rotation_matrix(quaternion_wxyz: np.ndarray) -> np.ndarray:
+    """The rotation (3, 3) of a quaternion w, x, y, z (normalised here, as scipy's Rotation does)."""
+    w, x, y, z = (quaternion_wxyz / np.linalg.norm(quaternion_wxyz)).tolist()
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def robot_model_of(robot: RobotStream | None) -> tuple[str | None, kinematics.TcpTransform | None]:
@@ -176,8 +187,10 @@ class LabTopics:
         """(force N, torque about the TCP Nm) in the TCP's axes from the external joint torques."""
         jac = kinematics.jacobian(s.joints_rad, self.tcp)
         w = np.linalg.lstsq(jac.T, s.external_torque_nm, rcond=None)[0]
-        to_tcp = Rotation.from_quat(s.quaternion_wxyz, scalar_first=True).inv()
-        return to_tcp.apply(w[:3]), to_tcp.apply(w[3:])
+        # in the TCP's axes: vᵀR = (Rᵀv)ᵀ for the force and the torque at once (scipy's Rotation
+        # costs tens of microseconds a call, and this runs for every FRI message)
+        in_tcp = w.reshape(2, 3) @ _rotation_matrix(s.quaternion_wxyz)
+        return in_tcp[0], in_tcp[1]
 
     def annotate(self, a: Annotation) -> None:
         unix = a.t_host_ns + self.offset_ns

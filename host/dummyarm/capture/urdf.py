@@ -198,14 +198,20 @@ def _axis_angle_wxyz(axis: Sequence[float], angle_rad: float) -> tuple[float, fl
     return (math.cos(angle_rad / 2), axis[0] * s, axis[1] * s, axis[2] * s)
 
 
+# as Python floats: these are unpacked seven times per /tf message
+_ROBOT_ORIGINS_M = [tuple(o) for o in kinematics.JOINT_ORIGINS_M.tolist()]
+_ROBOT_AXES = [tuple(a) for a in kinematics.JOINT_AXES.tolist()]
+
+
 def robot_transforms(t_ns: int, joints_rad: Sequence[float]) -> list[dict]:
     """/tf for the LBR's seven joints at `joints_rad` (stamp `t_ns`, UNIX epoch)."""
-    origins, axes = kinematics.JOINT_ORIGINS_M, kinematics.JOINT_AXES
     return [
         msgs.transform(
-            t_ns, ROBOT_LINKS[i], ROBOT_LINKS[i + 1], origins[i], _axis_angle_wxyz(axes[i], float(q))
+            t_ns, ROBOT_LINKS[i], ROBOT_LINKS[i + 1], _ROBOT_ORIGINS_M[i], _axis_angle_wxyz(axis, q)
         )
-        for i, q in enumerate(joints_rad)
+        for i, (axis, q) in enumerate(
+            zip(_ROBOT_AXES, np.asarray(joints_rad, dtype=float).tolist(), strict=True)
+        )
     ]
 
 

@@ -8,7 +8,6 @@ as the wrist point of the paper's Section III-A; the paper's robot path is this 
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 
@@ -50,57 +49,91 @@ JOINT_LIMITS_RAD = np.radians([170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0])
 DEFAULT_TCP_OFFSET_M = (0.0, 0.0, 0.15)
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _turn_plan() -> tuple[tuple[int, float, float, float, float], ...]:
+    """Per joint: which body axis it turns about (0 x, 1 y, 2 z), the axis's sign, its origin (m)."""
+    plan = []
+    for origin, axis in zip(JOINT_ORIGINS_M, JOINT_AXES, strict=True):
+        about = int(np.flatnonzero(axis)[0])
+        plan.append((about, float(axis[about]), *(float(v) for v in origin)))
+    return tuple(plan)
 
 
-# Rodrigues' formula R = I + sin(q) K + (1 - cos(q)) K², with each joint's K fixed: all seven
-# joint rotations then come from one vectorised expression (FK runs for every FRI message).
-_K = np.array([_skew(a) for a in JOINT_AXES])
-_K2 = _K @ _K
+_PLAN = _turn_plan()
+_FLANGE = tuple(float(v) for v in FLANGE_FROM_A7_M)
+
+# A frame on the chain as 12 floats: the rotation's columns x, y, z (3 each), then the position.
+Frame = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
 
 
-def joint_rotations(joints_rad: np.ndarray) -> np.ndarray:
-    """Each joint's rotation (7, 3, 3) about its own axis."""
-    q = _check_joints(joints_rad)[:, None, None]
-    return np.eye(3) + np.sin(q) * _K + (1.0 - np.cos(q)) * _K2
-
-
-def _check_joints(joints_rad: np.ndarray) -> np.ndarray:
+def _check_joints(joints_rad: np.ndarray) -> list[float]:
     q = np.asarray(joints_rad, dtype=float)
     if q.shape != (N_JOINTS,):
         raise DummyarmError(f"the LBR iiwa 7 has {N_JOINTS} joints; got joint values of shape {q.shape}")
-    if not np.all(np.isfinite(q)):
-        raise DummyarmError(f"joint angles must be finite numbers; got {q.tolist()}")
-    return q
+    values = q.tolist()
+    if not all(map(math.isfinite, values)):
+        raise DummyarmError(f"joint angles must be finite numbers; got {values}")
+    return values
+
+
+def _chain(joints_rad: np.ndarray) -> list[Frame]:
+    """The frames after joints A1..A7 in the base frame, composed on Python floats.
+
+    Every joint is a translation then a turn about one body axis, so a turn mixes just two of the
+    rotation's columns: 7 joints cost a few hundred float operations, where numpy's 4x4 products
+    cost a microsecond a call on arrays this small (FK runs several times for every FRI message).
+    """
+    ax, ay, az, bx, by, bz, cx, cy, cz = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px = py = pz = 0.0
+    frames = []
+    for (about, sign, ox, oy, oz), angle in zip(_PLAN, _check_joints(joints_rad), strict=True):
+        px += ax * ox + bx * oy + cx * oz
+        py += ay * ox + by * oy + cy * oz
+        pz += az * ox + bz * oy + cz * oz
+        co, si = math.cos(angle), sign * math.sin(angle)
+        if about == 2:  # about z: x' = c x + s y, y' = c y - s x
+            ax, ay, az, bx, by, bz = (
+                co * ax + si * bx, co * ay + si * by, co * az + si * bz,
+                co * bx - si * ax, co * by - si * ay, co * bz - si * az,
+            )  # fmt: skip
+        elif about == 1:  # about y: z' = c z + s x, x' = c x - s z
+            cx, cy, cz, ax, ay, az = (
+                co * cx + si * ax, co * cy + si * ay, co * cz + si * az,
+                co * ax - si * cx, co * ay - si * cy, co * az - si * cz,
+            )  # fmt: skip
+        else:  # about x: y' = c y + s z, z' = c z - s y
+            bx, by, bz, cx, cy, cz = (
+                co * bx + si * cx, co * by + si * cy, co * bz + si * cz,
+                co * cx - si * bx, co * cy - si * by, co * cz - si * bz,
+            )  # fmt: skip
+        frames.append((ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz))
+    return frames
+
+
+def _moved(frame: Frame, offset: tuple[float, float, float]) -> Frame:
+    """`frame` translated by `offset` along its own axes."""
+    ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz = frame
+    ox, oy, oz = offset
+    return (
+        ax, ay, az, bx, by, bz, cx, cy, cz,
+        px + ax * ox + bx * oy + cx * oz, py + ay * ox + by * oy + cy * oz, pz + az * ox + bz * oy + cz * oz,
+    )  # fmt: skip
+
+
+def _matrix(frame: Frame) -> np.ndarray:
+    ax, ay, az, bx, by, bz, cx, cy, cz, px, py, pz = frame
+    return np.array([[ax, bx, cx, px], [ay, by, cy, py], [az, bz, cz, pz], [0.0, 0.0, 0.0, 1.0]])
 
 
 def joint_frames(joints_rad: np.ndarray) -> np.ndarray:
     """Base-frame poses (8, 4, 4) of the frames after joints A1..A7 and of the flange."""
-    rotations = joint_rotations(joints_rad)
-    frames = np.zeros((N_JOINTS + 1, 4, 4))
-    frames[:, 3, 3] = 1.0
-    rotation, position = np.eye(3), np.zeros(3)
-    for i in range(N_JOINTS):
-        position = position + rotation @ JOINT_ORIGINS_M[i]
-        rotation = rotation @ rotations[i]
-        frames[i, :3, :3] = rotation
-        frames[i, :3, 3] = position
-    frames[N_JOINTS, :3, :3] = rotation
-    frames[N_JOINTS, :3, 3] = position + rotation @ FLANGE_FROM_A7_M
-    return frames
+    frames = _chain(joints_rad)
+    frames.append(_moved(frames[-1], _FLANGE))
+    return np.array([_matrix(f) for f in frames])
 
 
 def flange_pose(joints_rad: np.ndarray) -> np.ndarray:
     """Base-frame pose (4, 4) of the flange for 7 joint angles (rad)."""
-    local = np.zeros((N_JOINTS + 1, 4, 4))
-    local[:, 3, 3] = 1.0
-    local[:N_JOINTS, :3, :3] = joint_rotations(joints_rad)
-    local[:N_JOINTS, :3, 3] = JOINT_ORIGINS_M
-    local[N_JOINTS, :3, :3] = np.eye(3)
-    local[N_JOINTS, :3, 3] = FLANGE_FROM_A7_M
-    # Eight 4x4 products: the fewest numpy calls, which is what FK costs at these sizes.
-    return functools.reduce(np.matmul, local)
+    return _matrix(_moved(_chain(joints_rad)[-1], _FLANGE))
 
 
 @dataclass(frozen=True)
@@ -137,16 +170,18 @@ def tcp_pose(joints_rad: np.ndarray, tcp: TcpTransform | None = None) -> np.ndar
 
 def jacobian(joints_rad: np.ndarray, tcp: TcpTransform | None = None) -> np.ndarray:
     """Geometric Jacobian (6, 7) at the TCP: rows vx, vy, vz, wx, wy, wz in the base frame."""
-    frames = joint_frames(joints_rad)
-    p_tcp = (frames[N_JOINTS] @ (tcp or _DEFAULT_TCP).matrix)[:3, 3]
-    # every joint at once, and the cross product written out: np.cross's axis handling costs more
-    # than its arithmetic on (7, 3) arrays, and the active motion asks for a Jacobian per message
-    axis = np.einsum("ijk,ik->ij", frames[:N_JOINTS, :3, :3], JOINT_AXES)
-    arm = p_tcp - frames[:N_JOINTS, :3, 3]
-    jac = np.empty((6, N_JOINTS))
-    jac[:3] = (axis[:, [1, 2, 0]] * arm[:, [2, 0, 1]] - axis[:, [2, 0, 1]] * arm[:, [1, 2, 0]]).T
-    jac[3:] = axis.T
-    return jac
+    frames = _chain(joints_rad)
+    to_tcp = (tcp or _DEFAULT_TCP).matrix[:3, 3].tolist()
+    tx, ty, tz = _moved(frames[-1], (_FLANGE[0] + to_tcp[0], _FLANGE[1] + to_tcp[1], _FLANGE[2] + to_tcp[2]))[
+        9:
+    ]
+    columns = []
+    for (about, sign, *_), frame in zip(_PLAN, frames, strict=True):
+        # a joint's axis in the base frame: its own column of the frame after it (a turn keeps it)
+        wx, wy, wz = (sign * v for v in frame[3 * about : 3 * about + 3])
+        rx, ry, rz = tx - frame[9], ty - frame[10], tz - frame[11]
+        columns.append((wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx, wx, wy, wz))
+    return np.array(columns).T
 
 
 def pose_to_position_quaternion(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

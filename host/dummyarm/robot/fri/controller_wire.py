@@ -8,13 +8,12 @@ keeps the session's states, the judging of replies and the pacing.
 
 from __future__ import annotations
 
+import math
 import socket
 import struct
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-
-import numpy as np
 
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.fri import fri_pb2
@@ -54,7 +53,7 @@ def quality_from_on_time(fraction: float) -> int:
 
 def _joint_vector(values: Sequence[float], what: str) -> list[float]:
     out = [float(v) for v in values]
-    if len(out) != N_JOINTS or not all(np.isfinite(out)):
+    if len(out) != N_JOINTS or not all(map(math.isfinite, out)):
         raise DummyarmError(f"the joint source gave {what} {values!r}; it must be {N_JOINTS} finite numbers")
     return out
 

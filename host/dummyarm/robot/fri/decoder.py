@@ -6,7 +6,7 @@ version sends; measuredCartesianPose is used only on request (docs/sources.md, F
 
 from __future__ import annotations
 
-import dataclasses
+import math
 from collections import Counter
 from typing import Any
 
@@ -20,12 +20,13 @@ from dummyarm.robot.stream import PoseDecoder, RobotSample
 
 # Joints beyond the mechanical limits by more than this are a corrupted message, not a pose.
 _LIMIT_MARGIN_RAD = 0.05
+_LIMITS_RAD = (JOINT_LIMITS_RAD + _LIMIT_MARGIN_RAD).tolist()
 
 
 def _joint_values(values: Any) -> np.ndarray | None:
     """Seven finite torques, or None (a message without them, or a damaged one)."""
-    v = np.array(values, dtype=float)
-    return v if v.shape == (N_JOINTS,) and np.all(np.isfinite(v)) else None
+    v = list(values)
+    return np.array(v) if len(v) == N_JOINTS and all(map(math.isfinite, v)) else None
 
 
 class FriPoseDecoder(PoseDecoder):
@@ -55,11 +56,12 @@ class FriPoseDecoder(PoseDecoder):
     def sample(self, msg: fri_pb2.FRIMonitoringMessage, t_host_ns: int) -> RobotSample | None:
         """The TCP pose in `msg`, or None (counted) when it carries no usable joint positions."""
         data = msg.monitorData
-        joints = np.array(data.measuredJointPosition.value, dtype=float)
-        if joints.shape != (N_JOINTS,) or not np.all(np.isfinite(joints)):
+        # checked on Python floats: numpy's calls cost more than their work on 7 values, per message
+        values = list(data.measuredJointPosition.value)
+        if len(values) != N_JOINTS or not all(map(math.isfinite, values)):
             self.stats["no_joints"] += 1
             return None
-        if np.any(np.abs(joints) > JOINT_LIMITS_RAD + _LIMIT_MARGIN_RAD):
+        if any(abs(v) > limit for v, limit in zip(values, _LIMITS_RAD, strict=True)):
             self.stats["implausible_joints"] += 1
             return None
         if data.HasField("timestamp"):
@@ -67,10 +69,13 @@ class FriPoseDecoder(PoseDecoder):
         else:
             self.stats["no_timestamp"] += 1
             t_robot_ns = t_host_ns
-        sample = sample_from_joints(joints, t_robot_ns, t_host_ns, self.tcp)
+        joints = np.array(values)
         # The capture's timeline judges each datagram by its counter and timestamp together.
-        sample = dataclasses.replace(
-            sample,
+        sample = sample_from_joints(
+            joints,
+            t_robot_ns,
+            t_host_ns,
+            self.tcp,
             sequence=msg.header.sequenceCounter,
             measured_torque_nm=_joint_values(data.measuredTorque.value),
             external_torque_nm=_joint_values(data.externalTorque.value),

@@ -28,6 +28,7 @@ QUICK_ARGS: dict[str, list[str]] = {
     "estimate_trust": ["--paths", "1"],
     "firmware_bench": ["--quick"],
     "fri_bench": ["--seconds", "0.3"],
+    "fri_cycle_bench": ["--seconds", "0.2"],
     "fri_session_bench": ["--sessions", "1"],
     "host_link_bench": ["--quick"],
     "identify_bench": ["--sizes", "1", "--seeds", "0", "--speed", "0.4", "--no-patient"],

@@ -57,6 +57,34 @@ def test_random_poses_agree_with_scipy_composition(q):
     np.testing.assert_allclose(pose[:3, :3], rotation.as_matrix(), atol=1e-12)
 
 
+def _scipy_frames(q):
+    """Every joint's frame and its axis in the base frame, composed the scipy way."""
+    rotation, position, frames = Rotation.identity(), np.zeros(3), []
+    for origin, axis, angle in zip(k.JOINT_ORIGINS_M, k.JOINT_AXES, q, strict=True):
+        position = position + rotation.apply(origin)
+        rotation = rotation * Rotation.from_rotvec(axis * angle)
+        frames.append((rotation, position, rotation.apply(axis)))
+    return frames
+
+
+@pytest.mark.parametrize("q", RANDOM_POSES)
+def test_the_float_chain_equals_the_scipy_composition_to_1e12(q):
+    """The chain on Python floats (every joint's frame, the flange, the Jacobian) against the
+    same chain composed with scipy's rotations and numpy's cross product."""
+    tcp = k.TcpTransform(offset_m=(0.01, -0.02, 0.15), quaternion_wxyz=(np.cos(0.3), 0.0, np.sin(0.3), 0.0))
+    frames = _scipy_frames(q)
+    poses = k.joint_frames(q)
+    for pose, (rotation, position, _) in zip(poses, frames, strict=False):
+        np.testing.assert_allclose(pose[:3, :3], rotation.as_matrix(), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(pose[:3, 3], position, rtol=0, atol=1e-12)
+    flange = frames[-1][1] + frames[-1][0].apply(k.FLANGE_FROM_A7_M)
+    np.testing.assert_allclose(poses[-1][:3, 3], flange, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(k.flange_pose(q), poses[-1], rtol=0, atol=1e-12)
+    p_tcp = flange + frames[-1][0].apply(tcp.offset_m)
+    expected = np.array([np.concatenate([np.cross(w, p_tcp - p), w]) for _, p, w in frames]).T
+    np.testing.assert_allclose(k.jacobian(q, tcp), expected, rtol=0, atol=1e-12)
+
+
 def _mjcf():
     bodies = ""
     for i, (origin, axis) in enumerate(zip(k.JOINT_ORIGINS_M, k.JOINT_AXES, strict=True)):

@@ -40,6 +40,8 @@ class Envelope:
         self.max_drift, self.window_s, self.latency_floor_s = max_drift, window_s, latency_floor_s
         self.minima: deque[tuple[float, float]] = deque(maxlen=history)  # (device time, delay)
         self._rtts: deque[tuple[float, float, float]] = deque(maxlen=ROUND_TRIPS_KEPT)
+        self._rtts_added = 0
+        self._latency_memo: tuple[tuple, tuple[float, float]] | None = None  # (its inputs, its value)
         self._window: list[tuple[float, float]] = []  # (d, device time) of the open window
         self._window_t0: float | None = None
         self._lowest: list[float] = []
@@ -71,6 +73,7 @@ class Envelope:
         if rtt >= 0:
             mid = 0.5 * (t_host_send_ns + t_host_recv_ns) * 1e-9 - t_device_ns * 1e-9
             self._rtts.append((t_device_ns * 1e-9, mid, rtt))
+            self._rtts_added += 1
 
     def round_trips(self) -> list[tuple[float, float, float]]:
         """Round trips short enough to say something: a PONG that waited behind other frames
@@ -89,7 +92,16 @@ class Envelope:
     def _latency(self) -> tuple[float, float]:
         """(the one-way latency the envelope still carries, how far a stamp may be off for it):
         a round trip's midpoint is off by at most half the round trip, and an estimate cut
-        down to the best round trip by what was cut; without round trips, the transport's floor."""
+        down to the best round trip by what was cut; without round trips, the transport's floor.
+
+        Every sample asks twice (its host time and its bound), and the answer changes only with a
+        round trip or a new line: kept until one of its inputs changes."""
+        inputs = (self._rtts_added, self.latency_floor_s, self.x_ref, self.a, self.b)
+        if self._latency_memo is None or self._latency_memo[0] != inputs:
+            self._latency_memo = inputs, self._latency_now()
+        return self._latency_memo[1]
+
+    def _latency_now(self) -> tuple[float, float]:
         rtts = self.round_trips()
         if not rtts or not self.ready:
             return 0.0, self.latency_floor_s

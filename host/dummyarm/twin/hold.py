@@ -26,10 +26,14 @@ from typing import Any
 import numpy as np
 
 from dummyarm.robot import lbr_application
+from dummyarm.robot.fri.messages import SessionState
 from dummyarm.twin import lbr
 from dummyarm.twin.patient import ActivePatient
 from dummyarm.twin.setpoint import Setpoint, application_box
 from dummyarm.twin.sim import Twin
+
+# protobuf's enum wrapper resolves a name on every access, and this runs every 1 ms cycle
+_COMMANDING_ACTIVE = int(SessionState.COMMANDING_ACTIVE)
 
 
 class HoldApplication:
@@ -60,9 +64,7 @@ class HoldApplication:
 
     def step(self, twin: Twin) -> None:
         """One controller cycle, before the devices step: the lift's start, the patient, the set point."""
-        from dummyarm.robot.fri.messages import SessionState
-
-        active = self.bench.fri.session_state == SessionState.COMMANDING_ACTIVE
+        active = self.bench.fri.session_state == _COMMANDING_ACTIVE
         if active and self.lift_start_s is None:
             self.lift_start_s = twin.time_s
         if self.patient is not None:
@@ -71,10 +73,10 @@ class HoldApplication:
         commanded = self.bench.commanded_q
         target = commanded if active and commanded is not None else self.hold_q
         step = target - self.setpoint_q
-        over = float(np.max(np.abs(step) / (self.rate_limit_rad_s * twin.model.opt.timestep)))
+        over = float((np.abs(step) / (self.rate_limit_rad_s * twin.model.opt.timestep)).max())
         if over > 1.0:
             step = step / over
-        if np.any(step):
+        if step.any():
             self.setpoint_q = self.setpoint_q + step
             twin.hold = Setpoint(*twin.controller.grasp_pose(self.setpoint_q))
 

@@ -17,8 +17,6 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
-import rerun as rr
-
 from dummyarm.errors import DummyarmError
 
 MODES = ("spawn", "serve")
@@ -72,6 +70,8 @@ class LiveViewer:
 
     def sink(self) -> Any:
         """A sink for one more recording: the first opens the viewer, the later ones connect to it."""
+        import rerun as rr  # here: every command imports this module, drawing or not (a second)
+
         if self.grpc_uri is not None:
             return rr.GrpcSink(self.grpc_uri)
         port = _port(GRPC_PORT)

@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import contextlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dummyarm import params as hw
 from dummyarm.arm.frame import SagittalFrame
 from dummyarm.capture.lab_topics import Annotation, LabTopics
-from dummyarm.capture.live import LiveViewer
-from dummyarm.capture.view import SessionView, SharedRecording
 from dummyarm.errors import DummyarmError
 from dummyarm.robot.kinematics import TcpTransform
 from dummyarm.robot.stream import RobotSample
@@ -24,6 +22,10 @@ from dummyarm.session import meta as metafile
 from dummyarm.session import msgs, rosbag
 from dummyarm.session.layout import MCAP_NAME, META_NAME, RRD_NAME
 from dummyarm.session.mcapfile import McapSessionWriter
+
+if TYPE_CHECKING:  # rerun is imported only by a session that draws (a second of every start else)
+    from dummyarm.capture.live import LiveViewer
+    from dummyarm.capture.view import SessionView, SharedRecording
 
 
 class SessionWriter:
@@ -61,6 +63,8 @@ class SessionWriter:
             view, session_id, started_host_ns = shared.live, shared.recording_id, shared.t0_host_ns
             live_entities = shared.live_entities
         if write_rrd or view:
+            from dummyarm.capture.view import SessionView
+
             path = out_dir / RRD_NAME if write_rrd else None
             try:
                 layout = shared and shared.blueprint

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import math
 import select
 import socket
 import threading
@@ -330,11 +331,12 @@ class EmulatedFriController:
         if self.client_command_mode != fri_pb2.JOINT_POSITION:
             self._consistent += 1
             return
-        joints = np.array(cmd.commandData.jointPosition.value, dtype=float)
-        if joints.shape != (N_JOINTS,) or not np.all(np.isfinite(joints)):
+        values = list(cmd.commandData.jointPosition.value)  # checked as floats: 7 values, every cycle
+        if len(values) != N_JOINTS or not all(map(math.isfinite, values)):
             self.stats["bad_commands"] += 1
             self._consistent = 0
             return
+        joints = np.array(values)
         if self._state == SessionState.COMMANDING_WAIT:
             near = np.max(np.abs(joints - ipo)) <= self.start_tolerance_rad
             self._consistent = self._consistent + 1 if near else 0

@@ -6,8 +6,8 @@ joint states, wrench (a Jacobian) and /tf, identify's commander solves its IK (F
 again), and the twin reads the reply. Those threads share one GIL, so the Python time per message
 is what bounds the lock-step's speed. This bench times each of those steps on the same message,
 and the kinematics kernels beside their numpy predecessors (the 4x4 chain of Rodrigues rotations,
-scipy's Rotation for the wrench's axes), taken in turns in this process so the load falls on both
-alike; their outputs are compared first.
+scipy's Rotation for the wrench's axes and the IK's pose error), taken in turns in this process
+so the load falls on both alike; their outputs are compared first.
 
     python tests/bench/fri_cycle_bench.py [--seconds S]
 """
@@ -126,6 +126,10 @@ def check_equal() -> float:
     for q in rng.uniform(-1, 1, (200, 7)) * k.JOINT_LIMITS_RAD:
         worst = max(worst, float(np.abs(k.tcp_pose(q, tcp) - numpy_tcp_pose(q, tcp)).max()))
         worst = max(worst, float(np.abs(k.jacobian(q, tcp) - numpy_jacobian(q, tcp)).max()))
+        turn = k.tcp_pose(q)[:3, :3] @ k.tcp_pose(q[::-1])[:3, :3].T
+        worst = max(
+            worst, float(np.abs(k.rotation_vector(turn) - Rotation.from_matrix(turn).as_rotvec()).max())
+        )
     return worst
 
 
@@ -137,6 +141,7 @@ def main(seconds: float) -> None:
     lab = LabTopics.__new__(LabTopics)  # its wrench alone: no session file behind it
     lab.tcp = tcp
     w = np.linalg.lstsq(k.jacobian(Q, tcp).T, TAU_EXT, rcond=None)[0]
+    turn = k.tcp_pose(Q + 0.01)[:3, :3] @ k.tcp_pose(Q)[:3, :3].T  # one IK iteration's pose error
     worst = check_equal()
     print(f"Kernels against their numpy baseline over 200 random poses: largest difference {worst:.1e}")
     assert worst < 1e-12, worst
@@ -151,6 +156,11 @@ def main(seconds: float) -> None:
             "wrench into the TCP's axes",
             lambda: scipy_wrench_axes(w, sample.quaternion_wxyz),
             lambda: w.reshape(2, 3) @ _rotation_matrix(sample.quaternion_wxyz),
+        ),
+        (
+            "IK pose error's rotation vector",
+            lambda: Rotation.from_matrix(turn).as_rotvec(),
+            lambda: k.rotation_vector(turn),
         ),
     ]
     for name, old, new in pairs:

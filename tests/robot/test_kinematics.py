@@ -147,6 +147,24 @@ def test_position_quaternion_round_trip():
     np.testing.assert_allclose(position, pose[:3, 3])
 
 
+def test_the_rotation_vector_is_scipys_at_every_angle_up_to_pi():
+    rng = np.random.default_rng(11)
+    rotations = list(Rotation.random(300, random_state=2))
+    for angle in (0.0, 1e-9, 1e-4, 9.9e-4, 1.01e-3, 0.5, 3.0, np.pi - 1e-7):
+        axes = rng.normal(size=(10, 3))
+        rotations += [Rotation.from_rotvec(angle * a / np.linalg.norm(a)) for a in axes]
+    # and the IK's own case: one FK rotation against another
+    rotations += [
+        Rotation.from_matrix(k.tcp_pose(a)[:3, :3] @ k.tcp_pose(b)[:3, :3].T)
+        for a, b in RANDOM_POSES.reshape(10, 2, 7)
+    ]
+    for rotation in rotations:
+        m = rotation.as_matrix()
+        np.testing.assert_allclose(
+            k.rotation_vector(m), Rotation.from_matrix(m).as_rotvec(), rtol=0, atol=1e-12
+        )
+
+
 @pytest.mark.parametrize("bad", [np.zeros(6), np.zeros((7, 1)), np.array([0, 0, np.nan, 0, 0, 0, 0])])
 def test_bad_joint_vectors_raise_a_clear_error(bad):
     with pytest.raises(DummyarmError, match="joint"):

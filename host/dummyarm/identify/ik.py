@@ -14,7 +14,6 @@ import numpy as np
 from dummyarm.errors import DummyarmError
 from dummyarm.robot import kinematics
 from dummyarm.robot.kinematics import JOINT_LIMITS_RAD, N_JOINTS, TcpTransform
-from scipy.spatial.transform import Rotation
 
 DAMPING = 1e-3  # lambda of the damped least squares (m, rad): small next to any pose step here
 NULL_GAIN = 0.5  # share of the posture error removed per iteration, in the null space
@@ -25,7 +24,7 @@ JOINT_LIMIT_MARGIN_RAD = np.radians(3.0)  # solutions keep this far from the mec
 
 def pose_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
     """(dp, dtheta) taking the 4x4 pose `current` to `target`, both in the base frame."""
-    rot = Rotation.from_matrix(target[:3, :3] @ current[:3, :3].T).as_rotvec()
+    rot = kinematics.rotation_vector(target[:3, :3] @ current[:3, :3].T)
     return np.concatenate([target[:3, 3] - current[:3, 3], rot])
 
 

@@ -184,28 +184,51 @@ def jacobian(joints_rad: np.ndarray, tcp: TcpTransform | None = None) -> np.ndar
     return np.array(columns).T
 
 
+def _shepperd_wxyz(rotation: np.ndarray) -> tuple[float, float, float, float]:
+    """A quaternion w, x, y, z (not yet normalised) of a 3x3 rotation, by Shepperd's method."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation.tolist()
+    trace = r00 + r11 + r22
+    if trace > 0.0:
+        s = 0.5 / math.sqrt(trace + 1.0)
+        return 0.25 / s, (r21 - r12) * s, (r02 - r20) * s, (r10 - r01) * s
+    if r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        return (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
+    if r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        return (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
+    s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+    return (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
+
+
 def pose_to_position_quaternion(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Split a 4x4 pose into a position (3,) and a unit quaternion (4,) scalar first, w >= 0.
 
     Shepperd's method on Python floats: one pose per FRI message, where scipy's Rotation costs
     about 300 us a call and MuJoCo's would tie the robot to the simulator.
     """
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = pose[:3, :3].tolist()
-    trace = r00 + r11 + r22
-    if trace > 0.0:
-        s = 0.5 / math.sqrt(trace + 1.0)
-        w, x, y, z = 0.25 / s, (r21 - r12) * s, (r02 - r20) * s, (r10 - r01) * s
-    elif r00 > r11 and r00 > r22:
-        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        w, x, y, z = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
-    elif r11 > r22:
-        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
-        w, x, y, z = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
-        w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
-    quat = np.array([w, x, y, z])
+    quat = np.array(_shepperd_wxyz(pose[:3, :3]))
     quat /= np.linalg.norm(quat)
     if quat[0] < 0:
         quat = -quat
     return pose[:3, 3].copy(), quat
+
+
+def rotation_vector(rotation: np.ndarray) -> np.ndarray:
+    """The rotation vector (3,) of a 3x3 rotation: its axis times its angle (rad, at most pi).
+
+    What scipy's `Rotation.from_matrix(m).as_rotvec()` gives, on Python floats: the IK's pose
+    error asks for one per iteration, several per FRI message, where scipy's costs ~50 us.
+    """
+    w, x, y, z = _shepperd_wxyz(rotation)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0:  # the shorter way round: angle <= pi
+        norm = -norm
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    angle = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+    if angle <= 1e-3:  # angle / sin(angle / 2) by its series, as scipy does there
+        angle2 = angle * angle
+        scale = 2.0 + angle2 / 12.0 + 7.0 * angle2 * angle2 / 2880.0
+    else:
+        scale = angle / math.sin(angle / 2.0)
+    return np.array([scale * x, scale * y, scale * z])

@@ -568,8 +568,10 @@ class ActiveMotion:
     def _lower(self, dt_s: float) -> None:
         remaining = self._remaining_s()
         goal = 0.0 if self.held else min(RATE_SHARE, math.sqrt(max(remaining, 0.0) / RAMP_S) + 0.05)
-        goal *= min(self.measured_speed.pace(), self.support.pace())
-        brake = self.measured_speed.brake()
+        goal *= min(
+            self.measured_speed.pace(safety.LOWER_GOVERN_FROM, safety.LOWER_GOVERN_STOP), self.support.pace()
+        )
+        brake = self.measured_speed.brake(safety.LOWER_GOVERN_STOP)
         if brake > 0.0 and not self.held:
             # the arm runs on down past GOVERN_STOP: the set point goes back up its own way a
             # little, so the spring takes up the arm's weight sooner than its fall alone would

@@ -28,8 +28,9 @@ HOST_STALL_S = 0.5  # a gap between the loop's turns longer than this is a stall
 # nothing at GOVERN_STOP: the arm, once the set point stops, runs on by what the spring stored
 # (the prop's release at the end of 330/200's lowering: from 0.7 to 0.96 x)
 GOVERN_FROM, GOVERN_STOP = 0.5, 0.8
-# The eq. 3 line's lowering gathers nothing and keeps a wider margin: coming down past vertical the
-# forearm runs ahead of its set point (docs/identify.md, "The eq. 3 line's lowering")
+# A lowering gathers nothing and keeps a wider margin: coming down past vertical the forearm runs
+# ahead of its set point (docs/identify.md, "The eq. 3 line's lowering"), and an active lift that
+# took the humerus 65-80 deg up (a slipping ring) came down at 1.04-1.08 x with the margin above
 LOWER_GOVERN_FROM, LOWER_GOVERN_STOP = 0.3, 0.6
 REVERSE_SHARE = 0.5  # past GOVERN_STOP a motion's set point goes back its own way at up to this share
 SUPPORT_DECLINE_N_S = 1.0  # a lowering slows once the spring lets go of the arm faster than this

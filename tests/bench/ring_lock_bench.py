@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 import tempfile
@@ -53,15 +54,20 @@ def run(l1: float, l2: float, speed: float, extra: list[str], out: Path) -> dict
     truth = json.loads((out / "truth.json").read_text())
     est, stop = doc["estimate"], doc["stop"]
     e1, e2 = abs(est["l1_mm"] - l1), abs(est["l2_mm"] - l2)
+
+    def half(key: str) -> float:  # nan where the path did not bound it (a stop before the elbow lifted)
+        lo, hi = est[key]
+        return math.nan if lo is None or hi is None else (hi - lo) / 2
+
     return {
         "stop": stop["reason"],
         "time_s": stop["time_s"],
         "share": stop["time_s"] / doc["full_line"]["time_s"],
         "l1": est["l1_mm"],
-        "h1": (est["l1_ci95_mm"][1] - est["l1_ci95_mm"][0]) / 2,
+        "h1": half("l1_ci95_mm"),
         "e1": e1,
         "l2": est["l2_mm"],
-        "h2": (est["l2_ci95_mm"][1] - est["l2_ci95_mm"][0]) / 2,
+        "h2": half("l2_ci95_mm"),
         "e2": e2,
         "false": est["l1_determined"] and e1 > TARGET_MM,
         "ring_mm": truth["grasp_slip_max_mm"],

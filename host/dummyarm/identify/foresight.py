@@ -19,13 +19,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from dummyarm.estimate.faults import slip_covariance, slip_shifts
+from dummyarm.estimate.faults import Z95, slip_covariance, slip_shifts
 from dummyarm.estimate.flags import shoulder_radius_mm
 from dummyarm.estimate.joint import MODEL_FLOOR_MM
 from dummyarm.estimate.model import jacobian, residuals
 
 DECIMATE = 10  # one measured sample in this many (10 Hz of the FRI's 100 Hz)
-Z95 = 1.959964
 
 
 class Foresight:

@@ -28,7 +28,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("cli",),
     ("__main__",),
 )
-SIDEWAYS: frozenset[tuple[str, str]] = frozenset()
+# estimate -> hardware: fit3d fits the dummy's shoulder chain as the CAD lays it out (hardware.layout,
+# which imports only params)
+SIDEWAYS: frozenset[tuple[str, str]] = frozenset({("estimate", "hardware")})
 
 
 def _modules() -> dict[str, Path]:

@@ -5,8 +5,9 @@ their friction (the robot's eq. 3 line stays in its own XZ plane, so the lift pu
 its plane). Person: the shoulder centre rising 5/15/30 mm at 45 deg of elevation, and 4 mm of
 soft tissue under the ring. Every path gets 0.2 mm and 0.1 deg of noise per sample. ht, ls and fit
 see the path in S (x, z, psi), told how far it left S as `dummyarm estimate SESSION` tells them
-(plane_check.py), fit3d the 3D path; each is run at the dummy's default (no shoulder motion) and
-as `--subject person` (the intervals allow 30 mm of shoulder motion).
+(plane_check.py), fit3d the 3D path; each is run at the dummy's default (no shoulder motion;
+fit3d models the dummy's shoulder chain) and as `--subject person` (the intervals allow 30 mm of
+shoulder motion; fit3d's shoulder is a ball).
 """
 
 from __future__ import annotations
@@ -86,7 +87,11 @@ def run(quick: bool = False) -> dict[tuple[str, str, str], list[tuple]]:
                 key = (cond, method, subject)
                 try:
                     r = estimate(
-                        p3 if method == "fit3d" else p2, method, shoulder_motion_mm=budget, tissue_mm=tissue
+                        p3 if method == "fit3d" else p2,
+                        method,
+                        shoulder_motion_mm=budget,
+                        tissue_mm=tissue,
+                        subject=subject,
                     )
                     r = block_off_plane(r, off_plane_mm(p3))  # as `dummyarm estimate SESSION` does
                 except DummyarmError:

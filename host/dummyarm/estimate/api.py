@@ -33,6 +33,7 @@ def estimate(
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
     shoulder_motion_mm: float = 0.0,
     tissue_mm: float = 0.0,
+    subject: str = "dummy",
     **options: object,
 ) -> EstimateResult:
     """Run one estimator by name: "ht", "ls", "fit" or "fit3d" (fit3d also takes a GraspPath3D).
@@ -42,8 +43,10 @@ def estimate(
     `shoulder_motion_mm` how far the shoulder may move over the lift (a person's: shoulder_motion.py;
     0, the dummy's fixed shoulder, leaves every output as it was); `tissue_mm` the give of a
     person's soft tissue at the grasp the planar methods' l_h2 flag allows for (tissue.py; 0, the
-    dummy's rigid ring, leaves every output as it was); `options` are a method's own
-    (`bin_mm` for ht, `x0` for fit).
+    dummy's rigid ring, leaves every output as it was); `subject` whose shoulder fit3d models
+    ("dummy": the dummy's own chain of offset axes; "person": a ball joint, sphere.py); `options`
+    are a method's own (`bin_mm` for ht, `x0` for fit, `chain` for fit3d: the dummy's shoulder
+    chain, dummy_chain.py).
     """
     try:
         fn = METHODS[method]
@@ -54,7 +57,14 @@ def estimate(
     tissue_mm = check_tissue(tissue_mm)
     if method == "fit3d":
         motion = shoulder_motion_mm
-        result = fn(path, tolerance_mm=tolerance_mm, grasp_slip_mm=slip, shoulder_motion_mm=motion)
+        result = fn(
+            path,
+            tolerance_mm=tolerance_mm,
+            grasp_slip_mm=slip,
+            shoulder_motion_mm=motion,
+            subject=subject,
+            **options,
+        )
     else:
         result = fn(path, tolerance_mm=tolerance_mm, grasp_slip_mm=slip, **options)
         result = widen(result, result.elbow_xz_mm, shoulder_motion_mm)

@@ -85,13 +85,16 @@ def choose_arm(
     noise_mm: float,
     tolerance_mm: float,
     grasp_slip_mm: float,
+    turn_xyz: np.ndarray | None = None,
 ) -> ArmChoice:
     """The arm fit3d reports, among `model` (the joint fit's) and the fits from the other starts.
 
     The candidates are solved and compared on at most CHOICE_SAMPLES evenly spaced samples (a slow
-    lift has ten thousand); the one chosen is solved again on every sample.
+    lift has ten thousand); the one chosen is solved again on every sample. `turn_xyz` are the
+    grasp points the resting turn is found in (default `xyz`; the measured ones where `xyz` has the
+    dummy's shoulder motion taken out, dummy_chain.py).
     """
-    turn = resting_turn(xyz, axis, noise_mm)
+    turn = resting_turn(xyz if turn_xyz is None else turn_xyz, axis, noise_mm)
     full = (xyz, axis)
     step = -(-xyz.shape[0] // CHOICE_SAMPLES)
     xyz, axis = xyz[::step], axis[::step]

@@ -75,7 +75,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--subject",
         choices=tuple(SUBJECTS),
         default="dummy",
-        help="whose arm: the dummy's shoulder is fixed; a person's rises with the humerus "
+        help="whose arm: the dummy's shoulder is fixed in S, and off it fit3d models the dummy's own "
+        "shoulder chain (its offset abduction and rotation axes, from the hardware parameters); a "
+        "person's is a ball that rises with the humerus "
         f"(the intervals allow {PERSON_SHOULDER_MOTION_MM:g} mm of shoulder motion unless "
         f"--shoulder-motion-mm says otherwise, and l_h2 is determined only where the resting elbow "
         f"shows it beside {PERSON_TISSUE_MM:g} mm of soft tissue at the grasp)",
@@ -121,6 +123,28 @@ def _session_path_3d(session: Any, grasp: GraspPath) -> GraspPath3D:
     return GraspPath3D(t_s, points_in_plane(frame, robot.position_m[keep]), axis, notes=grasp.notes)
 
 
+def session_chain(path: Path) -> Any:
+    """The dummy's shoulder chain (fit3d's) from the parameter file a session recorded, if it is
+    still there; else the packaged one's, with a note. None for a CSV (fit3d takes the packaged)."""
+    from dummyarm.estimate.dummy_chain import dummy_chain
+
+    if not path.is_dir():
+        return None
+    try:
+        source = json.loads((path / "meta.json").read_text(encoding="utf-8")).get("params_file")
+    except (OSError, ValueError, AttributeError):
+        source = None
+    if source and Path(source).is_file():
+        return dummy_chain(str(source))
+    if source:
+        print(
+            f"note: {source} (the session's parameter file) is gone: fit3d takes the packaged "
+            "dummy's shoulder chain",
+            file=sys.stderr,
+        )
+    return dummy_chain()
+
+
 def load_input(
     path: Path, psi_unit: str = "rad", length_unit: str = "mm"
 ) -> tuple[GraspPath | GraspPath3D, Truth | None]:
@@ -160,16 +184,19 @@ def run_methods(
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
     shoulder_motion_mm: float = 0.0,
     tissue_mm: float = 0.0,
+    subject: str = "dummy",
+    **options: object,
 ) -> list[EstimateResult]:
     budgets = {
         "grasp_slip_mm": grasp_slip_mm,
         "shoulder_motion_mm": shoulder_motion_mm,
         "tissue_mm": tissue_mm,
+        "subject": subject,
     }
     if isinstance(grasp, GraspPath3D):
         if method not in ("fit3d", "all"):
             raise DummyarmError(f"a 3D path (t,x,y,z,ux,uy,uz) is fitted by 'fit3d', not {method!r}")
-        return [estimate(grasp, "fit3d", tolerance_mm=tolerance_mm, **budgets)]
+        return [estimate(grasp, "fit3d", tolerance_mm=tolerance_mm, **budgets, **options)]
     names = list(METHODS_2D) if method == "all" else [method]
     return with_disagreements([estimate(grasp, m, tolerance_mm=tolerance_mm, **budgets) for m in names])
 
@@ -220,7 +247,11 @@ def run(args: argparse.Namespace) -> int:
     motion = shoulder_motion_of(args)
     grasp, truth, off_mm = load_input_3d(args.input, args.psi_unit, args.length_unit, args.method == "fit3d")
     tissue = PERSON_TISSUE_MM if args.subject == "person" else 0.0
-    results = run_methods(grasp, args.method, args.tolerance_mm, args.grasp_slip_mm, motion, tissue)
+    three_d = isinstance(grasp, GraspPath3D) and args.subject == "dummy"
+    options = {"chain": session_chain(args.input)} if three_d and args.input.is_dir() else {}
+    results = run_methods(
+        grasp, args.method, args.tolerance_mm, args.grasp_slip_mm, motion, tissue, args.subject, **options
+    )
     results = [block_off_plane(r, off_mm) for r in results]
     metrics = [
         table1_metrics(r, truth) if truth is not None and r.method != "fit3d" else None for r in results

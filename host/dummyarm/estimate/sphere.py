@@ -18,9 +18,10 @@ import numpy as np
 from dummyarm.arm.path import GraspPath, GraspPath3D
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.arm_choice import choose_arm
+from dummyarm.estimate.dummy_chain import ShoulderChain, displacement_mm, dummy_chain
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
-from dummyarm.estimate.joint import MODEL_FLOOR_MM, _ci, fit_joint_model, fit_warnings
+from dummyarm.estimate.joint import MODEL_FLOOR_MM, JointModel, _ci, fit_joint_model, fit_warnings
 from dummyarm.estimate.model import SphereArm
 from dummyarm.estimate.path import check_units
 from dummyarm.estimate.quantiles import chi2_95, t975
@@ -33,6 +34,9 @@ from dummyarm.estimate.sphere_checks import noise_mm
 # (a noiseless path: the twin's grasp compliance leaves ~0.1 mm); a fixed 0.5 mm sat at the noise.
 COPLANAR_NOISE = 1.5
 COPLANAR_FLOOR_MM = 0.3
+SUBJECTS_3D = ("dummy", "person")
+CHAIN_PASSES = 8  # of d given the arm, then the arm given d (dummy_chain.py); 2-4 reach 0.01 mm
+CHAIN_CONVERGED_MM = 0.01
 
 
 def _plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -50,21 +54,49 @@ def as_3d(path: GraspPath) -> GraspPath3D:
     return GraspPath3D(path.t_s, xyz, axis, notes=path.notes)
 
 
+def _follow_chain(
+    chain: ShoulderChain,
+    xyz: np.ndarray,
+    axis: np.ndarray,
+    model: JointModel,
+    slip_mm: float,
+) -> tuple[np.ndarray, JointModel, np.ndarray]:
+    """(the path with the chain's motion of the shoulder point taken out, the arm fitted to it, that
+    motion d (N, 3) mm), alternating d given the arm and the arm given d from the ball's arm."""
+    for _ in range(CHAIN_PASSES):
+        moved = displacement_mm(chain, xyz, axis, model.theta)
+        new = fit_joint_model(xyz - moved, axis, x0=model.theta, warm_only=True, grasp_slip_mm=slip_mm)
+        step = float(np.max(np.abs(new.theta - model.theta)))
+        model = new
+        if step < CHAIN_CONVERGED_MM:
+            break
+    moved = displacement_mm(chain, xyz, axis, model.theta)
+    return xyz - moved, model, moved
+
+
 def estimate_fit_3d(
     path: GraspPath3D | GraspPath,
     *,
     tolerance_mm: float = DEFAULT_TOLERANCE_MM,
     grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
     shoulder_motion_mm: float = 0.0,
+    subject: str = "dummy",
+    chain: ShoulderChain | None = None,
 ) -> SphereResult:
     """l_h1, l_h2 and the 3D shoulder with 95 % intervals on all five; q_h1 elevation, q_h2 flexion.
 
     `grasp_slip_mm` is the slip along the forearm (mm) the intervals allow for (faults.py);
-    `shoulder_motion_mm` how far the shoulder may move over the lift (shoulder_motion.py), beside
-    what the dummy's offset shoulder axes move it by the elbow's sideways turn, which is always
-    allowed for. Of several arms that fit (arm_choice.py), one whose elbow moves while the forearm
-    turns about the resting elbow is ruled out, and a second within noise leaves the flags false.
+    `shoulder_motion_mm` how far the shoulder may move over the lift (shoulder_motion.py).
+    `subject` "dummy" fits the dummy's own shoulder chain (dummy_chain.py: the shoulder's point
+    moves with abduction and rotation as the CAD's axes move it; the shoulder reported is its
+    point as the path starts; `chain` that chain, default the packaged parameter file's); "person" a
+    ball joint, beside which what offset axes like the
+    dummy's would move it by the elbow's sideways turn is allowed for. Of several arms that fit
+    (arm_choice.py), one whose elbow moves while the forearm turns about the resting elbow is ruled
+    out, and a second within noise leaves the flags false.
     """
+    if subject not in SUBJECTS_3D:
+        raise DummyarmError(f"unknown subject {subject!r}; choose one of {', '.join(SUBJECTS_3D)}")
     grasp_slip_mm = check_grasp_slip(grasp_slip_mm)
     shoulder_motion_mm = check_shoulder_motion(shoulder_motion_mm)
     check_units(path)
@@ -74,18 +106,24 @@ def estimate_fit_3d(
     if spread < np.deg2rad(5.0):
         raise DummyarmError("the path has no arc: the forearm axis turns by less than 5 deg")
     t0 = time.perf_counter()
-    xyz, axis = path.xyz_mm, path.forearm_axis
-    noise = noise_mm(xyz)
-    model = fit_joint_model(xyz, axis, grasp_slip_mm=grasp_slip_mm)
-    choice = choose_arm(xyz, axis, model, noise, tolerance_mm, grasp_slip_mm)
+    raw, axis = path.xyz_mm, path.forearm_axis
+    noise = noise_mm(raw)
+    model = fit_joint_model(raw, axis, grasp_slip_mm=grasp_slip_mm)
+    xyz, moved = raw, np.zeros_like(raw)
+    if subject == "dummy":
+        xyz, model, moved = _follow_chain(chain or dummy_chain(), raw, axis, model, grasp_slip_mm)
+    # the resting elbow is the table's, wherever the chain has moved the shoulder
+    choice = choose_arm(xyz, axis, model, noise, tolerance_mm, grasp_slip_mm, turn_xyz=raw)
     model = choice.model
-    elbow = xyz - model.theta[1] * axis
+    # planar as measured: a plane of the elbow path the chain would leave were it to move at all
+    elbow = raw - model.theta[1] * axis
     mean, axes, off_plane = _plane(elbow[model.inliers])
     elbow_noise = noise_mm(elbow[model.inliers])
     coplanar = max(COPLANAR_FLOOR_MM, COPLANAR_NOISE * elbow_noise)
     # a circle lies on a family of spheres: the 3D fit says so by an infinite or huge variance
     planar = off_plane < coplanar or model.at_bound or not np.isfinite(model.cov).all()
     if planar:  # fit in the plane: 2D coordinates along its first two axes
+        xyz, moved = raw, np.zeros_like(raw)
         to2 = axes[:2]
         m2 = fit_joint_model((xyz - mean) @ to2.T, axis @ to2.T, grasp_slip_mm=grasp_slip_mm)
         theta = np.concatenate((m2.theta[:2], mean + m2.theta[2:] @ to2))
@@ -98,7 +136,7 @@ def estimate_fit_3d(
         theta, cov, sigma, inliers = model.theta, model.cov, model.sigma_mm, model.inliers
     l1, l2 = float(theta[0]), float(theta[1])
     shoulder = theta[2:]
-    elbow = path.xyz_mm - l2 * path.forearm_axis
+    elbow = xyz - l2 * axis  # less the chain's motion of the shoulder's point: h = E_i - F_i
     h = elbow - shoulder
     q1 = np.arctan2(h[:, 2], np.hypot(h[:, 0], h[:, 1]))
     hu = h / np.linalg.norm(h, axis=1)[:, None]
@@ -152,8 +190,10 @@ def estimate_fit_3d(
             "l1_halfwidth_mm": halves[0],
             "l2_halfwidth_mm": halves[1],
             "shoulder_radius_mm": sh_radius,
+            "shoulder_moved_mm": float(np.linalg.norm(moved, axis=1).max()),
         },
     )
-    axes_mm = dummy_axes_motion_mm(elbow[inliers], shoulder)
-    result = widen(result, elbow[inliers], axes_mm, "the dummy's offset shoulder axes")
+    if subject == "person":
+        axes_mm = dummy_axes_motion_mm(elbow[inliers], shoulder)
+        result = widen(result, elbow[inliers], axes_mm, "offset shoulder axes")
     return widen(result, elbow[inliers], shoulder_motion_mm)

@@ -305,6 +305,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         motion=args.motion,
         shoulder_motion_mm=motion_mm,
         tissue_mm=PERSON_TISSUE_MM if args.subject == "person" else 0.0,
+        subject=args.subject,
         sweep_deg=sweep_deg,
     )
     stop = threading.Event()

@@ -123,6 +123,7 @@ class IdentifyConfig:
     # a person's allowances (`--subject person`, estimate.online_person); 0: the dummy's
     shoulder_motion_mm: float = 0.0
     tissue_mm: float = 0.0
+    subject: str = "dummy"  # whose shoulder `--3d`'s fit3d models (estimate.sphere)
     sweep_deg: float | None = None  # `--3d`: the sideways sweep after the lift (identify.sweep)
 
 
@@ -380,9 +381,13 @@ def make_motion(cfg: IdentifyConfig, path: LiftPath) -> Any:
     motion = ActiveMotion(path, cfg.rules, cfg.tcp, cfg.grasp_slip_mm)
     if cfg.sweep_deg is None:
         return motion
+    from dummyarm.estimate.dummy_chain import dummy_chain
     from dummyarm.identify.sweep import SweepMotion
 
-    return SweepMotion(motion, cfg.rules, cfg.sweep_deg, cfg.grasp_slip_mm, cfg.shoulder_motion_mm)
+    chain = dummy_chain(str(cfg.capture.params.source)) if cfg.subject == "dummy" else None
+    return SweepMotion(
+        motion, cfg.rules, cfg.sweep_deg, cfg.grasp_slip_mm, cfg.shoulder_motion_mm, cfg.subject, chain
+    )
 
 
 def _line_tangent(path: LiftPath, s: float) -> np.ndarray:

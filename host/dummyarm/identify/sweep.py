@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from dummyarm.arm.path import GraspPath3D
 from dummyarm.errors import DummyarmError
+from dummyarm.estimate.dummy_chain import ShoulderChain
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
 from dummyarm.estimate.result import EstimateResult
 from dummyarm.identify import ik, limits
@@ -59,8 +60,15 @@ def check_sweep_deg(sweep_deg: float) -> float:
 class Online3D:
     """The 3D path in S as it grows, and fit3d on it in a thread of its own, at a low rate."""
 
-    def __init__(self, grasp_slip_mm: float, shoulder_motion_mm: float) -> None:
+    def __init__(
+        self,
+        grasp_slip_mm: float,
+        shoulder_motion_mm: float,
+        subject: str = "dummy",
+        chain: ShoulderChain | None = None,
+    ) -> None:
         self.grasp_slip_mm, self.shoulder_motion_mm = grasp_slip_mm, shoulder_motion_mm
+        self.subject, self.chain = subject, chain  # fit3d's shoulder model (estimate.dummy_chain)
         self._rows: list[tuple[float, float, float, float, float, float, float]] = []
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
@@ -107,7 +115,11 @@ class Online3D:
         from dummyarm.estimate.sphere import estimate_fit_3d
 
         return estimate_fit_3d(
-            path, grasp_slip_mm=self.grasp_slip_mm, shoulder_motion_mm=self.shoulder_motion_mm
+            path,
+            grasp_slip_mm=self.grasp_slip_mm,
+            shoulder_motion_mm=self.shoulder_motion_mm,
+            subject=self.subject,
+            chain=self.chain,
         )
 
     def latest(self) -> EstimateResult | None:
@@ -152,13 +164,15 @@ class SweepMotion:
         sweep_deg: float = SWEEP_DEG,
         grasp_slip_mm: float = DEFAULT_GRASP_SLIP_MM,
         shoulder_motion_mm: float = 0.0,
+        subject: str = "dummy",
+        chain: ShoulderChain | None = None,
     ) -> None:
         self.inner, self.rules = inner, rules
         sweep_deg = check_sweep_deg(sweep_deg)
         self.sweep_rad = math.radians(abs(sweep_deg))  # the angle; `sign` its direction about ẑ
         self.sign = 1.0 if sweep_deg > 0 else -1.0
         self.target_deg = sweep_deg
-        self.online = Online3D(grasp_slip_mm, shoulder_motion_mm)
+        self.online = Online3D(grasp_slip_mm, shoulder_motion_mm, subject, chain)
         self.state = SweepState()
         self.frame = inner.frame
         self._axis_tcp = np.asarray(inner.path.frame.forearm_axis, float)

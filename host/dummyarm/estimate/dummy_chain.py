@@ -113,6 +113,10 @@ def joint_angles(
     w = np.where(bend >= MIN_BEND, bend**2, 0.0)
     if not np.any(w > 0.0):  # a straight arm throughout: no plane; the humerus's heading, no rotation
         return np.unwrap(np.arctan2(h[:, 1], h[:, 0])), np.zeros(h.shape[0])
+    # the elbow bends one way only (0-145 deg): a sample bent the other way against the mean (an arm
+    # the fit has not found yet) keeps the lateral axis the arm's own, not turned by 180 deg
+    mean = (y * w[:, None]).sum(axis=0)
+    y = y * np.where(y @ mean < 0.0, -1.0, 1.0)[:, None]
     y, total = _windowed(y, w)
     seen = np.flatnonzero(total > 0.0)
     nearest = seen[np.clip(np.searchsorted(seen, np.arange(h.shape[0])), 0, seen.size - 1)]

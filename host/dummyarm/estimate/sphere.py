@@ -54,6 +54,19 @@ def as_3d(path: GraspPath) -> GraspPath3D:
     return GraspPath3D(path.t_s, xyz, axis, notes=path.notes)
 
 
+def _planar(
+    xyz: np.ndarray, axis: np.ndarray, model: JointModel
+) -> tuple[bool, np.ndarray, np.ndarray, float, float]:
+    """(whether the elbow path of `model`'s l_h2 is planar, its plane's mean and axes, its spread out
+    of that plane and the spread below which it is planar, mm)."""
+    elbow = xyz - model.theta[1] * axis
+    mean, axes, off_plane = _plane(elbow[model.inliers])
+    coplanar = max(COPLANAR_FLOOR_MM, COPLANAR_NOISE * noise_mm(elbow[model.inliers]))
+    # a circle lies on a family of spheres: the 3D fit says so by an infinite or huge variance
+    planar = off_plane < coplanar or model.at_bound or not np.isfinite(model.cov).all()
+    return bool(planar), mean, axes, off_plane, coplanar
+
+
 def _follow_chain(
     chain: ShoulderChain,
     xyz: np.ndarray,
@@ -110,18 +123,13 @@ def estimate_fit_3d(
     noise = noise_mm(raw)
     model = fit_joint_model(raw, axis, grasp_slip_mm=grasp_slip_mm)
     xyz, moved = raw, np.zeros_like(raw)
-    if subject == "dummy":
+    # planar as measured: a plane of the elbow path the chain would leave were it to move at all
+    if subject == "dummy" and not _planar(raw, axis, model)[0]:
         xyz, model, moved = _follow_chain(chain or dummy_chain(), raw, axis, model, grasp_slip_mm)
     # the resting elbow is the table's, wherever the chain has moved the shoulder
     choice = choose_arm(xyz, axis, model, noise, tolerance_mm, grasp_slip_mm, turn_xyz=raw)
     model = choice.model
-    # planar as measured: a plane of the elbow path the chain would leave were it to move at all
-    elbow = raw - model.theta[1] * axis
-    mean, axes, off_plane = _plane(elbow[model.inliers])
-    elbow_noise = noise_mm(elbow[model.inliers])
-    coplanar = max(COPLANAR_FLOOR_MM, COPLANAR_NOISE * elbow_noise)
-    # a circle lies on a family of spheres: the 3D fit says so by an infinite or huge variance
-    planar = off_plane < coplanar or model.at_bound or not np.isfinite(model.cov).all()
+    planar, mean, axes, off_plane, coplanar = _planar(raw, axis, model)
     if planar:  # fit in the plane: 2D coordinates along its first two axes
         xyz, moved = raw, np.zeros_like(raw)
         to2 = axes[:2]
@@ -190,7 +198,8 @@ def estimate_fit_3d(
             "l1_halfwidth_mm": halves[0],
             "l2_halfwidth_mm": halves[1],
             "shoulder_radius_mm": sh_radius,
-            "shoulder_moved_mm": float(np.linalg.norm(moved, axis=1).max()),
+            # where the chain was followed (a path off the plane): how far it moved the shoulder's point
+            **({"shoulder_moved_mm": float(np.linalg.norm(moved, axis=1).max())} if moved.any() else {}),
         },
     )
     if subject == "person":

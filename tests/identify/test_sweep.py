@@ -48,7 +48,8 @@ def test_the_sweep_turns_the_grasp_about_the_shoulders_vertical_within_the_speed
     rules = StopRules()
     # towards -y of S: in the twin's seat that is towards the robot (the other way its reach ends
     # the sweep at a few degrees from the resting grasp)
-    motion = SweepMotion(ActiveMotion(line, rules), rules, sweep_deg=-6.0)
+    # the synthetic arm's shoulder is a ball, not the dummy's chain: fit3d's ball model (a person's)
+    motion = SweepMotion(ActiveMotion(line, rules), rules, sweep_deg=-6.0, subject="person")
     frame = motion.frame
     # the path so far, as the online 3D estimate holds it: a lift with a swing (its shoulder known)
     lifted, shoulder_mm = synthetic_path_3d(

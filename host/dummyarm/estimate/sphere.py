@@ -1,8 +1,11 @@
 """The 3D variant: the joint fit on a sphere, for paths that leave the sagittal plane.
 
 The paper's main limitation (Sec. V) is the plane S. In 3D the elbow, x_hG - l_h2 u with u the
-gripper's measured forearm axis, lies on a sphere of radius l_h1 about the (fixed, spherical)
-shoulder, whatever plane the lift is in. The same robust, bounded solver and intervals as `fit`
+gripper's measured forearm axis (eq. 21), lies on a sphere of radius l_h1 about the shoulder,
+whatever plane the lift is in (eq. 30 on a sphere): a person's shoulder is taken as a ball; the
+dummy's is its own chain of offset axes, whose motion of the shoulder's point is taken out of the
+path first (dummy_chain.py), leaving the sphere about that point as the path starts. The same
+robust, bounded solver and intervals as `fit`
 (joint.py) run with a 3D shoulder. When the elbow path is (nearly) planar, a circle lies on
 infinitely many spheres: the shoulder's offset from that plane and l_h1 trade off
 (l_h1^2 = r^2 + h^2), so the fit is made in the path's own plane (the shoulder assumed in it, as

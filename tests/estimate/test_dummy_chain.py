@@ -6,12 +6,14 @@ point off the plane by the offset abduction and rotation axes."""
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import mujoco
 import numpy as np
 import pytest
 from dummyarm import params as hw
 from dummyarm.arm.path import GraspPath3D
+from dummyarm.cli import main
 from dummyarm.estimate import estimate
 from dummyarm.estimate.dummy_chain import dummy_chain, joint_angles
 from dummyarm.twin.mjcf import dummy_body
@@ -109,3 +111,18 @@ def test_the_chain_comes_from_the_parameter_file() -> None:
     o = chain.offsets_mm(np.radians([0.0, 90.0]), np.zeros(2))
     lever = np.hypot(*(o[1] - o[0])[:2]) / np.sqrt(2.0)
     assert abs(lever + chain.abduction_mm[0]) < 1e-9  # a quarter turn of abduction swings F by its lever
+
+
+def test_estimate_fit3d_takes_the_subject(tmp_path, capsys) -> None:
+    path, shoulder, _, _ = twin_sweep(300.0, 200.0, 20.0)
+    csv = tmp_path / "sweep3d.csv"
+    rows = np.column_stack((path.t_s, path.xyz_mm, path.forearm_axis))
+    np.savetxt(csv, rows, delimiter=",", header="t,x,y,z,ux,uy,uz", comments="")
+    flags = {}
+    for subject in ("dummy", "person"):
+        assert main(["estimate", str(csv), "--method", "fit3d", "--subject", subject, "--json"]) == 0
+        (got,) = json.loads(capsys.readouterr().out)
+        at = np.array([got["shoulder_x_mm"], got["shoulder_y_mm"], got["shoulder_z_mm"]])
+        flags[subject] = (got["shoulder_determined"], float(np.linalg.norm(at - shoulder)))
+    assert flags["dummy"][0] and flags["dummy"][1] < 1.5  # the default is the dummy's chain
+    assert not flags["person"][0]  # a ball, with its allowances

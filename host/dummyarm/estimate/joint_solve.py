@@ -11,9 +11,10 @@ from dummyarm.estimate.model import Misfit, residuals
 from dummyarm.estimate.numeric import lstsq, median
 
 OUTLIER_SIGMAS = 5.0
-BASIN_MM = 1.0  # a robust start this close to a minimum found is in its basin (_robust_solve)
+BASIN_MM = 20.0  # a robust start this close to a minimum found is in its basin (_robust_solve)
 BASIN_SAMPLES = 300  # the quick robust pass tells the basins apart on at most this many samples
 POLISH_STEPS, POLISH_MM = 6, 1e-9  # the final solve's Gauss-Newton polish (_polish)
+GN_STEPS = 20  # ... which, from the robust minimum, replaces the plain least_squares where it converges
 
 
 def solve(
@@ -42,10 +43,16 @@ def solve(
     if inliers.sum() < 2 * (dim + 2):
         raise DummyarmError(f"fit: only {int(inliers.sum())} samples agree with any arm model")
     misfit = Misfit(xz[inliers], normal[inliers])
+    if quick:
+        # Gauss-Newton from the robust minimum reaches the plain one by itself where every step
+        # goes downhill and inside the bounds; elsewhere least_squares gets there first
+        theta, converged = _polish(misfit, robust.x, bounds, GN_STEPS)
+        if converged:
+            return theta, misfit, inliers
     final = optimize.least_squares(  # bounded too: a short arc cannot run off to a straight line
         misfit.residuals, robust.x, jac=misfit.jacobian, bounds=bounds, x_scale="jac"
     )
-    return (_polish(misfit, final.x, bounds) if quick else final.x), misfit, inliers
+    return (_polish(misfit, final.x, bounds, POLISH_STEPS)[0] if quick else final.x), misfit, inliers
 
 
 def scaled_condition(jac: np.ndarray) -> float:
@@ -70,40 +77,52 @@ def _robust_solve(
     """The soft-L1 solve from every start; the lowest cost wins.
 
     A start whose iterate comes within `basin_mm` of a minimum already found is in that minimum's
-    basin: it is stopped there, since it could only end at that minimum again (up to the solver's
-    tolerance, which the final plain solve and its polish remove).
+    basin: it is stopped there (or not solved at all when it starts there), since it could only end
+    at that minimum again (up to the solver's tolerance, which the final plain solve and its polish
+    remove). Such a start runs only to learn its basin, with every parameter's scale 1 mm (they
+    are all lengths): far from a minimum soft-L1 weighs every sample as an outlier, and the
+    Jacobian's scale then starts the trust region at a few mm, doubling it for half the iterations.
     """
     found: list[optimize.OptimizeResult] = []
 
+    def near(x: np.ndarray) -> bool:
+        return any(float(np.max(np.abs(x - f.x))) < basin_mm for f in found)
+
     def same_basin(x: np.ndarray) -> None:
-        if any(np.max(np.abs(x - f.x)) < basin_mm for f in found):
+        if near(x):
             raise StopIteration
 
     for x in starts:
+        basins = bool(found) and basin_mm > 0.0
+        if basins and near(x):
+            continue
         sol = optimize.least_squares(
             misfit.residuals,
             x,
             jac=misfit.jacobian,
             loss="soft_l1",
             f_scale=sigma0,
-            x_scale="jac",
+            x_scale=1.0 if basins else "jac",
             bounds=bounds,
-            callback=same_basin if found and basin_mm > 0.0 else None,
+            callback=same_basin if basins else None,
         )
         if sol.status != -2:  # -2: stopped in a known basin
             found.append(sol)
     return min(found, key=lambda sol: sol.cost)
 
 
-def _polish(misfit: Misfit, theta: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """Gauss-Newton steps from least_squares' answer until they stop moving it (< POLISH_MM).
+def _polish(
+    misfit: Misfit, theta: np.ndarray, bounds: tuple[np.ndarray, np.ndarray], steps: int
+) -> tuple[np.ndarray, bool]:
+    """Gauss-Newton steps from theta until they stop moving it (< POLISH_MM): (theta, whether they did).
 
     least_squares stops within 1e-7..1e-4 mm of the minimum, where it stops depending on its
-    start; the polish makes the answer the minimum's own. A step that would leave the bounds or
-    raise the cost is not taken (a bounded answer is the solver's).
+    start; the polish makes the answer the minimum's own. Every step taken lowers the cost; a step
+    that would leave the bounds or raise the cost is not taken (a bounded answer is the solver's),
+    and neither is one after `steps` steps: theta is then where the steps stopped.
     """
     r = misfit.residuals(theta)
-    for _ in range(POLISH_STEPS):
+    for _ in range(steps):
         step = lstsq(misfit.jacobian(theta), -r)
         nxt = theta + step
         if np.any(nxt <= bounds[0]) or np.any(nxt >= bounds[1]) or not np.all(np.isfinite(nxt)):
@@ -113,8 +132,8 @@ def _polish(misfit: Misfit, theta: np.ndarray, bounds: tuple[np.ndarray, np.ndar
             break
         theta, r = nxt, r_nxt
         if np.max(np.abs(step)) < POLISH_MM:
-            break
-    return theta
+            return theta, True
+    return theta, False
 
 
 def robust_sigma(r: np.ndarray) -> float:

@@ -156,23 +156,25 @@ def ls_circle(xz_mm: np.ndarray) -> Circle:
     xz = check_points(xz_mm, "least squares")
     n = xz.shape[0]
     x, z = xz[:, 0], xz[:, 1]
-    mx, mz = x.sum() / n, z.sum() / n
+    mx, mz = float(x.sum()) / n, float(z.sum()) / n
     dx, dz = x - mx, z - mz
     w = dx * dx + dz * dz
-    sx, sz, sxz = float(dx.sum()), float(dz.sum()), float(dx @ dz)
-    vtv = np.array([[dx @ dx, sxz, -sx], [sxz, dz @ dz, -sz], [-sx, -sz, float(n)]])  # V = [dx, dz, -1]
-    *_, u, singular = lapack.dgesv(vtv, np.array([dx @ w, dz @ w, -w.sum()]))  # eq. 24
+    sx, sz = float(dx.sum()), float(dz.sum())  # V = [dx, dz, -1]
+    sxz = float(dx @ dz)
+    vtv = np.array([[float(dx @ dx), sxz, -sx], [sxz, float(dz @ dz), -sz], [-sx, -sz, float(n)]])
+    *_, u, singular = lapack.dgesv(vtv, np.array([float(dx @ w), float(dz @ w), -float(w.sum())]))  # eq. 24
     if singular:
         raise DummyarmError("least squares: the points are collinear or coincide, no circle")
-    s, t = float(u[0]) / 2.0, float(u[1]) / 2.0
-    r2 = s * s + t * t - float(u[2])  # eq. 27
-    if not np.isfinite(r2) or r2 <= 0.0:
+    u = u.tolist()
+    s, t = u[0] / 2.0, u[1] / 2.0
+    r2 = s * s + t * t - u[2]  # eq. 27
+    if not math.isfinite(r2) or r2 <= 0.0:
         raise DummyarmError("least squares: the points do not describe a circle")
     r = math.sqrt(r2)
     ex, ez = dx - s, dz - t
     res = np.sqrt(ex * ex + ez * ez) - r
     rms = math.sqrt(float(res @ res) / n)
-    return Circle(r, s + float(mx), t + float(mz), rms)
+    return Circle(r, s + mx, t + mz, rms)
 
 
 def centre_from_point(xz_mm: np.ndarray, normal: np.ndarray, r_mm: float) -> tuple[np.ndarray, np.ndarray]:
@@ -252,19 +254,25 @@ def circle_covariance(
     infinite where the inliers do not determine the circle.
     """
     ex, ez, dist, res, inl, rms = residuals or circle_residuals(xz_mm, circle, band_mm)
-    jac = np.empty((int(inl.sum()), 3))
-    if not np.isfinite(rms):
+    jac = np.empty((np.count_nonzero(inl), 3))
+    if not math.isfinite(rms):
         return np.full((3, 3), np.inf), jac
     jac[:, 0] = -1.0
     neg_dist = -np.maximum(dist[inl], 1e-9)
-    np.divide(ex[inl], neg_dist, out=jac[:, 1])  # -(x_i - c) / |x_i - c|
-    np.divide(ez[inl], neg_dist, out=jac[:, 2])
-    jtj = jac.T @ jac
+    jx = np.divide(ex[inl], neg_dist)  # -(x_i - c) / |x_i - c|
+    jz = np.divide(ez[inl], neg_dist)
+    jac[:, 1], jac[:, 2] = jx, jz
+    # J^T J from its columns' dot products (the first column is -1): contiguous, unlike J's
+    sx, sz, sxz = -float(jx.sum()), -float(jz.sum()), float(jx @ jz)
+    jtj = np.array([[float(jx.size), sx, sz], [sx, float(jx @ jx), sxz], [sz, sxz, float(jz @ jz)]])
     eig = eigvalsh(jtj)  # J^T J is symmetric: its condition number is its eigenvalues' ratio
     if not eig[0] > eig[-1] * 1e-12:
         return np.full((3, 3), np.inf), jac
     tau, _ = correlation_time(res[inl])
-    return lapack.dgesv(jtj, np.eye(3))[2] * rms**2 * tau, jac
+    return lapack.dgesv(jtj, _EYE3)[2] * (rms**2 * tau), jac
+
+
+_EYE3 = np.eye(3)  # dgesv's right-hand side for an inverse (it does not overwrite it)
 
 
 def thin_path(xz_mm: np.ndarray, min_step_mm: float = 2.0) -> np.ndarray:

@@ -51,14 +51,32 @@ def _block_sums(cols: list[np.ndarray], starts: np.ndarray, n: int) -> np.ndarra
 
 
 def unwrap(angle_rad: np.ndarray) -> np.ndarray:
-    """np.unwrap(angle_rad): the same values, and the input itself when no step reaches pi.
+    """np.unwrap(angle_rad) of a 1-D array: the same values, and the input itself when no step reaches pi.
 
     A path sampled at 100 Hz never turns by pi between samples, and np.unwrap's corrections are
-    then all zero; the test costs a few calls, np.unwrap about fifteen (a NaN takes np.unwrap's way).
+    then all zero; the test costs a few calls, np.unwrap about fifteen. Where some steps do reach
+    pi (atan2's angles crossing +-pi), only those few steps are corrected, each by np.unwrap's
+    own arithmetic (its corrections elsewhere are zeros, which leave its cumulative sum as it
+    is). A NaN takes np.unwrap's way.
     """
-    if angle_rad.size < 2 or np.abs(np.diff(angle_rad)).max() < np.pi:
+    if angle_rad.size < 2:
         return angle_rad
-    return np.unwrap(angle_rad)
+    dd = angle_rad[1:] - angle_rad[:-1]  # np.diff's values
+    jumps = np.flatnonzero(np.abs(dd) >= np.pi)
+    if not jumps.size:
+        return angle_rad if np.abs(dd).max() < np.pi else np.unwrap(angle_rad)  # False: a NaN
+    if angle_rad.ndim != 1 or not np.isfinite(dd).all():
+        return np.unwrap(angle_rad)
+    out = np.array(angle_rad, dtype=float)
+    total = 0.0
+    ends = [*(jumps + 1).tolist(), out.size]
+    for k, step in enumerate(dd[jumps].tolist()):
+        mod = (step + np.pi) % (2.0 * np.pi) - np.pi  # np.mod as Python's % (the divisor's sign)
+        if mod == -np.pi and step > 0.0:
+            mod = np.pi
+        total += mod - step  # the cumulative sum of the corrections, in np.cumsum's order
+        out[ends[k] : ends[k + 1]] += total
+    return out
 
 
 def unwrap_chunked(psi_rad: np.ndarray) -> np.ndarray:

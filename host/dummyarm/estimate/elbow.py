@@ -11,6 +11,7 @@ from scipy.ndimage import median_filter
 
 from dummyarm.arm.path import gap_mask
 from dummyarm.estimate.circle import path_normals, thin_path
+from dummyarm.estimate.numeric import median, percentile
 
 ARC_STEP_MM = 1.0  # a slow elbow path is block-averaged to advance about this much per block
 THIN_STEP_MM = 2.0  # then one point per this much path votes (equal weight per mm of arc)
@@ -42,8 +43,8 @@ def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray, gap_after: np.ndarray | 
     """
     e = np.asarray(elbow_xz_mm, dtype=float)
     head = e[: max(5, e.shape[0] // 20)]
-    rest = np.median(head, axis=0)
-    scatter = 1.4826 * float(np.median(np.hypot(*(head - rest).T)))
+    rest = np.array([median(head[:, 0]), median(head[:, 1])])  # np.median(head, axis=0)'s values
+    scatter = 1.4826 * median(np.hypot(head[:, 0] - rest[0], head[:, 1] - rest[1]))
     cuts = gap_starts(t_s) if gap_after is None else np.flatnonzero(gap_after) + 1
     pieces = np.split(np.arange(e.shape[0]), cuts)
     pts, idx, segs = [], [], 0
@@ -53,7 +54,7 @@ def elbow_arc(t_s: np.ndarray, elbow_xz_mm: np.ndarray, gap_after: np.ndarray | 
         seg = median_filter(e[piece], size=(5, 1), mode="nearest")
         lag = min(20, seg.shape[0] - 1)
         step = np.hypot(*(seg[lag:] - seg[:-lag]).T) / lag
-        speed = float(np.percentile(step, 95)) if step.size else 0.0
+        speed = percentile(step, 95.0) if step.size else 0.0
         k = max(1, int(ARC_STEP_MM / speed)) if speed > 0 else 1
         n = (seg.shape[0] // k) * k
         if n < k:

@@ -48,6 +48,19 @@ def median(a: np.ndarray) -> float:
     return float((p[k - 1] + p[k]) / 2.0)
 
 
+def percentile(a: np.ndarray, q: float) -> float:
+    """np.percentile(a, q) of a 1-D array (its default linear method), the same value, without its overhead."""
+    idx = (a.size - 1) * (q / 100.0)
+    lo = int(idx)  # idx >= 0: floor
+    frac = idx - lo
+    if frac == 0.0:
+        return float(np.partition(a, lo)[lo])
+    p = np.partition(a, (lo, lo + 1))
+    below, above = float(p[lo]), float(p[lo + 1])
+    diff = above - below
+    return above - diff * (1.0 - frac) if frac >= 0.5 else below + diff * frac  # numpy's _lerp
+
+
 LAG_BLOCK = 8  # the autocorrelation's lags a block at a time (each block twice the last) ...
 FFT_SAMPLES = 1024  # ... up to this many samples, and all lags at once by FFT above
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,8 @@ from dummyarm.estimate.result import PlanarResult, build_result, timed
 
 MIN_PSI_SPAN_RAD = np.deg2rad(5.0)  # below this the grasp path has no arc to fit a circle to
 MIN_ELBOW_ARC_RAD = np.deg2rad(5.0)  # below this the elbow's arc is not used at all
+DEG_PER_RAD = 180.0 / math.pi  # np.rad2deg multiplies by this, as the Python floats below do
+MIN_ELBOW_ARC_DEG = MIN_ELBOW_ARC_RAD * DEG_PER_RAD
 MIN_ELBOW_ARC_POINTS = 10
 SUPPORT_BAND_MM = 3.0  # HT's grasp circle: the samples this close to it support it
 L1_PLAUSIBLE_MM = (100.0, float(RHO_MM))  # outside this an elbow circle is not a humerus
@@ -70,7 +73,7 @@ def _rise_progress(angle_rad: np.ndarray) -> np.ndarray:
     """0 at the elbow's rest (its first points), 1 at its largest rise about the shoulder."""
     rest = median(angle_rad[: max(1, angle_rad.size // 20)])
     rise = np.abs(angle_rad - rest)
-    return np.minimum(np.maximum(rise / max(float(rise.max()), 1e-9), 0.0), 1.0)  # np.clip's values
+    return rise / max(float(rise.max()), 1e-9)  # within 0..1 already (np.clip's values: a no-op)
 
 
 @dataclass(frozen=True)
@@ -130,7 +133,7 @@ class _HoughCircles(_Circles):
         coarse = hough_circle(pts.points[arc.has_normal], arc.normals[arc.has_normal], bin_mm=self.bin_mm)
         rms0 = circle_residuals(pts.points, coarse)[-1]
         kernel_min = self.bin_mm  # the votes' spread in r is at least the grid
-        width = max(kernel_min, 2.0 * rms0) if np.isfinite(rms0) else kernel_min
+        width = max(kernel_min, 2.0 * rms0) if math.isfinite(rms0) else kernel_min
         return hough_circle_kernel(pts.points, coarse, width, bin_mm=self.bin_mm)
 
 
@@ -182,7 +185,7 @@ def _elbow_covariance(
 
 def _elbow_blockers(l1_mm: float, arc_deg: float) -> list[str]:
     out = []
-    if np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg:
+    if MIN_ELBOW_ARC_DEG > arc_deg:
         out.append(f"the elbow moved along an arc of only {arc_deg:.1f} deg; lift the elbow further")
     if not L1_PLAUSIBLE_MM[0] <= l1_mm <= L1_PLAUSIBLE_MM[1]:
         # a tiny circle through the resting elbow's cluster fits it well and means nothing
@@ -204,7 +207,7 @@ def _identify(path: GraspPath, circles: _Circles, tolerance_mm: float, grasp_sli
     l2 = grasp_circle.r_mm
     cov2, _ = circle_covariance(xz, grasp_circle, circles.grasp_band_mm())
     var_l2 = float(cov2[0, 0]) + circles.grid_var_mm2
-    l2_hw = Z95 * float(np.sqrt(var_l2))
+    l2_hw = Z95 * math.sqrt(var_l2) if var_l2 >= 0.0 else math.nan  # np.sqrt's NaN below 0
     elbow = xz - l2 * normal  # eq. 21
     pts = circles.elbow_points(work, elbow, normal)
     l1 = sx = sz = float("nan")
@@ -216,13 +219,14 @@ def _identify(path: GraspPath, circles: _Circles, tolerance_mm: float, grasp_sli
     if isinstance(elbow_circle, Circle):
         fit = circle_residuals(pts.points, elbow_circle)
         ang = unwrap(np.arctan2(fit[1], fit[0]))  # each elbow point seen from the shoulder
-        arc_deg = float(np.rad2deg(extent(ang)))
+        arc_deg = extent(ang) * DEG_PER_RAD
         l1, sx, sz = elbow_circle.r_mm, elbow_circle.s_mm, elbow_circle.t_mm
         cov1 = _elbow_covariance(pts, elbow_circle, fit, ang, var_l2, grasp_slip_mm, circles.grid_var_mm2)
-        l1_hw = Z95 * float(np.sqrt(cov1[0, 0]))
+        sd = np.sqrt(np.diagonal(cov1)).tolist()
+        l1_hw = Z95 * sd[0]
         sh_hw = shoulder_radius_mm(cov1[1:, 1:])
         for k, (name, c) in enumerate((("l1", l1), ("shoulder_x", sx), ("shoulder_z", sz))):
-            hw = Z95 * float(np.sqrt(cov1[k, k]))
+            hw = Z95 * sd[k]
             ci[name] = (c - hw, c + hw)
         blockers += _elbow_blockers(l1, arc_deg)
     elif not blockers:
@@ -233,7 +237,7 @@ def _identify(path: GraspPath, circles: _Circles, tolerance_mm: float, grasp_sli
     if not decide(method, "l_h2", l2_hw, tolerance_mm).determined:
         # eqs. 20/28 derive the elbow path from l_h2: nothing after it can be trusted
         blockers.append("l_h2, from which the elbow path is derived (eq. 21), is not determined")
-    if not np.isfinite(l1) or (blockers and np.rad2deg(MIN_ELBOW_ARC_RAD) > arc_deg):
+    if not math.isfinite(l1) or (blockers and MIN_ELBOW_ARC_DEG > arc_deg):
         l1 = sx = sz = float("nan")
         ci = {"l2": ci["l2"]}
     notes = []
@@ -242,15 +246,15 @@ def _identify(path: GraspPath, circles: _Circles, tolerance_mm: float, grasp_sli
             f"the elbow path was split into {pts.arc.segments} pieces at time gaps (not interpolated)"
         )
     notes.extend(path_warnings(path))
-    if np.isfinite(sx) and work is path:  # eq. 29 on the elbow path of eq. 21 already computed
+    if math.isfinite(sx) and work is path:  # eq. 29 on the elbow path of eq. 21 already computed
         q1 = np.arctan2(elbow[:, 1] - sz, elbow[:, 0] - sx)
         pose = (elbow, q1, wrap_rad(path.psi_rad - q1))
-    elif np.isfinite(sx):
+    elif math.isfinite(sx):
         pose = joint_angles(path.xz_mm, path.psi_rad, l2, np.array([sx, sz]))
     else:
         nan = np.full(len(path), np.nan)
         pose = (elbow_from_grasp(path.xz_mm, path.psi_rad, l2), nan, nan)
-    if circles.rho_mm is not None and max(l1 if np.isfinite(l1) else 0.0, l2) >= circles.rho_mm:
+    if circles.rho_mm is not None and max(l1 if math.isfinite(l1) else 0.0, l2) >= circles.rho_mm:
         notes.append(f"a radius reached rho = {RHO_MM} mm: the circle may be larger than the search")
     return build_result(
         method,

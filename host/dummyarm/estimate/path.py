@@ -92,7 +92,8 @@ def check_units(path: GraspPath | GraspPath3D, length_unit: str = "mm") -> float
 def path_warnings(path: GraspPath) -> list[str]:
     """What every method reports about its input: rows dropped on reading, gaps with their times."""
     out = list(path.notes)
-    if path.gaps is None and not np.diff(path.t_s).max() > MIN_GAP_S:
+    t = path.t_s
+    if path.gaps is None and not (t[1:] - t[:-1]).max() > MIN_GAP_S:  # np.diff's values
         return out  # no step is long enough to be a gap (`gap_mask`), without its median
     gaps = np.flatnonzero(path.gap_after)
     if gaps.size:

@@ -26,7 +26,7 @@ from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip, fa
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, shoulder_radius_mm
 from dummyarm.estimate.joint_solve import robust_sigma, scaled_condition, solve
 from dummyarm.estimate.model import Misfit, PlanarArm, residuals
-from dummyarm.estimate.numeric import correlation_time
+from dummyarm.estimate.numeric import correlation_time, lstsq_rank
 from dummyarm.estimate.paper import Z95, check_grasp_arc
 from dummyarm.estimate.path import path_warnings, reduce_path
 from dummyarm.estimate.quantiles import t975
@@ -69,7 +69,7 @@ def algebraic_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
     d = points - mean
     v = np.concatenate((d, -np.ones((d.shape[0], 1))), axis=1)
     w = np.einsum("ij,ij->i", d, d)
-    u, _, rank, _ = np.linalg.lstsq(v, w, rcond=None)  # coplanar 3D points: the centre in their plane
+    u, rank = lstsq_rank(v, w)  # coplanar 3D points: the centre in their plane
     if rank < min(3, v.shape[1]):
         raise DummyarmError("the elbow samples are degenerate (collinear or coincident)")
     centre = u[:-1] / 2.0
@@ -105,6 +105,8 @@ def _initial_guess(xz: np.ndarray, normal: np.ndarray) -> np.ndarray:
     centre = u[:, :dim] / 2.0
     radius = np.sqrt(np.maximum(np.sum(centre**2, axis=1) - u[:, dim], 1e-6))
     med = np.empty(L2_GRID_MM.size)
+    best = np.inf  # the smallest median so far (a NaN circle, whose median argmin would pick, prunes none)
+    prune = bool(np.isfinite(radius).all() and np.isfinite(centre).all())
     for c0 in range(0, L2_GRID_MM.size, PROFILE_CHUNK):  # a chunk's (K, N) temporaries stay in the cache
         ks = slice(c0, c0 + PROFILE_CHUNK)
         dist2 = np.zeros((L2_GRID_MM[ks].size, n))
@@ -114,7 +116,15 @@ def _initial_guess(xz: np.ndarray, normal: np.ndarray) -> np.ndarray:
             dj -= centre[ks, j, None]
             dist2 += np.square(dj, out=dj)
         off = np.abs(np.sqrt(dist2, out=dist2) - radius[ks, None], out=dist2)
-        med[ks] = _row_medians(off)
+        # a row with fewer than `need` values <= best has its median above best: it cannot win the
+        # argmin, so only the others' medians are taken (the same argmin, with its first-index ties)
+        need = n // 2 + 1 if n % 2 else n // 2
+        may = np.count_nonzero(off <= best, axis=1) >= need
+        med[ks] = np.inf
+        if may.any():
+            rows = np.flatnonzero(may)
+            med[c0 + rows] = _row_medians(off[rows])
+            best = min(best, float(med[ks].min())) if prune else best
     k = int(np.argmin(med))
     pts = xz - L2_GRID_MM[k] * normal
     keep = np.ones(pts.shape[0], dtype=bool)

@@ -27,16 +27,22 @@ EPS = float(np.finfo(float).eps)  # np.finfo() costs microseconds a call
 
 def lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """np.linalg.lstsq(a, b, rcond=None)[0] of a tall (m >= n) system: the same dgelsd call."""
+    return lstsq_rank(a, b)[0]
+
+
+def lstsq_rank(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
+    """(np.linalg.lstsq(a, b, rcond=None)[0], its rank) of a tall (m >= n) system: the same dgelsd call."""
     m, n = a.shape
     if m < n:
-        return np.linalg.lstsq(a, b, rcond=None)[0]
+        x, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
+        return x, int(rank)
     rcond = EPS * m
     rhs = b if b.ndim == 2 else b[:, None]
     work, iwork, _ = lapack.dgelsd_lwork(m, n, rhs.shape[1], rcond)
-    x, _, _, info = lapack.dgelsd(a, rhs, int(work), iwork, rcond)
+    x, _, rank, info = lapack.dgelsd(a, rhs, int(work), iwork, rcond)
     if info:
         raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
-    return x[:n] if b.ndim == 2 else x[:n, 0]
+    return (x[:n] if b.ndim == 2 else x[:n, 0]), int(rank)
 
 
 def median(a: np.ndarray) -> float:
@@ -49,7 +55,7 @@ def median(a: np.ndarray) -> float:
 
 
 def percentile(a: np.ndarray, q: float) -> float:
-    """np.percentile(a, q) of a 1-D array (its default linear method), the same value, without its overhead."""
+    """np.percentile(a, q) of a 1-D array (its linear method): the same value, without its overhead."""
     idx = (a.size - 1) * (q / 100.0)
     lo = int(idx)  # idx >= 0: floor
     frac = idx - lo

@@ -185,7 +185,7 @@ def _elbow_covariance(
 
 def _elbow_blockers(l1_mm: float, arc_deg: float) -> list[str]:
     out = []
-    if MIN_ELBOW_ARC_DEG > arc_deg:
+    if arc_deg < MIN_ELBOW_ARC_DEG:
         out.append(f"the elbow moved along an arc of only {arc_deg:.1f} deg; lift the elbow further")
     if not L1_PLAUSIBLE_MM[0] <= l1_mm <= L1_PLAUSIBLE_MM[1]:
         # a tiny circle through the resting elbow's cluster fits it well and means nothing
@@ -237,7 +237,7 @@ def _identify(path: GraspPath, circles: _Circles, tolerance_mm: float, grasp_sli
     if not decide(method, "l_h2", l2_hw, tolerance_mm).determined:
         # eqs. 20/28 derive the elbow path from l_h2: nothing after it can be trusted
         blockers.append("l_h2, from which the elbow path is derived (eq. 21), is not determined")
-    if not math.isfinite(l1) or (blockers and MIN_ELBOW_ARC_DEG > arc_deg):
+    if not math.isfinite(l1) or (blockers and arc_deg < MIN_ELBOW_ARC_DEG):
         l1 = sx = sz = float("nan")
         ci = {"l2": ci["l2"]}
     notes = []

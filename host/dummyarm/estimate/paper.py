@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dummyarm.arm.path import GraspPath
+from dummyarm.arm.path import MIN_GAP_S, GraspPath
 from dummyarm.arm.pose import elbow_from_grasp, joint_angles, wrap_rad
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.circle import (
@@ -76,6 +76,14 @@ def _rise_progress(angle_rad: np.ndarray) -> np.ndarray:
     return rise / max(float(rise.max()), 1e-9)  # within 0..1 already (np.clip's values: a no-op)
 
 
+def _gap_after(path: GraspPath) -> np.ndarray:
+    """path.gap_after: no step longer than MIN_GAP_S is a gap (`gap_mask`), known without its median."""
+    t = path.t_s
+    if path.gaps is None and t.size > 1 and (t[1:] - t[:-1]).max() <= MIN_GAP_S:
+        return np.zeros(t.size - 1, dtype=bool)
+    return path.gap_after
+
+
 @dataclass(frozen=True)
 class _ElbowPoints:
     """What an elbow circle is fitted to: points, the grasp normal at each, the arc they came from."""
@@ -123,7 +131,7 @@ class _HoughCircles(_Circles):
         return SUPPORT_BAND_MM
 
     def elbow_points(self, work: GraspPath, elbow: np.ndarray, normal: np.ndarray) -> _ElbowPoints:
-        arc = elbow_arc(work.t_s, elbow, work.gap_after)
+        arc = elbow_arc(work.t_s, elbow, _gap_after(work))
         return _ElbowPoints(arc.points, normal[arc.index] if arc.index.size else np.zeros((0, 2)), arc)
 
     def elbow(self, pts: _ElbowPoints) -> Circle | str | None:

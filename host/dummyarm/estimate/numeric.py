@@ -67,7 +67,7 @@ def percentile(a: np.ndarray, q: float) -> float:
     return above - diff * (1.0 - frac) if frac >= 0.5 else below + diff * frac  # numpy's _lerp
 
 
-LAG_BLOCK = 8  # the autocorrelation's lags a block at a time (each block twice the last) ...
+LAG_BLOCK = 32  # the autocorrelation's lags a block at a time (each block twice the last) ...
 FFT_SAMPLES = 1024  # ... up to this many samples, and all lags at once by FFT above
 
 
@@ -78,7 +78,9 @@ def correlation_time(r: np.ndarray) -> tuple[float, float]:
     sequence, simplified); 1 for independent errors. Capped at n / 10. The lags come a block at
     a time (`_lags_to_first_nonpositive`): white residuals stop within the first block of
     LAG_BLOCK, a misfit's within a few tens of lags or at the cap, so only those lags are
-    computed, not all n of them.
+    computed, not all n of them. Each lag is its own dot product, so the blocks' sizes change
+    no value; 32 lags at once cover the cap of a 300-sample fit (LS's systematic residuals) in
+    one call.
     """
     n = r.size
     d = r - r.sum() / n  # r.mean()'s value, without its overhead

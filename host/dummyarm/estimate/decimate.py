@@ -62,11 +62,12 @@ def unwrap(angle_rad: np.ndarray) -> np.ndarray:
     if angle_rad.size < 2:
         return angle_rad
     dd = angle_rad[1:] - angle_rad[:-1]  # np.diff's values
-    jumps = np.flatnonzero(np.abs(dd) >= np.pi)
-    if not jumps.size:
-        return angle_rad if np.abs(dd).max() < np.pi else np.unwrap(angle_rad)  # False: a NaN
+    size = np.abs(dd)
+    if size.max() < np.pi:  # False with a NaN
+        return angle_rad
     if angle_rad.ndim != 1 or not np.isfinite(dd).all():
         return np.unwrap(angle_rad)
+    jumps = np.flatnonzero(size >= np.pi)
     out = np.array(angle_rad, dtype=float)
     total = 0.0
     ends = [*(jumps + 1).tolist(), out.size]

@@ -12,6 +12,7 @@ from dummyarm.estimate.numeric import lstsq, median
 
 OUTLIER_SIGMAS = 5.0
 BASIN_MM = 20.0  # a robust start this close to a minimum found is in its basin (_robust_solve)
+BASIN_F_SCALE_MM = 1.0  # ... with soft-L1's scale at least this (mm) while they only look for a basin
 BASIN_SAMPLES = 300  # the quick robust pass tells the basins apart on at most this many samples
 POLISH_STEPS, POLISH_MM = 6, 1e-9  # the final solve's Gauss-Newton polish (_polish)
 GN_STEPS = 20  # ... which, from the robust minimum, replaces the plain least_squares where it converges
@@ -80,8 +81,11 @@ def _robust_solve(
     basin: it is stopped there (or not solved at all when it starts there), since it could only end
     at that minimum again (up to the solver's tolerance, which the final plain solve and its polish
     remove). Such a start runs only to learn its basin, with every parameter's scale 1 mm (they
-    are all lengths): far from a minimum soft-L1 weighs every sample as an outlier, and the
-    Jacobian's scale then starts the trust region at a few mm, doubling it for half the iterations.
+    are all lengths) and soft-L1's scale at least BASIN_F_SCALE_MM: far from a minimum soft-L1
+    weighs every sample as an outlier (sigma0 is hundredths of a mm on a clean twin path), the
+    Jacobian's scale then starts the trust region at a few mm and the steps creep along the
+    valley for tens of iterations. A start that reaches no known basin so is solved again from
+    where it ended with the pass's own loss, so the costs compared are one loss's.
     """
     found: list[optimize.OptimizeResult] = []
 
@@ -101,11 +105,21 @@ def _robust_solve(
             x,
             jac=misfit.jacobian,
             loss="soft_l1",
-            f_scale=sigma0,
+            f_scale=max(sigma0, BASIN_F_SCALE_MM) if basins else sigma0,
             x_scale=1.0 if basins else "jac",
             bounds=bounds,
             callback=same_basin if basins else None,
         )
+        if basins and sol.status != -2:  # a new basin: its minimum under the pass's own loss
+            sol = optimize.least_squares(
+                misfit.residuals,
+                sol.x,
+                jac=misfit.jacobian,
+                loss="soft_l1",
+                f_scale=sigma0,
+                x_scale="jac",
+                bounds=bounds,
+            )
         if sol.status != -2:  # -2: stopped in a known basin
             found.append(sol)
     return min(found, key=lambda sol: sol.cost)

@@ -6,7 +6,7 @@ from dummyarm.estimate.decimate import unwrap
 from dummyarm.estimate.joint import _starts, fit_joint_model
 from dummyarm.estimate.joint_solve import GN_STEPS, _polish, robust_sigma, solve
 from dummyarm.estimate.model import Misfit, jacobian, residuals
-from dummyarm.estimate.numeric import lstsq_rank, median, percentile
+from dummyarm.estimate.numeric import lstsq_rank, median, percentile, row_medians
 from dummyarm.estimate.synthetic import PathSpec, synthetic_path
 from scipy import optimize
 
@@ -38,6 +38,9 @@ def test_percentile_and_median_are_numpys():
         assert median(a) == float(np.median(a))
         for q in (0.0, 5.0, 50.0, 95.0, 100.0):
             assert percentile(a, q) == float(np.percentile(a, q)), (trial, q)
+    for n in (1, 2, 299, 300):
+        rows = rng.exponential(1.0, (32, n))
+        assert np.array_equal(row_medians(rows), np.median(rows, axis=1))
 
 
 def test_lstsq_rank_is_numpys_lstsq_with_its_rank():

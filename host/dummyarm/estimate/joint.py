@@ -26,7 +26,7 @@ from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip, fa
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, MARGIN_FIT_WITH_FAULTS, shoulder_radius_mm
 from dummyarm.estimate.joint_solve import robust_sigma, scaled_condition, solve
 from dummyarm.estimate.model import Misfit, PlanarArm, residuals
-from dummyarm.estimate.numeric import correlation_time, lstsq_rank
+from dummyarm.estimate.numeric import correlation_time, lstsq_rank, row_medians
 from dummyarm.estimate.paper import Z95, check_grasp_arc
 from dummyarm.estimate.path import path_warnings, reduce_path
 from dummyarm.estimate.quantiles import t975
@@ -123,7 +123,7 @@ def _initial_guess(xz: np.ndarray, normal: np.ndarray) -> np.ndarray:
         med[ks] = np.inf
         if may.any():
             rows = np.flatnonzero(may)
-            med[c0 + rows] = _row_medians(off[rows])
+            med[c0 + rows] = row_medians(off[rows])
             best = min(best, float(med[ks].min())) if prune else best
     k = int(np.argmin(med))
     pts = xz - L2_GRID_MM[k] * normal
@@ -154,15 +154,6 @@ def _starts(xz: np.ndarray, normal: np.ndarray) -> list[np.ndarray]:
     for x in starts:
         x[:2] = np.clip(x[:2], lo, hi)
     return starts
-
-
-def _row_medians(a: np.ndarray) -> np.ndarray:
-    """np.median(a, axis=1), the same values, without its overhead (the profile takes eight)."""
-    k = a.shape[1] // 2
-    if a.shape[1] % 2:
-        return np.partition(a, k, axis=1)[:, k]
-    p = np.partition(a, (k - 1, k), axis=1)
-    return (p[:, k - 1] + p[:, k]) / 2.0
 
 
 def fit_joint_model(

@@ -54,6 +54,15 @@ def median(a: np.ndarray) -> float:
     return float((p[k - 1] + p[k]) / 2.0)
 
 
+def row_medians(a: np.ndarray) -> np.ndarray:
+    """np.median(a, axis=1), the same values, without its overhead (the fit's profile takes several)."""
+    k = a.shape[1] // 2
+    if a.shape[1] % 2:
+        return np.partition(a, k, axis=1)[:, k]
+    p = np.partition(a, (k - 1, k), axis=1)
+    return (p[:, k - 1] + p[:, k]) / 2.0
+
+
 def percentile(a: np.ndarray, q: float) -> float:
     """np.percentile(a, q) of a 1-D array (its linear method): the same value, without its overhead."""
     idx = (a.size - 1) * (q / 100.0)

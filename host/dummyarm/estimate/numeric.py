@@ -27,16 +27,22 @@ EPS = float(np.finfo(float).eps)  # np.finfo() costs microseconds a call
 
 def lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """np.linalg.lstsq(a, b, rcond=None)[0] of a tall (m >= n) system: the same dgelsd call."""
+    return lstsq_rank(a, b)[0]
+
+
+def lstsq_rank(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
+    """(np.linalg.lstsq(a, b, rcond=None)[0], its rank) of a tall (m >= n) system: the same dgelsd call."""
     m, n = a.shape
     if m < n:
-        return np.linalg.lstsq(a, b, rcond=None)[0]
+        x, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
+        return x, int(rank)
     rcond = EPS * m
     rhs = b if b.ndim == 2 else b[:, None]
     work, iwork, _ = lapack.dgelsd_lwork(m, n, rhs.shape[1], rcond)
-    x, _, _, info = lapack.dgelsd(a, rhs, int(work), iwork, rcond)
+    x, _, rank, info = lapack.dgelsd(a, rhs, int(work), iwork, rcond)
     if info:
         raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
-    return x[:n] if b.ndim == 2 else x[:n, 0]
+    return (x[:n] if b.ndim == 2 else x[:n, 0]), int(rank)
 
 
 def median(a: np.ndarray) -> float:
@@ -48,7 +54,29 @@ def median(a: np.ndarray) -> float:
     return float((p[k - 1] + p[k]) / 2.0)
 
 
-LAG_BLOCK = 8  # the autocorrelation's lags a block at a time (each block twice the last) ...
+def row_medians(a: np.ndarray) -> np.ndarray:
+    """np.median(a, axis=1), the same values, without its overhead (the fit's profile takes several)."""
+    k = a.shape[1] // 2
+    if a.shape[1] % 2:
+        return np.partition(a, k, axis=1)[:, k]
+    p = np.partition(a, (k - 1, k), axis=1)
+    return (p[:, k - 1] + p[:, k]) / 2.0
+
+
+def percentile(a: np.ndarray, q: float) -> float:
+    """np.percentile(a, q) of a 1-D array (its linear method): the same value, without its overhead."""
+    idx = (a.size - 1) * (q / 100.0)
+    lo = int(idx)  # idx >= 0: floor
+    frac = idx - lo
+    if frac == 0.0:
+        return float(np.partition(a, lo)[lo])
+    p = np.partition(a, (lo, lo + 1))
+    below, above = float(p[lo]), float(p[lo + 1])
+    diff = above - below
+    return above - diff * (1.0 - frac) if frac >= 0.5 else below + diff * frac  # numpy's _lerp
+
+
+LAG_BLOCK = 32  # the autocorrelation's lags a block at a time (each block twice the last) ...
 FFT_SAMPLES = 1024  # ... up to this many samples, and all lags at once by FFT above
 
 
@@ -59,7 +87,9 @@ def correlation_time(r: np.ndarray) -> tuple[float, float]:
     sequence, simplified); 1 for independent errors. Capped at n / 10. The lags come a block at
     a time (`_lags_to_first_nonpositive`): white residuals stop within the first block of
     LAG_BLOCK, a misfit's within a few tens of lags or at the cap, so only those lags are
-    computed, not all n of them.
+    computed, not all n of them. Each lag is its own dot product, so the blocks' sizes change
+    no value; 32 lags at once cover the cap of a 300-sample fit (LS's systematic residuals) in
+    one call.
     """
     n = r.size
     d = r - r.sum() / n  # r.mean()'s value, without its overhead

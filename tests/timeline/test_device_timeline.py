@@ -205,3 +205,47 @@ def test_a_stream_that_answers_pings_opens_once_a_round_trip_measured_its_latenc
         assert within >= 0.99
     else:  # what the wait is for
         assert within < 0.99
+
+
+def loaded(samples, share_late, on_time=(), busy_until_s=1.6, seed=7):
+    """The host busy: every sample read 4 ms + exponential(2 ms) late while the stream opens (to
+    `busy_until_s`), and `share_late` of them after it (the load comes and goes), but those in
+    `on_time`."""
+    rng = np.random.default_rng(seed)
+    t0 = samples[0][1]
+    out = []
+    for i, (t, h, r) in enumerate(samples):
+        late = (h - t0) * 1e-9 < busy_until_s or rng.random() < share_late
+        late = late and i not in on_time
+        extra_s = 4e-3 + rng.exponential(2e-3) if late else 0.0
+        out.append((t, h, r + round(extra_s * NS)))
+    return out
+
+
+@pytest.mark.parametrize("share_late", [0.0, 0.5, 0.9])
+def test_a_host_loaded_while_the_stream_opens_loses_no_sample_and_still_refuses_a_wrong_stamp(share_late):
+    # The dummy's stream at 100 Hz opens after 1.5 s without a usable round trip (a loaded host's
+    # round trips are long); every delay it opens on carries the load's 4+ ms, so the line rests
+    # 4 ms too high and the first sample read on time comes 4 ms below it. That is latency the
+    # line carried, not a stamp from the future: nothing is quarantined and no segment begins.
+    # Two stamps are wrong all the same, both read on time: bit 14 of the microsecond clock
+    # flipped (+16.4 ms: below the line by less than `step_s`, so held for a second sample that
+    # never comes), and +100 ms.
+    wrong = {300: 16_384_000, 400: 100_000_000}
+    samples = loaded(stream(6.0, rate_hz=100.0, drift_ppm=300.0, seed=8), share_late, on_time=wrong)
+    for i, dt in wrong.items():
+        t, h, r = samples[i]
+        samples[i] = (t + dt, h, r)
+    tl = DeviceTimeline(counter_mod=1 << 16, round_trip_wait_s=1.5)
+    placed = []
+    for i, (t, _h, r) in enumerate(samples):
+        placed += tl.feed(i, t, r, counter=i)
+    placed = sorted(placed + tl.flush(), key=lambda p: p.item)
+    v = verdicts(placed)
+    assert v[QUARANTINED] == [300, 400], {p.item: p.reason for p in placed if p.verdict == QUARANTINED}
+    assert {p.reason.split(" s ")[-1] for p in placed if p.verdict == QUARANTINED} == {
+        "ahead of the clock model"
+    }
+    assert tl.segments == 0 and not v[BACKLOG]
+    # once the line came down, stamps are placed as on an idle host
+    assert np.quantile(np.abs(errors_ms(placed, samples, after_s=2.5)), 0.99) <= 2.0

@@ -8,8 +8,11 @@ judged against it before it may enter:
 - t not after the last accepted t (repeated, as a controller waiting for MONITORING_READY
   sends; backwards, as a stale or replayed datagram of an earlier session is), or a counter
   that does not advance: quarantined;
-- d below the line by more than the model's tolerance (a stamp from the future: a jumped
-  clock, a flipped bit): quarantined;
+- d below the line by more than `step_s` (a stamp from the future: a jumped clock, a flipped
+  bit): quarantined; below it by more than the model's tolerance but at most `step_s`: held for
+  a window, in which a second sample below the line shows that the line rests on delays that
+  all carried latency (a host loaded while the stream opened) and lowers it; without one,
+  quarantined (one sample cannot move the line);
 - d above the line by more than `step_s`: held, and placed by the model as soon as a sample on
   the model follows, or the stream ends (it was only delayed);
 - a run of held or refused samples that agree with each other while the old clock has gone
@@ -33,6 +36,7 @@ from dummyarm.timeline.envelope import Envelope
 from dummyarm.timeline.opening import OpeningHold
 from dummyarm.timeline.samples import (
     BACKLOG,
+    BELOW,
     LATE,
     OK,
     QUARANTINED,
@@ -101,6 +105,7 @@ class DeviceTimeline(Generic[T]):
         self._last: Obs[T] | None = None  # last accepted
         self._pending: Obs[T] | None = None  # look-ahead: waits for its successor
         self._jumped: list[Obs[T]] = []  # held or refused: candidates for a new segment
+        self._below: list[Obs[T]] = []  # a sample below the line, and those after it: wait for a second
 
     @property
     def ready(self) -> bool:
@@ -122,18 +127,31 @@ class DeviceTimeline(Generic[T]):
 
     def feed(self, item: T, t_device_ns: int, t_recv_ns: int, counter: int | None = None) -> list[Placed[T]]:
         """Judge one sample; returns the samples (this one or earlier) whose fate is now settled."""
-        obs = Obs(item, t_device_ns, t_recv_ns, counter)
         out: list[Placed[T]] = []
+        self._take(Obs(item, t_device_ns, t_recv_ns, counter), out)
+        return out
+
+    def _take(self, obs: Obs[T], out: list[Placed[T]]) -> None:
         if self._hold is not None:
             self._hold.held.append(obs)
             if self._latency_seen() and self._hold.ready():
                 self._open(self._hold, out)
-            return out
+            return
+        if self._below:
+            self._below.append(obs)
+            self._settle_below(out)
+            return
         problem = self._judge(obs)
+        if problem is not None and problem.startswith(BELOW):
+            self._below = [obs]
+        else:
+            self._place(obs, problem, out)
+
+    def _place(self, obs: Obs[T], problem: str | None, out: list[Placed[T]]) -> None:
         if problem is None:
             self._refute(out)
             self._advance(obs, out)
-            return out
+            return
         obs.reason = problem
         if self._jumped and not self._agrees(self._jumped[-1], obs):
             self._refute(out)
@@ -141,7 +159,27 @@ class DeviceTimeline(Generic[T]):
         run = self._jumped
         if len(run) >= 3 and (run[-1].h_ns - run[0].h_ns) * 1e-9 >= self.confirm_s:
             self._begin_segment(out)
-        return out
+
+    def _settle_below(self, out: list[Placed[T]], *, ended: bool = False) -> None:
+        """A sample below the line waits, with what follows it, for a window: another one below
+        the line on the same clock within it lowers the line to the higher of the two (their
+        second-lowest delay, as a window minimum does), and all are judged again in order; none
+        (or the stream's end), and it alone is quarantined. No latency is negative, so such a pair
+        shows the delays the line rests on all carried latency (a host loaded while the stream
+        opened); a lone stamp from the future (a flipped bit) cannot move the line."""
+        first, newest = self._below[0], self._below[-1]
+        if newest is not first and -self.step_s <= self._offset_s(newest) < 0 and self._agrees(first, newest):
+            higher = max(first, newest, key=self._offset_s)
+            self.envelope.lower_under(higher.t_ns * 1e-9, higher.d_s)
+        elif not ended and (newest.h_ns - first.h_ns) * 1e-9 < self.window_s:
+            return
+        else:
+            self._below.pop(0)
+            ahead_s = -self._offset_s(first)
+            self._place(first, f"device timestamp {ahead_s:.6g} s ahead of the clock model", out)
+        waiting, self._below = self._below, []
+        for obs in waiting:
+            self._take(obs, out)
 
     def _refute(self, out: list[Placed[T]]) -> None:
         """A sample on the model came: the run held since was no jump. Late ones were only
@@ -159,6 +197,8 @@ class DeviceTimeline(Generic[T]):
         out: list[Placed[T]] = []
         if self._hold is not None and self._hold.held:
             self._open(self._hold, out)
+        while self._below:
+            self._settle_below(out, ended=True)
         self._refute(out)  # nothing follows: late samples are placed, the rest quarantined
         if self._pending is not None:
             self._accept(self._pending, out)
@@ -185,15 +225,24 @@ class DeviceTimeline(Generic[T]):
                 return f"device timestamp went back {(ref.t_ns - obs.t_ns) * 1e-9:.6g} s"
             if not self._counter_advances(ref, obs):
                 return "sequence counter did not advance"
-        t_s = obs.t_ns * 1e-9
-        offset = obs.d_s - self.envelope.line_s(t_s)
-        # Before a fit the first floor may still carry latency: only `step_s` is certain.
-        tolerance_s = self.envelope.tolerance_s(t_s) if self.envelope.fitted else self.step_s
-        if offset < -tolerance_s:
+        offset = self._offset_s(obs)
+        if offset < -self.step_s:
             return f"device timestamp {-offset:.6g} s ahead of the clock model"
+        if self._is_below(obs):
+            return f"{BELOW} {-offset:.6g} s"
         if offset > self.step_s:  # held: delayed, or the clock stepped back (decided by what follows)
             return f"{LATE} {offset:.6g} s"
         return None
+
+    def _is_below(self, obs: Obs[T]) -> bool:
+        """Below the line by more than the fit's tolerance, and by no more than `step_s` (before
+        a fit the first floor may still carry latency: only `step_s` is certain)."""
+        offset = self._offset_s(obs)
+        return self.envelope.fitted and -self.step_s <= offset < -self.envelope.tolerance_s(obs.t_ns * 1e-9)
+
+    def _offset_s(self, obs: Obs[T]) -> float:
+        """How far the sample's delay is above the line (negative: below it)."""
+        return obs.d_s - self.envelope.line_s(obs.t_ns * 1e-9)
 
     def _counter_advances(self, a: Obs[T], b: Obs[T]) -> bool:
         if self.counter_mod is None or a.counter is None or b.counter is None:
@@ -231,10 +280,15 @@ class DeviceTimeline(Generic[T]):
         out.extend(Placed(obs.item, BACKLOG, None, obs.h_ns, queued) for obs in backlog)
         self.envelope.start(hold.held[-1].t_ns * 1e-9, floor, hold.prefit_minima(live, floor))
         for obs in live:
+            if self._below or self._hold is not None:
+                self._take(obs, out)
+                continue
             problem = self._judge(obs)
             if problem is None:
                 self._refute(out)
                 self._advance(obs, out)
+            elif problem.startswith(BELOW):
+                self._below = [obs]
             elif problem.startswith(LATE):
                 obs.reason = problem
                 self._jumped.append(obs)

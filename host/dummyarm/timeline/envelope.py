@@ -136,6 +136,15 @@ class Envelope:
             self._fit()
         self.minima.clear()
 
+    def lower_under(self, t_s: float, d_s: float) -> None:
+        """Two samples came below the line, so the window minima it rests on all carried latency
+        (a host loaded while the stream opened): they are dropped, and the line starts again flat
+        under the delay d_s at t_s (the higher of the two), its slope unknown, as at a stream's
+        open (a load that eased looks like a drift)."""
+        self.a, self.x_ref, self.b = min(self.line_s(t_s), d_s), t_s, 0.0
+        self.minima.clear()
+        self._drift_unc = self.max_drift
+
     def add(self, d_s: float, t_s: float) -> None:
         """An accepted sample's delay at its device time."""
         if self._window_t0 is None:

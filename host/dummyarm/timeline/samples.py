@@ -10,6 +10,7 @@ T = TypeVar("T")
 
 OK, QUARANTINED, BACKLOG = "ok", "quarantined", "backlog"
 LATE = "received late by"  # the reason a sample is held, not refused
+BELOW = "below the clock model by"  # held until a second sample lowers the line, or refused
 
 
 @dataclass(frozen=True, slots=True)

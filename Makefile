@@ -68,7 +68,7 @@ format: venv
 # the suite in this process alone.
 PYTEST_WORKERS ?= 4
 pytest: venv firmware sim
-	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --durations=15
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15
 
 test: lint native-test fuzz pytest
 

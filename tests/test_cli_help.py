@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import io
+import subprocess
+import sys
 from contextlib import redirect_stdout
 
 import pytest
-from dummyarm.cli import build_parser, parsers
+from dummyarm.cli import COMMAND_MODULES, build_parser, parsers
 
 FLAGS = (
     argparse._StoreTrueAction,
@@ -63,3 +66,22 @@ def test_help_prints_the_default_of_target_mm():
     text = " ".join(out.getvalue().split())
     assert "l_h1 (mm) (default: 5.0)" in text
     assert "--seed SEED the twin's noise seed (default: 0)" in text
+
+
+def test_each_module_adds_the_commands_the_table_says_and_a_command_imports_only_its_own():
+    registered = argparse.ArgumentParser().add_subparsers()
+    for name, commands in COMMAND_MODULES.items():
+        before = set(registered.choices)
+        importlib.import_module(name).register(registered)
+        added = set(registered.choices) - before
+        assert added <= set(commands) and added, f"{name} adds {sorted(added)}"
+    whole = {prog.split()[1] for prog, *_ in _actions() if len(prog.split()) > 1}
+    assert whole == {c for commands in COMMAND_MODULES.values() for c in commands}
+    # the same command line, through the parser of its command alone, in a fresh interpreter
+    code = (
+        "import sys; from dummyarm.cli import build_parser; "
+        "a = build_parser('decode').parse_args(['decode', 'x.bin']); "
+        "print(a.command, 'dummyarm.estimate.api' in sys.modules, 'mujoco' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["decode", "False", "False"]

@@ -11,17 +11,20 @@ import sys
 from dummyarm import __version__
 from dummyarm.errors import DummyarmError
 
-# Modules that define `register(subparsers)`; each adds its own subcommands.
-COMMAND_MODULES: tuple[str, ...] = (
-    "dummyarm.dummy.protocol.cli",
-    "dummyarm.dummy.calibration.cli",
-    "dummyarm.capture.cli",
-    "dummyarm.estimate.cli",
-    "dummyarm.hardware.cli",
-    "dummyarm.identify.cli",
-    "dummyarm.twin.cli",  # after identify: it adds identify's --twin runner
-    "dummyarm.reproduce.cli",
-)
+# Modules that define `register(subparsers)`, with the commands each adds to (in this order).
+# A command line imports only its command's modules: `dummyarm decode` then starts without the
+# estimators' solvers and MuJoCo (about 1 s of CPU in every process); help and an unknown
+# command import all. tests/test_cli_help.py checks the table against what each module adds.
+COMMAND_MODULES: dict[str, tuple[str, ...]] = {
+    "dummyarm.dummy.protocol.cli": ("decode",),
+    "dummyarm.dummy.calibration.cli": ("calibrate",),
+    "dummyarm.capture.cli": ("capture", "replay", "export"),
+    "dummyarm.estimate.cli": ("estimate",),
+    "dummyarm.hardware.cli": ("hardware",),
+    "dummyarm.identify.cli": ("identify",),
+    "dummyarm.twin.cli": ("twin", "identify"),  # after identify: it adds identify's --twin runner
+    "dummyarm.reproduce.cli": ("reproduce",),
+}
 
 
 class DefaultsHelpFormatter(argparse.HelpFormatter):
@@ -49,19 +52,23 @@ def parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
     return found
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser, or (`command`) only what that command's modules add."""
+    known = any(command in commands for commands in COMMAND_MODULES.values())
     parser = argparse.ArgumentParser(prog="dummyarm", description=__doc__)
     parser.add_argument("--version", action="version", version=f"dummyarm {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    for name, commands in COMMAND_MODULES.items():
+        if not known or command in commands:
+            importlib.import_module(name).register(sub)
     for p in parsers(parser):
         p.formatter_class = DefaultsHelpFormatter
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except DummyarmError as e:

@@ -75,7 +75,7 @@ def test_rate_oversampling_stop_start(emu, link):
     s = take(link, 2)[-1]
     assert s.adc_bits == 12 and s.adc == tuple(4 * c for c in COUNTS)
     link.stop()
-    time.sleep(0.05)
+    link.ping()  # its PONG follows any sample queued before the STOP, however late it is read
     drain(link)
     time.sleep(0.15)
     assert drain(link) == []

@@ -64,13 +64,21 @@ format: venv
 # of tests/conftest.py): tests that share a port or a pty are in one file. Most of the suite waits
 # on real-time devices (the twin's FRI cycles, the emulated dummy, simavr) rather than computing,
 # so four workers on two cores overlap those waits (the whole pytest run took 490 s so, idle).
+# The groups go out longest first, in the order conftest.py collects them (--no-loadscope-reorder).
 # No test judges the machine's speed, so the load they make is safe. `make pytest PYTEST_WORKERS=0` runs
-# the suite in this process alone.
+# the suite in this process alone; PYTEST_ARGS narrows it (`make pytest PYTEST_ARGS=tests/timeline`).
 PYTEST_WORKERS ?= 4
+PYTEST_ARGS ?=
 pytest: venv firmware sim
-	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15 $(PYTEST_ARGS)
 
-test: lint native-test fuzz pytest
+# The checks share no port or file, so they run side by side: the firmware's and the fuzzers'
+# compiles on both cores, lint, the native tests and the fuzzers while pytest's workers start.
+# Each check's output is printed whole when it ends (pytest's last); `make test TEST_JOBS=1` runs
+# them one after another.
+TEST_JOBS ?= 4
+test:
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) --output-sync=target lint native-test fuzz pytest
 
 demo: venv firmware sim
 	$(VENV)/bin/dummyarm reproduce --out build/demo --force

@@ -5,8 +5,9 @@ offset is the lower envelope of d (the minimum-delay principle NTP's clock filte
 window contributes its second-lowest d (one sample cannot move it); the offset line is the highest
 line under those window minima whose slope is a plausible drift: the linear program of Moon,
 Skelly and Towsley (1999, "Estimation and removal of clock skew from network delay
-measurements"), solved by scipy's HiGHS. PING round trips remove the latency the envelope still
-carries.
+measurements"). It has two unknowns, so it is solved exactly on the minima's lower convex hull
+(an LP solver's answer is a vertex within its tolerance, 1e-7 s over the constraints, and its
+call cost 20 x more). PING round trips remove the latency the envelope still carries.
 
 A stamp's bound: the latency the envelope may still carry (half the longest round trip the latency
 was taken from, else the transport's floor), plus the window minima's 99th-percentile distance
@@ -16,11 +17,11 @@ known to (2 x the wobble) / (the minima's span), at most `max_drift`.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 
 import numpy as np
-from scipy.optimize import linprog
 
 DRIFT_SPAN_S = 2.0  # device time the window minima must span before a drift is fitted
 CLOCK_STEP_S = 2e-5  # the coarsest device clock step the bound allows for (micros(): 4 us)
@@ -182,10 +183,7 @@ class Envelope:
             return
         keep = np.ones(len(x), bool)
         for _ in range(2):  # the second pass without windows whose every sample came late
-            fit = self._envelope(x[keep] - x_ref, y[keep] - y_ref)
-            if fit is None:
-                return
-            a, b = fit
+            a, b = self._envelope(x[keep] - x_ref, y[keep] - y_ref)
             residual = y - y_ref - (a + b * (x - x_ref))
             limit = max(1e-3, 5.0 * float(np.median(residual[keep])))
             if np.all(residual <= limit) or np.sum(residual <= limit) < 3:
@@ -201,20 +199,44 @@ class Envelope:
             return self.max_drift
         return min(self.max_drift, (2 * self.wobble_s + CLOCK_STEP_S) / span_s)
 
-    def _envelope(self, xc: np.ndarray, yc: np.ndarray) -> tuple[float, float] | None:
-        """The highest line under every point at their mean time, slope within the drift bound;
-        of lines as high, the flattest (variables a, b+, b-; b = b+ - b-)."""
-        n = len(xc)
-        res = linprog(
-            c=[-1.0, -float(xc.mean()) + _FLAT, float(xc.mean()) + _FLAT],
-            A_ub=np.column_stack([np.ones(n), xc, -xc]),
-            b_ub=yc,
-            bounds=[(None, None), (0.0, self.max_drift), (0.0, self.max_drift)],
-            method="highs",
-        )
-        if not res.success:
-            return None
-        return float(res.x[0]), float(res.x[1] - res.x[2])
+    def _envelope(self, xc: np.ndarray, yc: np.ndarray) -> tuple[float, float]:
+        """(a, b): the highest line a + b x under every point at their mean time, |b| within the
+        drift bound; of lines as high, the flattest (each unit of slope costs `_FLAT` s).
+
+        The line under the points highest at a time touches their lower convex hull along the
+        edge spanning that time; the tie-break moves that time by `_FLAT` toward the slope's
+        sign, and a slope past the bound pivots on the hull's vertex where it is crossed."""
+        hull: list[tuple[float, float]] = []  # lower convex hull, left to right
+        for x, y in sorted(zip(xc.tolist(), yc.tolist(), strict=True)):
+            if hull and hull[-1][0] == x:
+                continue  # the lower of two points at one time came first
+            while len(hull) >= 2 and _turns_right(hull[-2], hull[-1], (x, y)):
+                hull.pop()
+            hull.append((x, y))
+        mean_x = float(xc.mean())
+        b = 0.0
+        if len(hull) > 1:
+            rising, falling = _hull_slope(hull, mean_x - _FLAT), _hull_slope(hull, mean_x + _FLAT)
+            if rising > 0:
+                b = min(rising, self.max_drift)
+            elif falling < 0:
+                b = max(falling, -self.max_drift)
+        return min(y - b * x for x, y in hull), b
+
+
+def _turns_right(p: tuple[float, float], q: tuple[float, float], r: tuple[float, float]) -> bool:
+    """Whether q is on or above the chord p-r (so not a vertex of the lower hull)."""
+    return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]) <= 0
+
+
+def _hull_slope(hull: list[tuple[float, float]], x: float) -> float:
+    """The slope of the lower hull's edge spanning x (-inf before its first point, inf after)."""
+    if x < hull[0][0]:
+        return -math.inf
+    for (x1, y1), (x2, y2) in itertools.pairwise(hull):
+        if x <= x2:
+            return (y2 - y1) / (x2 - x1)
+    return math.inf
 
 
 def window_minimum(window: list[tuple[float, float]]) -> tuple[float, float]:

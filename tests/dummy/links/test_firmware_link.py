@@ -120,16 +120,17 @@ def test_commands_round_trip(link):
 # ---- the emulated dummy answers byte for byte as the firmware does ----
 
 
-def exchange(port: serial.Serial, wire: bytes) -> tuple[list[p.Accepted], int | None]:
-    """Send one frame; return the answers and the flags of the two samples after them, OR-ed.
+def exchange(port: serial.Serial, wire: bytes, samples: int = 2) -> tuple[list[p.Accepted], int | None]:
+    """Send one frame; return the answers and the flags of the `samples` samples after them, OR-ed.
 
     Two samples: one taken just before the command was handled may still be sent after the
-    answer, and carry the state from before it.
+    answer, and carry the state from before it. A stopped device sends none (samples=0). The wait
+    ends on what arrives, not on a clock: EVENT_WAIT_S is only the ceiling of a device that hangs.
     """
     port.write(wire)
     d, answers, flags = p.Deframer(), [], []
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline and len(flags) < 2:
+    deadline = time.monotonic() + EVENT_WAIT_S
+    while time.monotonic() < deadline and not (answers and len(flags) >= samples):
         for item in d.feed(port.read(port.in_waiting or 1)):
             if not isinstance(item, p.Accepted):
                 continue
@@ -138,6 +139,20 @@ def exchange(port: serial.Serial, wire: bytes) -> tuple[list[p.Accepted], int | 
             elif answers:
                 flags.append(item.frame.flags)
     return answers, (flags[0] | flags[1]) if len(flags) >= 2 else None
+
+
+def synced_info(port: serial.Serial, seq: int) -> p.Accepted:
+    """GET_INFO's answer, after everything the device sent before it (its boot INFO, whenever a
+    loaded host's simulator gets to send it) has been read and dropped."""
+    port.write(p.encode(p.GetInfo(), seq))
+    d = p.Deframer()
+    deadline = time.monotonic() + EVENT_WAIT_S
+    while time.monotonic() < deadline:
+        for item in d.feed(port.read(port.in_waiting or 1)):
+            if isinstance(item, p.Accepted) and isinstance(item.frame, p.Info) and item.seq == seq:
+                port.reset_input_buffer()  # samples after it: the script's exchanges start clean
+                return item
+    raise AssertionError(f"no answer to GET_INFO (seq {seq}) in {EVENT_WAIT_S} s")
 
 
 def short_ping() -> bytes:
@@ -169,19 +184,17 @@ def test_emulated_dummy_answers_as_the_firmware(tmp_path):
     try:
         wait_for(lambda: pty_file.exists() and pty_file.read_text().strip(), what="the simulator's pty")
         with serial.Serial(pty_file.read_text().strip(), 500_000, timeout=0.05, exclusive=True) as fw:
-            time.sleep(0.05)
-            fw.reset_input_buffer()  # the boot INFO, sent before anyone listened
-            (info,), _ = exchange(fw, p.encode(p.GetInfo(), 30))
+            info = synced_info(fw, 30)
             device = DummyDevice(lambda t_s: (500,) * 6, build_id=info.frame.build_id)
             with (
                 EmulatedDummy(device) as emu,
                 serial.Serial(emu.port, 500_000, timeout=0.05, exclusive=True) as em,
             ):
-                time.sleep(0.05)
-                em.reset_input_buffer()  # the boot INFO, which the firmware's went unread too
+                synced_info(em, 30)
                 for wire in script:
-                    want, want_flags = exchange(fw, wire)
-                    got, got_flags = exchange(em, wire)
+                    samples = 0 if wire == vectors["cmd_stop"] else 2
+                    want, want_flags = exchange(fw, wire, samples)
+                    got, got_flags = exchange(em, wire, samples)
                     assert want, wire.hex()
                     for w, g in zip(want, got, strict=True):
                         if isinstance(w.frame, p.Pong):  # the clock reading differs, nothing else

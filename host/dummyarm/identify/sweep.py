@@ -15,6 +15,9 @@ cannot wait for, and the sweep's estimate changes slowly at 2.5 % speed. The run
 and on "sweep_end" at the sweep's end otherwise. Either way, and on any other stop (force,
 workspace, speed, Ctrl-C), the sweep's joints are part of the motion's history, which the
 lowering runs back along: the sweep is undone first, then the lift, as today.
+
+Over 300 lines: `SweepMotion` drives the active motion's own commanded state (its history, pace and
+measured joints) through the hand-over, the sweep and the stop; `Online3D` is its fit's thread.
 """
 
 from __future__ import annotations
@@ -29,8 +32,15 @@ from dummyarm.errors import DummyarmError
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM
 from dummyarm.estimate.result import EstimateResult
 from dummyarm.identify import ik, limits
-from dummyarm.identify.active import IK_ACCEPT, RATE_SHARE, SETPOINT_INSET_MM, UNREACHABLE_S, ActiveMotion
-from dummyarm.identify.commander import LIFTING
+from dummyarm.identify.active import (
+    IK_ACCEPT,
+    RATE_SHARE,
+    SETPOINT_INSET_MM,
+    SLOW_S,
+    UNREACHABLE_S,
+    ActiveMotion,
+)
+from dummyarm.identify.commander import LIFTING, RAMP_S
 from dummyarm.identify.online import Snapshot
 from dummyarm.robot import kinematics, lbr_application
 from dummyarm.robot.stream import RobotSample
@@ -166,6 +176,7 @@ class SweepMotion:
         self._unreachable_s = 0.0  # how long the sweep's next pose has been out of reach
         self._starved_s = 0.0  # how long the robot's posture has allowed under STARVED_RAD_S
         self._pivot_after_s = -math.inf  # the pivot waits for a fit3d of the path up to here
+        self.measured_share_peak = 0.0  # the measured joints' fastest share of the limit while sweeping
 
     # --- Commander's interface, the inner motion's state ------------------------------------------
 
@@ -214,6 +225,8 @@ class SweepMotion:
         rot = Rotation.from_quat(np.asarray(sample.quaternion_wxyz, float), scalar_first=True)
         axis = self.frame.rotation @ rot.apply(self._axis_tcp)
         self.online.add(self.inner.t_s, xyz, axis / np.linalg.norm(axis))
+        if self.sweeping:
+            self.measured_share_peak = max(self.measured_share_peak, self.inner.measured_speed.share)
         if self.sweeping and math.degrees(self.state.angle_rad) >= MIN_FIT_SWEEP_DEG:
             self.online.maybe_start(self.inner.t_s)
 
@@ -297,13 +310,16 @@ class SweepMotion:
             inner._advance(inner.cmd, dt_s)
             return
         # the joint rates per rad of sweep here: the pose's twist about the pivot's vertical
-        # through the Jacobian's pseudo-inverse at the last command
+        # through the Jacobian's pseudo-inverse at the last command, and in the robot's measured
+        # posture (it follows the Cartesian set point with its own null space, as in the lift)
         st_pose = kinematics.tcp_pose(inner.cmd, inner.tcp)
         axis = self.frame.z_hat
         assert st.pivot_m is not None
         twist = self.sign * np.concatenate([np.cross(axis, st_pose[:3, 3] - st.pivot_m), axis])
-        jac = kinematics.jacobian(inner.cmd, inner.tcp)
-        per_rad = np.abs(np.linalg.lstsq(jac, twist, rcond=None)[0])
+        per_rad = np.abs(np.linalg.lstsq(kinematics.jacobian(inner.cmd, inner.tcp), twist, rcond=None)[0])
+        if inner.joints_measured is not None:
+            measured = kinematics.jacobian(inner.joints_measured, inner.tcp)
+            per_rad = np.maximum(per_rad, np.abs(np.linalg.lstsq(measured, twist, rcond=None)[0]))
         top = float(np.min(RATE_SHARE * inner.limit / np.maximum(per_rad, 1e-9)))
         # a posture at the end of the robot's reach (the elbow stretching) cannot carry the sweep
         # on within the speed limits: where that lasts UNREACHABLE_S, the sweep ends there
@@ -315,7 +331,14 @@ class SweepMotion:
             )
             inner._advance(inner.cmd, dt_s)
             return
-        accel = top / SWEEP_RAMP_S
+        # the robot's measured joints pace the sweep as they pace the lift (docs/identify.md, "The
+        # measured joints in every phase"): under impedance the spring and the arm move them
+        g = inner.measured_speed.pace()
+        inner.pace = (
+            min(g, inner.pace + dt_s / RAMP_S) if g > inner.pace else max(g, inner.pace - dt_s / SLOW_S)
+        )
+        top *= inner.pace
+        accel = max(top, 1e-9) / SWEEP_RAMP_S
         braking = math.sqrt(2.0 * accel * left)  # the most rate from which it still stops at the end
         st.rate_rad_s = min(top, braking, st.rate_rad_s + accel * dt_s)
         angle = min(self.sweep_rad, st.angle_rad + st.rate_rad_s * dt_s)
@@ -370,6 +393,7 @@ class SweepMotion:
             if st.started_s is None
             else ("determined in S" if st.snapshot else "planner"),
             "fit3d_runs": self.online.fits,
+            "peak_joint_speed_share": self.measured_share_peak,
             "fit3d_error": self.online.error,
             "estimate_3d": None if self._final is None else self._final.to_json(),
         }

@@ -40,6 +40,7 @@ from dummyarm.capture.record import CaptureConfig, prepare_out_dir
 from dummyarm.errors import DummyarmError
 from dummyarm.identify.loop import IdentifyConfig, identify
 from dummyarm.identify.result import Outcome
+from dummyarm.identify.sweep import SWEEP_DEG
 from dummyarm.robot import lbr_application
 from dummyarm.robot.lbr_application import SPEED_FRACTION
 from dummyarm.twin.bench import BenchOptions, EmulatedBench, _wait_until
@@ -48,6 +49,7 @@ from dummyarm.twin.mjcf import IDENTIFY_SHOULDER_XY_M
 from dummyarm.twin.patient import ActivePatient
 from dummyarm.twin.person import Person
 from dummyarm.twin.ring import RingSlip, ring_slip
+from dummyarm.twin.seat import Seat, find_seat
 from dummyarm.twin.sensors import PotentiometerModel
 from dummyarm.twin.sim import SETTLE_S, Twin, check_posture
 
@@ -75,6 +77,7 @@ class TwinConfig:
     rotation_deg: float = 0.0
     person: Person = field(default_factory=Person)  # the dummy by default: fixed shoulder, no tissue
     sweep: bool = False  # `identify --3d`: the application's process data allows the sweep's workspace
+    seat: Seat | None = None  # where the subject sits (twin.seat); None: the usual seat, SHOULDER_XY_M
     params: hw.HardwareParams | None = None  # the dummy as built (None: the packaged params.toml)
 
 
@@ -149,13 +152,16 @@ def run_twin(
     """Identify the twin's arm of `cfg`'s lengths; returns the outcome and the twin's truth at the stop."""
     params = (cfg.params or hw.load()).with_lengths(cfg.l1_mm, cfg.l2_mm)
     out = prepare_out_dir(out_dir, force)
+    seat = cfg.seat
     twin = Twin(
         params,
         speed_fraction=cfg.speed_fraction,
-        shoulder_xy_m=SHOULDER_XY_M,
+        shoulder_xy_m=SHOULDER_XY_M if seat is None else seat.shoulder_xy_m,
         abduction_rad=np.radians(cfg.abduction_deg),
         rotation_rad=np.radians(cfg.rotation_deg),
         person=cfg.person,
+        heading_rad=0.0 if seat is None else seat.heading_rad,
+        ik_seed_rad=None if seat is None else seat.robot_q_rad,
     )
     bench = LockstepBench(twin, cfg.bench, cfg.record_dummy, cfg.pots)
     slip = ring_slip(twin, cfg.ring, cfg.slip_mm, params)
@@ -190,7 +196,8 @@ def run_twin(
                     "l1_mm": cfg.l1_mm,
                     "l2_mm": cfg.l2_mm,
                     "seed": cfg.bench.seed,
-                    "shoulder_xy_m": list(SHOULDER_XY_M),
+                    "shoulder_xy_m": [float(v) for v in twin.layout.shoulder_pos_m[:2]],
+                    "seat": None if seat is None else seat.describe(),
                     "active_patient": None if cfg.patient is None else cfg.patient.describe(),
                     "abduction_deg": cfg.abduction_deg,
                     "rotation_deg": cfg.rotation_deg,
@@ -282,6 +289,25 @@ def run_from_cli(args: Any, icfg: IdentifyConfig, stop: threading.Event) -> Outc
     person = Person(args.shoulder_rise_mm, args.tissue_mm)  # a one-line error for a bad rise or tissue
     ring = args.ring or "set-screw"
     check_ring(params, ring, args.ring_slip_mm, args.grasp_slip_mm)
+    seat = None
+    if args.three_d or args.abduction_deg or args.rotation_deg:
+        # the sagittal lift at abduction 0 keeps the usual seat its runs are measured at; a posture
+        # or a sweep is seated where the robot reaches the whole motion, or refused here
+        sweep_deg = (args.sweep_deg if args.sweep_deg is not None else SWEEP_DEG) if args.three_d else None
+        seat = find_seat(
+            params.with_lengths(args.l1, args.l2),
+            np.radians(args.abduction_deg),
+            np.radians(args.rotation_deg),
+            sweep_deg,
+        )
+        if seat.moved:
+            x, y = seat.shoulder_xy_m
+            print(
+                f"twin: the subject seated with the shoulder at ({x:.2f}, {y:.2f}) m from the robot's base, "
+                f"turned {np.degrees(seat.heading_rad):+.0f} deg, where the robot reaches the whole motion "
+                f"(every joint {seat.margin_deg:.1f} deg inside its limits; least at {seat.binding})",
+                file=sys.stderr,
+            )
     cfg = TwinConfig(
         l1_mm=args.l1,
         l2_mm=args.l2,
@@ -293,6 +319,7 @@ def run_from_cli(args: Any, icfg: IdentifyConfig, stop: threading.Event) -> Outc
         rotation_deg=args.rotation_deg,
         person=person,
         sweep=args.three_d,
+        seat=seat,
         ring=ring,
         slip_mm=args.ring_slip_mm,
         params=params,

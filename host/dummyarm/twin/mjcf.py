@@ -102,6 +102,13 @@ def placed_for_abduction(
     return (shoulder_xy_m[0] + reach_m * dx, shoulder_xy_m[1] + reach_m * dy)
 
 
+def _mount_quat(heading_rad: float) -> str:
+    """The shoulder mount's orientation: the CAD frame turned 180 deg about z (the arm extends
+    towards -x), and by `heading_rad` more where the subject is seated turned (twin.seat)."""
+    half = (math.pi + heading_rad) / 2.0
+    return f"{math.cos(half):.9g} 0 0 {math.sin(half):.9g}"
+
+
 def _inertial(body: BodyInertial) -> str:
     """The CAD's mass, centre of mass and inertia of one body (dummyarm.twin.inertials)."""
     pos = " ".join(f"{c:.9g}" for c in body.centre_m)
@@ -154,7 +161,10 @@ def _person_joints(person: Person | None) -> tuple[str, str, str]:
 
 
 def dummy_body(
-    params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOULDER_XY_M, person: Person | None = None
+    params: HardwareParams,
+    shoulder_xy_m: tuple[float, float] = SHOULDER_XY_M,
+    person: Person | None = None,
+    heading_rad: float = 0.0,
 ) -> str:
     """The dummy: a fixed shoulder mount, humerus (3 shoulder hinges), forearm (flexion, pronation), hand.
 
@@ -181,7 +191,7 @@ def dummy_body(
     if carrier:
         carrier = carrier.replace('<body name="tissue">', f'<body name="tissue" pos="{ring_pos}">')
     return f"""
-<body name="shoulder_mount" pos="{xs:.6g} {ys:.6g} {zs:.6g}" quat="0 0 0 1">
+<body name="shoulder_mount" pos="{xs:.6g} {ys:.6g} {zs:.6g}" quat="{_mount_quat(heading_rad)}">
   <geom class="visual" type="box" size="0.045 0.04 {zs / 2:.6g}" pos="-0.03 0 {-zs / 2:.6g}"/>
   <body name="humerus">
     {rise}
@@ -227,7 +237,10 @@ def _rise_coupling(params: HardwareParams, shoulder_xy_m: tuple[float, float], p
 
 
 def scene(
-    params: HardwareParams, shoulder_xy_m: tuple[float, float] = SHOULDER_XY_M, person: Person | None = None
+    params: HardwareParams,
+    shoulder_xy_m: tuple[float, float] = SHOULDER_XY_M,
+    person: Person | None = None,
+    heading_rad: float = 0.0,
 ) -> str:
     """The whole scene as an MJCF string: table, dummy, LBR iiwa 7 with gripper, and the grasp weld
     (with `person`, the person's rising shoulder and tissue at the ring)."""
@@ -248,7 +261,7 @@ def scene(
     <geom name="table" type="box" size="1.2 1.0 0.02" pos="0.2 -0.3 -0.02" contype="2" conaffinity="0"
           friction="{TABLE_FRICTION} 0.005 0.0001" rgba="0.6 0.5 0.4 1"/>
     {lbr.mjcf_body((0.0, 0.0, 0.0))}
-    {dummy_body(params, shoulder_xy_m, person)}
+    {dummy_body(params, shoulder_xy_m, person, heading_rad)}
   </worldbody>
   <equality>
     <weld name="grasp" site1="grasp" site2="ring" solref="0.002 1" solimp="0.99 0.999 0.001"/>

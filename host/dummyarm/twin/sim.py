@@ -85,8 +85,14 @@ class Twin:
         abduction_rad: float = 0.0,
         rotation_rad: float = 0.0,
         person: Person | None = None,
+        heading_rad: float = 0.0,
+        ik_seed_rad: np.ndarray | None = None,
     ) -> None:
+        """`heading_rad`: the subject seated turned about the vertical (twin.seat); `ik_seed_rad`:
+        the robot posture the grasp's IK starts from (IK_SEED_RAD: the tool down on the right)."""
         self.params = params
+        self.heading_rad = heading_rad
+        self.ik_seed_rad = IK_SEED_RAD if ik_seed_rad is None else np.asarray(ik_seed_rad, float)
         self.person = person or Person()  # the dummy by default: a fixed shoulder, no tissue
         # the subject's shoulder posture as the lift starts (joint0, joint1); free from there on
         self.posture_rad = check_posture(params, abduction_rad, rotation_rad)
@@ -116,7 +122,8 @@ class Twin:
         """The MuJoCo scene with the dummy's shoulder at `shoulder_xy_m`, and its controller."""
         params = self.params
         self.layout = mjcf.layout(params, shoulder_xy_m)
-        self.model = mujoco.MjModel.from_xml_string(mjcf.scene(params, shoulder_xy_m, self.person))
+        scene = mjcf.scene(params, shoulder_xy_m, self.person, self.heading_rad)
+        self.model = mujoco.MjModel.from_xml_string(scene)
         self.data = mujoco.MjData(self.model)
         self.dummy_qpos = np.array([self.model.joint(j.name).qposadr[0] for j in params.joints])
         self.dummy_dof = np.array([self.model.joint(j.name).dofadr[0] for j in params.joints])
@@ -186,7 +193,7 @@ class Twin:
     def _grasp_ik(self) -> np.ndarray:
         """Robot joints that put the grasp frame on the ring frame (damped least squares)."""
         m, d = self.model, self.data
-        d.qpos[:N_ROBOT] = IK_SEED_RAD
+        d.qpos[:N_ROBOT] = self.ik_seed_rad
         jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
         for _ in range(200):
             mujoco.mj_kinematics(m, d)

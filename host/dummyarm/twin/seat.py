@@ -36,14 +36,16 @@ from scipy.spatial.transform import Rotation
 from dummyarm.arm.frame import frame_at_grasp
 from dummyarm.errors import DummyarmError
 from dummyarm.identify import ik
-from dummyarm.identify.active import FORCE_BUDGET_N
+from dummyarm.identify.active import A4_MARGIN_DEG, FORCE_BUDGET_N
 from dummyarm.identify.path import line_poses
 from dummyarm.params import HardwareParams
 from dummyarm.robot import kinematics, lbr_application
 from dummyarm.robot.kinematics import JOINT_LIMITS_RAD, TcpTransform
 from dummyarm.twin import mjcf
 
-MARGIN_DEG = 6.0  # every joint this far from its limit and A4 from stretched (the host's IK refuses at 3)
+# every joint this far from its limit (the host's IK refuses at 3), and A4 this far from where the
+# active motion finds a set point out of the robot's reach (A4_MARGIN_DEG from stretched)
+MARGIN_DEG = 6.0
 # the sweep's slowest rate within the speed limits along its way (deg/s at the host's rate share):
 # slower than this, a posture near the end of the robot's reach would starve it (identify.sweep)
 SWEEP_RATE_MIN_DEG_S = 0.5
@@ -160,8 +162,10 @@ def _about_vertical(pose: np.ndarray, pivot_m: np.ndarray, angle_rad: float) -> 
 
 
 def joint_margin_deg(q: np.ndarray) -> float:
-    """The least distance (deg) of any joint from its limit, and of A4 from stretched (the reach)."""
-    return float(min(np.degrees(np.min(JOINT_LIMITS_RAD - np.abs(q))), abs(math.degrees(q[3]))))
+    """The least distance (deg) of any joint from its limit, and of A4 from where the active
+    motion calls a set point out of the robot's reach (A4_MARGIN_DEG from stretched)."""
+    limits_deg = np.degrees(np.min(JOINT_LIMITS_RAD - np.abs(q)))
+    return float(min(limits_deg, abs(math.degrees(q[3])) - A4_MARGIN_DEG))
 
 
 def sweep_rate_deg_s(q: np.ndarray, pose: np.ndarray, pivot_m: np.ndarray, tcp: TcpTransform) -> float:
@@ -194,7 +198,7 @@ def reach_bound_deg(m: Motion, shoulder_xy_m: tuple[float, float]) -> float:
     a4_least = np.degrees(2 * np.arccos(widest))  # the most stretched A4 the slack allows
     a4_most = np.degrees(2 * np.arccos(narrowest))
     limit = math.degrees(JOINT_LIMITS_RAD[3])
-    return float(np.min(np.minimum(a4_least, limit - a4_most)))
+    return float(np.min(np.minimum(a4_least - A4_MARGIN_DEG, limit - a4_most)))
 
 
 class _Short(Exception):
@@ -278,10 +282,10 @@ def _grid(step_m: float, about: tuple[float, float] | None = None) -> list[tuple
 
 def headings_rad(abduction_rad: float) -> list[float]:
     """The turns of the subject tried: none, and towards the robot's usual view of the arm (the
-    abducted arm turned back by half and all of its abduction; HEADING_DEG either way at
-    abduction 0); a lab turns the chair as well."""
+    abducted arm turned back by half and all of its abduction; one and two HEADING_DEG either
+    way at abduction 0); a lab turns the chair as well."""
     if not abduction_rad:
-        return [0.0, -math.radians(HEADING_DEG), math.radians(HEADING_DEG)]
+        return [math.radians(d) for d in (0.0, -HEADING_DEG, HEADING_DEG, -2 * HEADING_DEG, 2 * HEADING_DEG)]
     return [0.0, -abduction_rad / 2.0, -abduction_rad]
 
 

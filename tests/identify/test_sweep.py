@@ -19,7 +19,7 @@ from dummyarm.identify.commander import LIFTING, LOWERING, REST
 from dummyarm.identify.limits import StopRules
 from dummyarm.identify.online import Snapshot
 from dummyarm.identify.path import plan
-from dummyarm.identify.sweep import SweepMotion, check_sweep_deg
+from dummyarm.identify.sweep import SweepMotion, SweepState, check_sweep_deg
 from dummyarm.robot import kinematics
 
 from tests.support.snapshots import determined_snapshot
@@ -115,3 +115,30 @@ def test_the_sweep_turns_the_grasp_about_the_shoulders_vertical_within_the_speed
 def test_a_sweep_outside_its_range_is_a_one_line_error(bad):
     with pytest.raises(DummyarmError, match="--sweep-deg must be within"):
         check_sweep_deg(bad)
+
+
+def test_the_sweep_waits_while_the_robots_measured_joints_run_fast(line):
+    """The measured joints pace the sweep as they pace the lift: under impedance the spring and the
+    arm move them, so a sweep whose commands keep within the limit may still run them past it."""
+    rules = StopRules()
+    motion = SweepMotion(ActiveMotion(line, rules), rules, sweep_deg=-6.0)
+    inner, frame = motion.inner, motion.frame
+    pivot = frame.origin_m + (SHOULDER_S_MM[0] * frame.x_hat + SHOULDER_S_MM[1] * frame.z_hat) * 1e-3
+    motion.state = SweepState(
+        started_s=0.0, pivot_m=pivot, base_pose=kinematics.tcp_pose(inner.cmd, inner.tcp)
+    )
+
+    def sweep_for(seconds: float, measured_share: float) -> float:
+        """Degrees swept in `seconds` while the measured A1 runs at `measured_share` of its limit."""
+        start, q_measured = motion.state.angle_rad, inner.cmd.copy()
+        for _ in range(round(seconds / DT_S)):
+            q_measured[0] += measured_share * inner.limit[0] * DT_S
+            inner.measured_speed.add(inner.t_s, q_measured.copy())
+            motion.step(DT_S)
+        return math.degrees(motion.state.angle_rad - start)
+
+    assert sweep_for(3.0, 0.0) > 0.5  # quiet joints: the sweep ramps in and turns
+    quiet_deg = sweep_for(1.0, 0.0)
+    assert sweep_for(1.0, 0.95) < 0.5 * quiet_deg  # running near the limit: it slows within SLOW_S...
+    assert sweep_for(3.0, 0.95) == pytest.approx(0.0, abs=1e-9)  # ...and holds while they run
+    assert sweep_for(20.0, 0.0) > quiet_deg  # quiet again: it goes on

@@ -328,9 +328,12 @@ def find_seat(
     if margin >= MARGIN_DEG:
         return Seat(usual_xy_m, 0.0, q0, margin, where, moved=False)
     start = (margin, where, q0, usual_xy_m, 0.0)
-    # the subject turned back by its whole abduction first: the abducted arm then lies where the
-    # sagittal one does, which the usual robot posture reaches best; then every heading
-    best = _search(m0, [-abduction_rad], start) if abduction_rad else start
+    # the subject turned back by its whole abduction first (at abduction 0: not turned), so that
+    # the arm lies along the robot's x axis as the sagittal one does; then the other headings.
+    # With the arm turned off that axis (300/200 at 40 deg turned by 20, 270/180 at 0 by 30) the
+    # twin's humerus rolled 90 deg about its own axis during the lift, the forearm's pronation
+    # undoing it at the ring, and the lift stopped on force: not understood yet, so avoided
+    best = _search(m0, [-abduction_rad], start)
     if best[0] < MARGIN_DEG:
         best = _search(m0, headings_rad(abduction_rad), start)
     margin, where, q0, xy, heading = best

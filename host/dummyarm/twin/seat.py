@@ -43,9 +43,10 @@ from dummyarm.robot import kinematics, lbr_application
 from dummyarm.robot.kinematics import JOINT_LIMITS_RAD, TcpTransform
 from dummyarm.twin import mjcf
 
-# every joint this far from its limit (the host's IK refuses at 3), and A4 this far from where the
-# active motion finds a set point out of the robot's reach (A4_MARGIN_DEG from stretched)
-MARGIN_DEG = 6.0
+# every joint this far from its limit (2 deg beyond the host's IK, which refuses at 3), and A4 this
+# far from where the active motion finds a set point out of the robot's reach (A4_MARGIN_DEG from
+# stretched); 300/200 at abduction 0 has 5.5 deg with the arm along the robot's x axis
+MARGIN_DEG = 5.0
 # the sweep's slowest rate within the speed limits along its way (deg/s at the host's rate share):
 # slower than this, a posture near the end of the robot's reach would starve it (identify.sweep)
 SWEEP_RATE_MIN_DEG_S = 0.5

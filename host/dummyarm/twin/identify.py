@@ -302,9 +302,10 @@ def run_from_cli(args: Any, icfg: IdentifyConfig, stop: threading.Event) -> Outc
         )
         if seat.moved:
             x, y = seat.shoulder_xy_m
+            turn_deg = np.degrees(seat.heading_rad) + 0.0  # + 0.0: "+0", not "-0"
             print(
                 f"twin: the subject seated with the shoulder at ({x:.2f}, {y:.2f}) m from the robot's base, "
-                f"turned {np.degrees(seat.heading_rad):+.0f} deg, where the robot reaches the whole motion "
+                f"turned {turn_deg:+.0f} deg, where the robot reaches the whole motion "
                 f"(every joint {seat.margin_deg:.1f} deg inside its limits; least at {seat.binding})",
                 file=sys.stderr,
             )

@@ -90,7 +90,7 @@ class Seat:
     def describe(self) -> dict:
         return {
             "shoulder_xy_m": [round(v, 3) for v in self.shoulder_xy_m],
-            "heading_deg": round(math.degrees(self.heading_rad), 1),
+            "heading_deg": round(math.degrees(self.heading_rad), 1) + 0.0,  # no "-0"
             "margin_deg": round(self.margin_deg, 1),
             "binding": self.binding,
             "moved": self.moved,

@@ -249,3 +249,25 @@ def test_a_host_loaded_while_the_stream_opens_loses_no_sample_and_still_refuses_
     assert tl.segments == 0 and not v[BACKLOG]
     # once the line came down, stamps are placed as on an idle host
     assert np.quantile(np.abs(errors_ms(placed, samples, after_s=2.5)), 0.99) <= 2.0
+
+
+@pytest.mark.parametrize("stall_at_s", [2.5, 3.4, 6.0])
+def test_a_reader_stalled_for_seconds_soon_after_the_stream_opened_loses_no_sample(stall_at_s):
+    # identify SIGSTOPped (a laptop's stall) for 8 s: the dummy's samples of those seconds wait in
+    # the port's buffer and are read in one go, each with the stall's delay less its own age. Those
+    # read on time after it were quarantined as "ahead of the clock model" and a clock jump was
+    # declared, when the stall came within a few seconds of the stream's opening: the backlog's
+    # delays had tilted the line up towards them (main: 7-156 samples in the two-process test).
+    samples = stream(16.0, rate_hz=100.0, drift_ppm=200.0, seed=3)
+    t0 = samples[0][1]
+    resume_ns = t0 + round((stall_at_s + 8.0) * NS)
+    waiting = [i for i, (_t, _h, r) in enumerate(samples) if t0 + stall_at_s * NS <= r < resume_ns]
+    stalled = list(samples)
+    for k, i in enumerate(waiting):  # read 150 frames (a 4 KiB buffer) at a time, 50 us apart
+        t, h, _r = samples[i]
+        stalled[i] = (t, h, resume_ns + (k // 150) * 50_000)
+    tl, placed = run(stalled, counter_mod=None)
+    v = verdicts(placed)
+    assert not v[QUARANTINED], {p.item: p.reason for p in placed if p.verdict == QUARANTINED}
+    assert tl.segments == 0
+    assert np.quantile(np.abs(errors_ms(placed, samples, after_s=stall_at_s + 9.0)), 0.99) <= 2.0

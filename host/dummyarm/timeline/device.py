@@ -103,6 +103,7 @@ class DeviceTimeline(Generic[T]):
             held=held,
         )
         self._last: Obs[T] | None = None  # last accepted
+        self._read: Obs[T] | None = None  # the first accepted sample of the last read (its host time)
         self._pending: Obs[T] | None = None  # look-ahead: waits for its successor
         self._jumped: list[Obs[T]] = []  # held or refused: candidates for a new segment
         self._below: list[Obs[T]] = []  # a sample below the line, and those after it: wait for a second
@@ -309,9 +310,14 @@ class DeviceTimeline(Generic[T]):
     # ---- the verdicts ----
 
     def _accept(self, obs: Obs[T], out: list[Placed[T]]) -> None:
+        if self._read is None or obs.h_ns != self._read.h_ns:
+            self._read = obs
         self._last = obs
         t_s = obs.t_ns * 1e-9
-        self.envelope.add(obs.d_s, t_s)
+        # A sample read at once with one sampled more than step_s before it waited in a backlog (a
+        # stalled reader): its delay is the reader's, which can tilt the line up towards it
+        if (obs.t_ns - self._read.t_ns) * 1e-9 <= self.step_s:
+            self.envelope.add(obs.d_s, t_s)
         bound_s = self.envelope.bound_s(t_s)
         self.bounds.add(bound_s)
         out.append(Placed(obs.item, OK, self.to_host_ns(obs.t_ns), obs.h_ns, "", self.segments, bound_s))

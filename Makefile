@@ -72,13 +72,14 @@ PYTEST_ARGS ?=
 pytest: venv firmware sim
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder --durations=15 $(PYTEST_ARGS)
 
-# The checks share no port or file, so they run side by side: the firmware's and the fuzzers'
-# compiles on both cores, lint, the native tests and the fuzzers while pytest's workers start.
-# Each check's output is printed whole when it ends (pytest's last); `make test TEST_JOBS=1` runs
-# them one after another.
+# The checks share no port or file, so the short ones run side by side (the firmware's, simavr
+# harness's and fuzzers' compiles on both cores, lint, the native tests), each one's output printed
+# whole when it ends; then pytest, whose progress shows as it goes (held back as a whole, nine
+# minutes of it would look like a hang). `make test TEST_JOBS=1` runs the short checks one by one.
 TEST_JOBS ?= 4
 test:
-	@$(MAKE) --no-print-directory -j$(TEST_JOBS) --output-sync=target lint native-test fuzz pytest
+	@$(MAKE) --no-print-directory -j$(TEST_JOBS) --output-sync=target lint native-test fuzz firmware sim
+	@$(MAKE) --no-print-directory pytest
 
 demo: venv firmware sim
 	$(VENV)/bin/dummyarm reproduce --out build/demo --force

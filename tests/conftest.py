@@ -45,6 +45,7 @@ LONGEST_S: dict[str, float] = {
     "identify/test_measured_joint_speed.py::test_the_measured_joints_stay_within_the_limit": 170,
     "identify/test_identify_twin.py::test_the_paper_line_stops_a_resisting_patient": 155,
     "capture/test_impossible_samples.py": 130,
+    "twin/test_seat.py": 130,
     "identify/test_identify_twin.py::test_a_resisting_patient_stops_the_active_lift": 130,
     "identify/test_identify_twin.py::test_identify_stops_once_determined": 130,
     "identify/test_live_view.py": 130,

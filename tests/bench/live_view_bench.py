@@ -239,12 +239,29 @@ def _seen(browser: chromium.Browser, shot: Path) -> bool:
     return False
 
 
+# each row opens its own served viewer in its own Chromium (the page's start is most of a row's time)
+KINDS: dict[str, tuple[str, type]] = {
+    "nothing": ("nothing logged (the page's own floor)", Nothing),
+    "before": ("before: a row per sample, arms' history", Before),
+    "after": ("IdentifyView alone", After),
+    "identify": ("identify --view serve: IdentifyView + SessionView", Identify),
+}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--seconds", type=float, default=60.0, help="length of the identify (default: 60)")
     parser.add_argument("--screenshot", type=Path, help="keep IdentifyView's page at the end here (PNG)")
+    parser.add_argument(
+        "--rows",
+        nargs="+",
+        choices=sorted(KINDS),
+        default=list(KINDS),
+        help="which rows to run (default: all; the suite's smallest size runs the two whose logging "
+        "the others share: before and identify)",
+    )
     args = parser.parse_args()
     samples = _samples(args.seconds)
     load = os.getloadavg()[0]
@@ -254,13 +271,7 @@ def main() -> None:
     print(f"| logging | {' | '.join(columns)} | load at the end |")
     print("|---|---|---|---|---|---|")
     with TemporaryDirectory() as tmp:
-        kinds = (
-            ("nothing logged (the page's own floor)", Nothing),
-            ("before: a row per sample, arms' history", Before),
-            ("IdentifyView alone", After),
-            ("identify --view serve: IdentifyView + SessionView", Identify),
-        )
-        for name, kind in kinds:
+        for name, kind in (KINDS[row] for row in KINDS if row in args.rows):
             keep = args.screenshot if kind is Identify else None
             r = _run(kind, samples, Path(tmp) / "shot.png", keep)
             print(

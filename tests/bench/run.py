@@ -32,7 +32,7 @@ QUICK_ARGS: dict[str, list[str]] = {
     "fri_session_bench": ["--sessions", "1"],
     "host_link_bench": ["--quick"],
     "identify_bench": ["--sizes", "1", "--seeds", "0", "--speed", "0.4", "--no-patient"],
-    "live_view_bench": ["--seconds", "2"],
+    "live_view_bench": ["--seconds", "2", "--rows", "before", "identify"],
     "ring_lock_bench": ["--sizes", "300/200", "--speed", "0.4", "--rings", "4"],
     "ls_row_study": ["--quick"],
     "soak_bench": ["--minutes", "0.1", "--fault-every-s", "2"],

@@ -21,6 +21,20 @@ judge decides on each message as it comes, by what a controller can send:
 A refused message changes nothing here: the next one is judged against the last accepted. Only
 a run of `RESTART_MESSAGES` refused messages, each in its place after the one before (a
 controller restarted with its counter and clock from zero), starts the judging afresh.
+
+A host that stalled (loaded, suspended, or identify's process group stopped with the reply
+process in it) reads the datagrams queued meanwhile at once, each received late by the stall less
+its own age, and loses those the socket had no room for. Receive times then say nothing of when
+the messages were sent: the floor may rest on queued messages alone (a stall as the stream
+starts, or longer than the window), a send period over `FUTURE_TOLERANCE_S` puts each queued
+message that far below the one before, and the first message on time after lost ones jumps its
+counter in no receive time. So a message read in less than half the time its stamp says it was
+sent after the last accepted one, its counter on by as many periods as its stamp (within half a
+period), shows the last one waited in a queue: the receive time cannot judge it, and it is not
+refused for its counter's jump or for lying below the floor, which it lowers. A jump of more than
+three messages is believed so only after a message itself read so (a queue drops only once full).
+A controller sends no faster than its period, and a jumped clock or a flipped bit does not move
+its counter with it.
 """
 
 from __future__ import annotations
@@ -61,6 +75,7 @@ class _Accepted:
     t_robot_ns: int
     t_host_ns: int
     state: int
+    queued: bool  # read in less than half the time its stamp says it was sent after the one before
 
 
 class FriJudge:
@@ -113,7 +128,8 @@ class FriJudge:
             if len(self.first_refusals) < 20:
                 self.first_refusals.append(reason)
             return reason
-        self._last, self._refused_run = _Accepted(seq, t_robot_ns, t_host_ns, state), []
+        queued = last is not None and _read_early(t_robot_ns, t_host_ns, last)
+        self._last, self._refused_run = _Accepted(seq, t_robot_ns, t_host_ns, state, queued), []
         # kept as a sliding-window minimum: an offset at or above a newer one can never be the
         # floor again, so the deque's front is the window's floor (one message's work, not 10 s's)
         offset = t_host_ns - t_robot_ns
@@ -128,20 +144,29 @@ class FriJudge:
         step = (seq - last.seq) % _SEQ_MOD
         if step == 0 or step >= _SEQ_MOD // 2:
             return "sequence", f"sequence counter {seq} does not advance past {last.seq} (repeated or older)"
-        period_ns = self.send_period_ms * 1_000_000
-        if step > 2 * max(t_host_ns - last.t_host_ns, 0) / period_ns + 10:
-            dt_s = (t_host_ns - last.t_host_ns) * 1e-9
-            return "sequence", f"sequence counter jumps by {step} in {dt_s:.3f} s"
         if t_robot_ns <= last.t_robot_ns:
             return "timestamp", (
                 f"controller timestamp {t_robot_ns * 1e-9:.3f} s does not advance past "
                 f"{last.t_robot_ns * 1e-9:.3f} s"
             )
+        if self._after_queue(step, t_robot_ns, t_host_ns, last):
+            return None
+        period_ns = self.send_period_ms * 1_000_000
+        if step > 2 * max(t_host_ns - last.t_host_ns, 0) / period_ns + 10:
+            dt_s = (t_host_ns - last.t_host_ns) * 1e-9
+            return "sequence", f"sequence counter jumps by {step} in {dt_s:.3f} s"
         floor = self._offsets[0][1]
         ahead_s = (floor - (t_host_ns - t_robot_ns)) * 1e-9
         if ahead_s > FUTURE_TOLERANCE_S:
             return "timestamp", f"controller timestamp {ahead_s:.3f} s ahead of its arrival (from the future)"
         return None
+
+    def _after_queue(self, step: int, t_robot_ns: int, t_host_ns: int, last: _Accepted) -> bool:
+        """Read early after `last`, its counter on by as many periods as its stamp (a jump of
+        more than 3 only after a message itself read early): `last` waited in a queue."""
+        period_ns = self.send_period_ms * 1_000_000
+        in_place = abs(t_robot_ns - last.t_robot_ns - step * period_ns) <= PERIOD_TOLERANCE * period_ns
+        return in_place and (step <= 3 or last.queued) and _read_early(t_robot_ns, t_host_ns, last)
 
     def _transition(
         self, last: _Accepted, seq: int, t_robot_ns: int, state: int, quality: int
@@ -174,3 +199,8 @@ class FriJudge:
             f"session {state_name(last.state)} -> {state_name(state)} (quality "
             f"{quality_name(quality)}) is not a change the controller makes from such a message"
         )
+
+
+def _read_early(t_robot_ns: int, t_host_ns: int, last: _Accepted) -> bool:
+    """Read in less than half the time its stamp says it was sent after `last`."""
+    return 2 * (t_host_ns - last.t_host_ns) < t_robot_ns - last.t_robot_ns

@@ -251,23 +251,43 @@ def test_a_host_loaded_while_the_stream_opens_loses_no_sample_and_still_refuses_
     assert np.quantile(np.abs(errors_ms(placed, samples, after_s=2.5)), 0.99) <= 2.0
 
 
-@pytest.mark.parametrize("stall_at_s", [2.5, 3.4, 6.0])
-def test_a_reader_stalled_for_seconds_soon_after_the_stream_opened_loses_no_sample(stall_at_s):
-    # identify SIGSTOPped (a laptop's stall) for 8 s: the dummy's samples of those seconds wait in
+def stalled_reader(samples, stall_at_s, stall_s, per_read):
+    """The reader stalled from `stall_at_s` for `stall_s`: what arrived meanwhile waits in the
+    port's buffer and is read from the stall's end on, `per_read` samples a read (a 4 KiB serial
+    buffer holds 150 frames; a socket gives one datagram a read), 50 us a read, while the samples
+    that come on join the queue until it is drained."""
+    t0 = samples[0][1]
+    stall_ns, resume_ns = t0 + round(stall_at_s * NS), t0 + round((stall_at_s + stall_s) * NS)
+    out, free_ns, in_read = [], 0, 0
+    for t, h, r in samples:
+        if r < stall_ns:
+            out.append((t, h, r))
+            continue
+        read_ns = max(r, resume_ns, free_ns)
+        if read_ns == free_ns and in_read < per_read:  # in the read just made
+            read_ns, in_read = out[-1][2], in_read + 1
+        else:
+            free_ns, in_read = read_ns + 50_000, 1
+        out.append((t, h, read_ns))
+    return out
+
+
+@pytest.mark.parametrize(("rate_hz", "per_read"), [(100.0, 150), (1000.0, 1)])
+@pytest.mark.parametrize("stall_at_s", [0.4, 1.5, 2.5, 3.4, 6.0])
+def test_a_reader_stalled_for_seconds_as_or_soon_after_the_stream_opened_loses_no_sample(
+    stall_at_s, rate_hz, per_read
+):
+    # identify SIGSTOPped (a laptop's stall) for 8 s: the device's samples of those seconds wait in
     # the port's buffer and are read in one go, each with the stall's delay less its own age. Those
     # read on time after it were quarantined as "ahead of the clock model" and a clock jump was
     # declared, when the stall came within a few seconds of the stream's opening: the backlog's
     # delays had tilted the line up towards them (main: 7-156 samples in the two-process test).
-    samples = stream(16.0, rate_hz=100.0, drift_ppm=200.0, seed=3)
-    t0 = samples[0][1]
-    resume_ns = t0 + round((stall_at_s + 8.0) * NS)
-    waiting = [i for i, (_t, _h, r) in enumerate(samples) if t0 + stall_at_s * NS <= r < resume_ns]
-    stalled = list(samples)
-    for k, i in enumerate(waiting):  # read 150 frames (a 4 KiB buffer) at a time, 50 us apart
-        t, h, _r = samples[i]
-        stalled[i] = (t, h, resume_ns + (k // 150) * 50_000)
-    tl, placed = run(stalled, counter_mod=None)
+    # Each read's first sample of the backlog still made a window minimum seconds high (1.5-6 s),
+    # the line opened on the backlog's first read while the stream still opened (0.4 s), and a
+    # backlog read one datagram at a time, taking longer than `confirm_s`, passed for a clock jump.
+    samples = stream(16.0, rate_hz=rate_hz, drift_ppm=200.0, seed=3)
+    tl, placed = run(stalled_reader(samples, stall_at_s, 8.0, per_read), counter_mod=None)
     v = verdicts(placed)
     assert not v[QUARANTINED], {p.item: p.reason for p in placed if p.verdict == QUARANTINED}
-    assert tl.segments == 0
+    assert tl.segments == 0 and not v[BACKLOG]
     assert np.quantile(np.abs(errors_ms(placed, samples, after_s=stall_at_s + 9.0)), 0.99) <= 2.0

@@ -19,7 +19,11 @@ judged against it before it may enter:
   silent for `confirm_s` is a real jump (a device reset, a controller restart, a clock that
   stood still and ran on): a new segment begins;
 - while the stream opens (and when a segment begins), samples are held (`opening.OpeningHold`)
-  until a line can be fitted to them; a backlog among them is returned as such, never fitted.
+  until a line can be fitted to them; a backlog among them is returned as such, never fitted;
+- a run of early reads (`samples.read_early`: one read of several samples, or a reader that
+  stalled draining its port) carries the reader's delays: those sampled more than `step_s` after
+  the run's first make no window minimum, and while it goes on the opening does not end and no
+  segment begins.
 
 A sample is released only once the next one agrees with it (one sample of look-ahead), so a
 stamp that disagrees with both neighbours is the one quarantined, not the good one after it.
@@ -43,6 +47,7 @@ from dummyarm.timeline.samples import (
     Obs,
     Placed,
     TimelineQuality,
+    read_early,
 )
 
 T = TypeVar("T")
@@ -84,6 +89,7 @@ class DeviceTimeline(Generic[T]):
         self.counter_mod = counter_mod
         self.segments = 0  # segments begun after the first
         self.round_trips_measured = self.round_trips_rejected = 0
+        self._fed: Obs[T] | None = None  # the last sample fed, of any fate
         self._new_segment([])
 
     def _new_segment(self, held: list[Obs[T]]) -> None:
@@ -103,7 +109,6 @@ class DeviceTimeline(Generic[T]):
             held=held,
         )
         self._last: Obs[T] | None = None  # last accepted
-        self._read: Obs[T] | None = None  # the first accepted sample of the last read (its host time)
         self._pending: Obs[T] | None = None  # look-ahead: waits for its successor
         self._jumped: list[Obs[T]] = []  # held or refused: candidates for a new segment
         self._below: list[Obs[T]] = []  # a sample below the line, and those after it: wait for a second
@@ -129,7 +134,11 @@ class DeviceTimeline(Generic[T]):
     def feed(self, item: T, t_device_ns: int, t_recv_ns: int, counter: int | None = None) -> list[Placed[T]]:
         """Judge one sample; returns the samples (this one or earlier) whose fate is now settled."""
         out: list[Placed[T]] = []
-        self._take(Obs(item, t_device_ns, t_recv_ns, counter), out)
+        obs, prev = Obs(item, t_device_ns, t_recv_ns, counter, burst_t_ns=t_device_ns), self._fed
+        if prev is not None and read_early(obs.t_ns, obs.h_ns, prev.t_ns, prev.h_ns):
+            obs.burst_t_ns = prev.burst_t_ns
+        self._fed = obs
+        self._take(obs, out)
         return out
 
     def _take(self, obs: Obs[T], out: list[Placed[T]]) -> None:
@@ -158,7 +167,10 @@ class DeviceTimeline(Generic[T]):
             self._refute(out)
         self._jumped.append(obs)
         run = self._jumped
-        if len(run) >= 3 and (run[-1].h_ns - run[0].h_ns) * 1e-9 >= self.confirm_s:
+        # not while a queue drains (the newest read early): a stalled reader's backlog, however
+        # long it takes to read, continues the old clock; the old clock was not silent
+        draining = obs.burst_t_ns != obs.t_ns
+        if len(run) >= 3 and not draining and (run[-1].h_ns - run[0].h_ns) * 1e-9 >= self.confirm_s:
             self._begin_segment(out)
 
     def _settle_below(self, out: list[Placed[T]], *, ended: bool = False) -> None:
@@ -310,13 +322,12 @@ class DeviceTimeline(Generic[T]):
     # ---- the verdicts ----
 
     def _accept(self, obs: Obs[T], out: list[Placed[T]]) -> None:
-        if self._read is None or obs.h_ns != self._read.h_ns:
-            self._read = obs
         self._last = obs
         t_s = obs.t_ns * 1e-9
-        # A sample read at once with one sampled more than step_s before it waited in a backlog (a
-        # stalled reader): its delay is the reader's, which can tilt the line up towards it
-        if (obs.t_ns - self._read.t_ns) * 1e-9 <= self.step_s:
+        # A sample read in a run of early reads with one sampled more than step_s before it waited
+        # in a backlog (a stalled reader): its delay is the reader's, which can tilt the line up
+        # towards it (each read of the backlog's first sample made a window minimum seconds high)
+        if (obs.t_ns - obs.burst_t_ns) * 1e-9 <= self.step_s:
             self.envelope.add(obs.d_s, t_s)
         bound_s = self.envelope.bound_s(t_s)
         self.bounds.add(bound_s)

@@ -31,8 +31,11 @@ class OpeningHold(Generic[T]):
         self._next_fit_check_ns = 0
 
     def ready(self) -> bool:
-        """Whether the envelope has settled and the present clock's samples can be fitted."""
-        return self._settled() and self._fittable()
+        """Whether the envelope has settled and the present clock's samples can be fitted; never
+        while a queue drains (the newest sample read early: `samples.read_early`), as a reader
+        that stalled reads its backlog."""
+        newest = self.held[-1]
+        return newest.burst_t_ns == newest.t_ns and self._settled() and self._fittable()
 
     def _settled(self) -> bool:
         held = self.held
@@ -42,10 +45,12 @@ class OpeningHold(Generic[T]):
         cut = held[-1].h_ns - int(self.settle_s * 1e9)
         recent = [o.d_s for o in held if o.h_ns >= cut]
         older = [o.d_s for o in held if o.h_ns < cut]
-        # A draining backlog lowers the envelope at nearly a second per second; a live stream's
-        # moves no faster than its drift.
+        # A draining backlog lowers the envelope at nearly a second per second, and a reader that
+        # stalled raises it by the stall (its first read of the backlog); a live stream's moves no
+        # faster than its drift.
         fell_s = min(older) - min(recent) if older else 0.0
-        return fell_s <= 1e-3 + self.max_drift * span_s or len(held) >= _MAX_HELD
+        drift_s = self.max_drift * span_s
+        return -self.step_s - drift_s <= fell_s <= 1e-3 + drift_s or len(held) >= _MAX_HELD
 
     def _fittable(self) -> bool:
         """Whether the held samples on the stream's present clock make three windows to fit

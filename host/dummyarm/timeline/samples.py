@@ -53,7 +53,18 @@ class Obs(Generic[T]):
     h_ns: int  # host receive time
     counter: int | None
     reason: str = ""
+    # device clock of the first sample of the run of early reads this one came in (`read_early`);
+    # its own t_ns when it was read on its own
+    burst_t_ns: int = 0
 
     @property
     def d_s(self) -> float:
         return (self.h_ns - self.t_ns) * 1e-9
+
+
+def read_early(t_ns: int, h_ns: int, prev_t_ns: int, prev_h_ns: int) -> bool:
+    """Whether a sample (a message) was read in less than half the time its device's clock says
+    it was taken after the previous one: both came in one read, or the previous one waited in a
+    queue (a reader that stalled drains its backlog faster than the device made it). A run of such
+    reads spanning more than a few samples is a backlog: their receive times are the reader's."""
+    return 2 * (h_ns - prev_h_ns) < t_ns - prev_t_ns

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 from dummyarm.robot.fri import fri_pb2
 from dummyarm.robot.fri.messages import Quality, SessionState, quality_name, state_name
+from dummyarm.timeline.samples import read_early
 
 _SEQ_MOD = 1 << 32
 FUTURE_TOLERANCE_S = 0.02
@@ -75,7 +76,7 @@ class _Accepted:
     t_robot_ns: int
     t_host_ns: int
     state: int
-    queued: bool  # read in less than half the time its stamp says it was sent after the one before
+    queued: bool  # read early after the one before (`timeline.samples.read_early`)
 
 
 class FriJudge:
@@ -128,7 +129,7 @@ class FriJudge:
             if len(self.first_refusals) < 20:
                 self.first_refusals.append(reason)
             return reason
-        queued = last is not None and _read_early(t_robot_ns, t_host_ns, last)
+        queued = last is not None and read_early(t_robot_ns, t_host_ns, last.t_robot_ns, last.t_host_ns)
         self._last, self._refused_run = _Accepted(seq, t_robot_ns, t_host_ns, state, queued), []
         # kept as a sliding-window minimum: an offset at or above a newer one can never be the
         # floor again, so the deque's front is the window's floor (one message's work, not 10 s's)
@@ -166,7 +167,8 @@ class FriJudge:
         more than 3 only after a message itself read early): `last` waited in a queue."""
         period_ns = self.send_period_ms * 1_000_000
         in_place = abs(t_robot_ns - last.t_robot_ns - step * period_ns) <= PERIOD_TOLERANCE * period_ns
-        return in_place and (step <= 3 or last.queued) and _read_early(t_robot_ns, t_host_ns, last)
+        early = read_early(t_robot_ns, t_host_ns, last.t_robot_ns, last.t_host_ns)
+        return in_place and (step <= 3 or last.queued) and early
 
     def _transition(
         self, last: _Accepted, seq: int, t_robot_ns: int, state: int, quality: int
@@ -199,8 +201,3 @@ class FriJudge:
             f"session {state_name(last.state)} -> {state_name(state)} (quality "
             f"{quality_name(quality)}) is not a change the controller makes from such a message"
         )
-
-
-def _read_early(t_robot_ns: int, t_host_ns: int, last: _Accepted) -> bool:
-    """Read in less than half the time its stamp says it was sent after `last`."""
-    return 2 * (t_host_ns - last.t_host_ns) < t_robot_ns - last.t_robot_ns

@@ -123,6 +123,47 @@ def test_fast_hough_equals_reference_on_a_long_path_with_more_buckets():
     assert (fast.r_mm, fast.s_mm, fast.t_mm, fast.support) == hough_reference(pts, nor)
 
 
+@pytest.mark.parametrize("case", ["arc", "dwell", "clutter", "whole turn"])
+def test_fast_hough_that_votes_only_the_radii_that_may_win_equals_reference(case):
+    # enough points for the slabs' bounds (PRUNE_MIN_POINTS): the radii left out must hold no winner
+    rng = np.random.default_rng(11)
+    span = 2 * np.pi if case == "whole turn" else 1.2
+    pts, nor = _arc(rng, 160, np.array([-200.0, 35.0]), 190.0, 0.1, 0.1 + span, 0.5, 0.004)
+    if case == "dwell":  # a third of the samples at one place: their votes stack at every radius
+        pts[:50], nor[:50] = pts[0], nor[0]
+    if case == "clutter":
+        pts[:40] += rng.uniform(-300, 300, (40, 2))
+    fast = hough_circle(pts, nor)
+    assert (fast.r_mm, fast.s_mm, fast.t_mm, fast.support) == hough_reference(pts, nor)
+
+
+@pytest.mark.parametrize("case", ["dwell", "whole circle"])
+def test_the_slab_bound_is_above_every_cells_votes_at_its_radii(case):
+    from dummyarm.estimate.circle import SLAB_HALF, _slab_bounds
+
+    rng = np.random.default_rng(5)
+    if case == "dwell":
+        pts, nor = _arc(rng, 150, np.array([30.0, -60.0]), 120.0, -0.4, 0.9, 0.6, 0.01)
+        pts[:30] = pts[0]  # whose votes stack in one cell whatever the radius
+        nor[:30] = nor[0]
+    else:
+        # noiseless, every normal through the centre, at a radius as far from its slab's middle as
+        # any: there the votes spread over the whole square the bound allows for
+        a = np.linspace(0.0, 2 * np.pi, 150, endpoint=False)
+        nor = np.column_stack((np.cos(a), np.sin(a)))
+        pts = np.array([30.25, -60.25]) + (3 * (2 * SLAB_HALF + 1) + 1) * nor
+    one = 1 << 16
+    p = np.rint(pts * one).astype(np.int64) + one // 2
+    u = np.rint(nor * one).astype(np.int64)
+    rho = 120
+    mid, bound = _slab_bounds(p, u, rho)
+    for r in range(1, rho + 1):  # the exact accumulator, radius by radius
+        _, most = np.unique((p - r * u) >> 16, axis=0, return_counts=True)
+        slab = (r - 1) // (2 * SLAB_HALF + 1)
+        assert abs(mid[slab] - r) <= SLAB_HALF and most.max() <= bound[slab]
+    assert bound.max() > 2 * bound.min()  # and one that prunes: most radii cannot hold the circle
+
+
 def _kernel_vote_in_full(pts, around, width_mm, half=30):
     """The kernel vote as it was written first: every cell of each window voted in float64, no screen."""
     from dummyarm.estimate.kernel import _kernel_votes

@@ -69,9 +69,10 @@ def hough_circle(
     in bins, where [.] rounds to the grid (half up), computed exactly in fixed point with positions
     (in bins) and normals first rounded to 2**-16: integer arithmetic makes the votes
     reproducible bit for bit. Returns the most voted cell; ties go to the smallest (r, s, t),
-    as an argmax over A(r, s, t) does. Exact and O(N rho): the N*rho votes are hashed into
-    buckets (a bucket's count bounds every cell in it) and only the buckets that can
-    hold the maximum are counted exactly (about 10 votes per bucket, so that is a handful).
+    as an argmax over A(r, s, t) does. Exact and O(N rho): the votes are hashed into buckets
+    (a bucket's count bounds every cell in it) and only the buckets that can hold the maximum
+    are counted exactly (`_most_voted`). With many points, only the radii that can hold the
+    maximum are voted at all (`_slab_bounds`: a bound per few radii, from one vote per point).
     """
     xz = check_points(xz_mm, "Hough transform")
     n = np.asarray(normal, dtype=float)
@@ -85,14 +86,40 @@ def hough_circle(
     t0 = int(p[:, 1].min() >> FIXED_POINT_BITS) - rho_mm - 1
     width = int(p[:, 0].max() >> FIXED_POINT_BITS) + rho_mm + 2 - s0
     height = int(p[:, 1].max() >> FIXED_POINT_BITS) + rho_mm + 2 - t0
-    span = int(np.abs(p).max()) + rho_mm * one
+    span = int(np.abs(p).max()) + (rho_mm + SLAB_HALF) * one  # the slabs' middles reach rho + SLAB_HALF
     small = rho_mm * width * height < 2**31 and span < 2**31
     dtype = np.int32 if small else np.int64  # half the memory traffic on every realistic path
-    r = np.arange(1, rho_mm + 1, dtype=dtype)[:, None]
     p = p.astype(dtype)
     u = u.astype(dtype)
     # key = ((r - 1) * width + (s - s0)) * height + (t - t0): one integer per vote
-    votes = (rho_mm, xz.shape[0])
+    grid = (s0, t0, width, height)
+    if xz.shape[0] < PRUNE_MIN_POINTS or int(np.abs(u).max()) > one:  # (normals longer than 1: no slabs)
+        best = _most_voted(_vote_keys(p, u, np.arange(1, rho_mm + 1), grid))
+    else:
+        mid, bound = _slab_bounds(p, u, rho_mm)
+        order = np.argsort(-bound, kind="stable")
+        first, rest = np.sort(order[:FIRST_SLABS]), order[FIRST_SLABS:]
+        best = _most_voted(_vote_keys(p, u, _slab_radii(mid[first], rho_mm), grid))
+        rest = np.sort(rest[bound[rest] >= best[0]])  # the slabs that may hold a cell with as many votes
+        if rest.size:
+            more = _most_voted(_vote_keys(p, u, _slab_radii(mid[rest], rho_mm), grid), at_least=best[0])
+            if more is not None and (more[0], -more[1]) > (best[0], -best[1]):
+                best = more
+    votes, key = best
+    rest_idx, t_idx = divmod(key, height)
+    r_idx, s_idx = divmod(rest_idx, width)
+    b = bin_mm
+    return Circle(float(r_idx + 1) * b, float(s_idx + s0) * b, float(t_idx + t0) * b, float(votes))
+
+
+def _vote_keys(
+    p: np.ndarray, u: np.ndarray, radii: np.ndarray, grid: tuple[int, int, int, int]
+) -> np.ndarray:
+    """Every vote's key at `radii` (bins), a radius a row: ((r - 1) width + s - s0) height + t - t0."""
+    s0, t0, width, height = grid
+    dtype = p.dtype.type
+    r = radii.astype(dtype)[:, None]
+    votes = (r.shape[0], p.shape[0])
     key = np.multiply(r, u[:, 0], out=scratch("key", votes, dtype))
     np.subtract(p[:, 0], key, out=key)
     key >>= FIXED_POINT_BITS
@@ -102,26 +129,91 @@ def hough_circle(
     key *= dtype(height)
     key += t
     key += ((r - 1) * (width * height) - (s0 * height + t0)).astype(dtype)
-    keys = key.ravel()
-    # about 10 votes per bucket whatever N: the bound stays tight, so few keys are counted exactly
+    return key.ravel()
+
+
+def _most_voted(keys: np.ndarray, at_least: int = 1) -> tuple[int, int] | None:
+    """(votes, key) of the most frequent key (ties: the smallest), or None if none has `at_least` votes.
+
+    The keys are hashed into buckets (about 10 a bucket whatever their number, so the bound
+    stays tight); a bucket's count bounds every key in it, so only the keys of buckets holding
+    at least half the fullest's (or `at_least`) are counted exactly: when the best of them has
+    that many, no key elsewhere can beat or tie it.
+    """
     bits = max(_HASH_BITS, int(np.ceil(np.log2(keys.size / 10))))
     bucket = np.bitwise_and(
         keys, (1 << bits) - 1, out=scratch("bucket", keys.shape, np.intp), casting="unsafe"
     )
     counts = np.bincount(bucket, minlength=1 << bits)
-    # the keys of the buckets holding at least half the fullest's votes, counted exactly: when the
-    # best of them has that many, no key elsewhere (its bucket has fewer) can beat or tie it
-    half = (int(counts.max()) + 1) // 2
-    vals, c = np.unique(keys[np.take(counts >= half, bucket)], return_counts=True)
-    if c.max() < half:  # the votes are spread thin: bound the best from below first
+    least = max(at_least, (int(counts.max()) + 1) // 2)
+    vals, c = np.unique(keys[np.take(counts >= least, bucket)], return_counts=True)
+    if not c.size or c.max() < least:
+        if least == at_least:
+            return None
+        # the votes are spread thin: bound the best from below first, by the fullest bucket's best
         _, c = np.unique(keys[bucket == np.argmax(counts)], return_counts=True)
-        lower = c.max()  # an exact count: no cell can win with fewer votes
-        vals, c = np.unique(keys[np.take(counts >= lower, bucket)], return_counts=True)
-    best = int(vals[np.argmax(c)])  # unique() sorts, so the first maximum is the smallest key
-    rest, t_idx = divmod(best, height)
-    r_idx, s_idx = divmod(rest, width)
-    b = bin_mm
-    return Circle(float(r_idx + 1) * b, float(s_idx + s0) * b, float(t_idx + t0) * b, float(c.max()))
+        least = max(at_least, int(c.max()))  # an exact count: no key can win with fewer votes
+        vals, c = np.unique(keys[np.take(counts >= least, bucket)], return_counts=True)
+        if not c.size or c.max() < least:
+            return None
+    i = int(np.argmax(c))  # unique() sorts, so the first maximum is the smallest key
+    return int(c[i]), int(vals[i])
+
+
+PRUNE_MIN_POINTS = 100  # fewer points vote faster all at once than through the slabs' bounds
+SLAB_HALF = 4  # a slab: the 2 * SLAB_HALF + 1 consecutive radii about its middle, bounded together
+SLAB_CELL_BITS = 3  # its bound's cells: 2**3 bins a side, at least 2 * SLAB_HALF
+SLAB_FOLD_BITS = 4  # those cells folded onto a 16 x 16 torus per slab
+FIRST_SLABS = 4  # the best-bounded slabs, voted first: their best cell's votes prune the rest
+
+
+def _slab_bounds(p: np.ndarray, u: np.ndarray, rho: int) -> tuple[np.ndarray, np.ndarray]:
+    """(middle radius of every slab of radii, a bound on the votes of any cell at its radii), in bins.
+
+    Proof. Point i's vote at radius r is floor(Q_i(r)), with Q_i(r) = p_i - r u_i (in 2**-16 bins,
+    floor per coordinate). Within a slab, |r - m| <= h (SLAB_HALF) of its middle m, and every
+    fixed-point normal has |u_x|, |u_z| <= 1 (the caller checks), so Q_i(r) and Q_i(m) differ by
+    at most h bins per coordinate, and so do their floors. Every point voting for a cell (r, s, t)
+    of the slab therefore votes at m within [s - h, s + h] x [t - h, t + h]: 2h + 1 <= 9
+    consecutive bins a side, which lie within two consecutive 8-bin cells (`SLAB_CELL_BITS`) a side.
+    So the cell's votes are at most the most points any 2 x 2 block of those cells holds at m.
+    Folding the cells onto a torus (their indices mod 16) only merges cells, which adds points to
+    a block, never removes them: the folded blocks' maximum is still a bound. It costs one vote
+    per point and slab.
+    """
+    dtype = p.dtype.type
+    k = 2 * SLAB_HALF + 1
+    mid = np.arange(SLAB_HALF + 1, rho + SLAB_HALF + 1, k, dtype=dtype)
+    m = mid[:, None]
+    shape = (mid.size, p.shape[0])
+    shift = FIXED_POINT_BITS + SLAB_CELL_BITS
+    fold = (1 << SLAB_FOLD_BITS) - 1
+    cs = np.multiply(m, u[:, 0], out=scratch("key", shape, dtype))
+    np.subtract(p[:, 0], cs, out=cs)
+    cs >>= shift
+    ct = np.multiply(m, u[:, 1], out=scratch("t", shape, dtype))
+    np.subtract(p[:, 1], ct, out=ct)
+    ct >>= shift
+    cs &= fold
+    cs <<= SLAB_FOLD_BITS
+    ct &= fold
+    cs |= ct
+    cs += (np.arange(mid.size, dtype=dtype) << (2 * SLAB_FOLD_BITS))[:, None]
+    side = fold + 1
+    cells = np.bincount(cs.ravel(), minlength=mid.size * side * side).reshape(mid.size, side, side)
+    pairs = cells.copy()  # each cell with the next along s (on the torus) ...
+    pairs[:, :-1] += cells[:, 1:]
+    pairs[:, -1] += cells[:, 0]
+    cells[:, :, :-1] = pairs[:, :, 1:]  # ... and those pairs with the next along t
+    cells[:, :, -1] = pairs[:, :, 0]
+    cells += pairs
+    return mid, cells.reshape(mid.size, -1).max(axis=1)
+
+
+def _slab_radii(mid: np.ndarray, rho: int) -> np.ndarray:
+    """The radii 1..rho (in bins) of the slabs about `mid`, ascending when `mid` is."""
+    r = (mid.astype(np.int64)[:, None] + np.arange(-SLAB_HALF, SLAB_HALF + 1)).ravel()
+    return r[r <= rho]  # the middles start at SLAB_HALF + 1: no radius below 1
 
 
 _SCRATCH = threading.local()  # per thread: the online estimator may vote while the CLI's thread does

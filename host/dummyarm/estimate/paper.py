@@ -28,7 +28,7 @@ from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM, decide, shoulder_radiu
 from dummyarm.estimate.kernel import hough_circle_kernel
 from dummyarm.estimate.model import PlanarArm
 from dummyarm.estimate.numeric import lstsq, median
-from dummyarm.estimate.path import check_units, extent, path_warnings, reduce_path
+from dummyarm.estimate.path import checked_extents, extent, path_warnings, reduce_path
 from dummyarm.estimate.result import PlanarResult, build_result, timed
 
 MIN_PSI_SPAN_RAD = np.deg2rad(5.0)  # below this the grasp path has no arc to fit a circle to
@@ -42,13 +42,13 @@ L1_PLAUSIBLE_MM = (100.0, float(RHO_MM))  # outside this an elbow circle is not 
 
 def check_grasp_arc(path: GraspPath) -> None:
     """Raise when the units are plainly wrong, or the path has no arc (a line, a point)."""
-    span = check_units(path)  # psi's unwrapped span
+    span, extent_mm = checked_extents(path)  # psi's unwrapped span, x's extent + z's
     if span < MIN_PSI_SPAN_RAD:
         raise DummyarmError(
             f"the path has no arc: the gripper angle psi spans only {np.rad2deg(span):.1f} deg "
             f"(at least {np.rad2deg(MIN_PSI_SPAN_RAD):.0f} deg are needed to identify the forearm)"
         )
-    if extent(path.x_mm) + extent(path.z_mm) < 5.0:
+    if extent_mm < 5.0:
         raise DummyarmError("the path has no arc: the grasp point moved less than 5 mm")
 
 

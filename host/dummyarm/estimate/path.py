@@ -30,10 +30,16 @@ def extent(a: np.ndarray) -> float:
     return float(a.max()) - float(a.min())
 
 
-def _turn_rad(path: GraspPath | GraspPath3D) -> float:
-    """The largest angle the forearm turns through: psi's unwrapped span, or the widest pair of axes."""
+def _turn_rad(path: GraspPath | GraspPath3D, psi_range: tuple[float, float] | None = None) -> float:
+    """The largest angle the forearm turns through: psi's unwrapped span, or the widest pair of axes.
+
+    `psi_range`: psi's (min, max), if known: the span when no step of psi needs unwrapping.
+    """
     if isinstance(path, GraspPath):
-        return extent(unwrap_chunked(path.psi_rad))
+        psi = unwrap_chunked(path.psi_rad)
+        if psi is path.psi_rad and psi_range is not None:
+            return psi_range[1] - psi_range[0]
+        return extent(psi)
     step = -(-len(path.t_s) // 400)  # 400 axes: the widest pair to well under a degree, 160 k dots
     u = path.forearm_axis[::step]
     return float(np.arccos(np.clip(np.min(u @ u.T), -1.0, 1.0)))
@@ -48,16 +54,27 @@ def check_units(path: GraspPath | GraspPath3D, length_unit: str = "mm") -> float
     TURN_RADIUS_MIN_MM, no arm's grasp distance. Returns the largest angle (rad) the forearm turns
     through (a path in S: psi's unwrapped span).
     """
+    return checked_extents(path, length_unit)[0]
+
+
+def checked_extents(path: GraspPath | GraspPath3D, length_unit: str = "mm") -> tuple[float, float]:
+    """`check_units`, returning (its turn, the extent along x plus along z in mm), each found once.
+
+    A 3D path's second value is its extent along its widest axis.
+    """
     if isinstance(path, GraspPath):
-        psi_max = max(float(path.psi_rad.max()), -float(path.psi_rad.min()))  # max |psi|
+        psi_range = (float(path.psi_rad.min()), float(path.psi_rad.max()))
+        psi_max = max(psi_range[1], -psi_range[0])  # max |psi|
         if psi_max > 2.0 * np.pi + 0.1:
             raise DummyarmError(
                 f"psi reaches {psi_max:.1f}, beyond +-2 pi rad: it looks like degrees; pass --psi-unit deg "
                 "(or convert psi to radians)"
             )
-        extent_mm = max(extent(path.x_mm), extent(path.z_mm))
+        x_mm, z_mm = extent(path.x_mm), extent(path.z_mm)
+        extent_mm, both_mm = max(x_mm, z_mm), x_mm + z_mm
     else:
-        extent_mm = float(np.ptp(path.xyz_mm, axis=0).max())
+        psi_range = None
+        extent_mm = both_mm = float(np.ptp(path.xyz_mm, axis=0).max())
     if extent_mm > PATH_SPAN_MAX_MM:
         fix = (
             f"are the lengths in mm? drop --length-unit {length_unit}"
@@ -68,12 +85,12 @@ def check_units(path: GraspPath | GraspPath3D, length_unit: str = "mm") -> float
             f"the path spans {extent_mm / 1000.0:.3g} m, more than an arm can reach "
             f"({PATH_SPAN_MAX_MM / 1000.0:g} m): {fix}"
         )
-    turn = _turn_rad(path)
+    turn = _turn_rad(path, psi_range)
     if turn < MIN_TURN_RAD:
-        return turn
+        return turn, both_mm
     radius_mm = extent_mm / turn  # about the forearm's length for an arc
     if radius_mm >= TURN_RADIUS_MIN_MM:
-        return turn
+        return turn, both_mm
     k = LENGTH_UNITS_MM[length_unit]
     in_file = f"{extent_mm / k:.3g} {length_unit}"
     turn_deg = f"{np.rad2deg(turn):.0f} deg"

@@ -128,6 +128,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_subject_options(twin)
     twin.add_argument(
+        "--seat-turn-deg",
+        type=float,  # any turn; one the robot cannot work at is refused before a port opens (twin.seat)
+        metavar="DEG",
+        help="the subject seated turned about the vertical by DEG relative to the robot (+: counter-"
+        "clockwise seen from above), as a lab's chair may stand; the twin then looks only for the "
+        "place (default: the twin chooses the turn and the place where the robot reaches the motion)",
+    )
+    twin.add_argument(
         "--ring",
         choices=("set-screw", "pin", "pin-pushed"),
         help="the ring the twin's dummy is built with: held by its set screw (default), or locked by "
@@ -263,10 +271,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if not args.twin and args.active_patient:
         raise DummyarmError("--active-patient is a property of the twin's arm; use it with --twin")
     posture = ("abduction_deg", "rotation_deg", "shoulder_rise_mm", "tissue_mm")
-    if not args.twin and any(getattr(args, k) for k in posture):
+    if not args.twin and (any(getattr(args, k) for k in posture) or args.seat_turn_deg is not None):
         raise DummyarmError(
-            "--abduction-deg, --rotation-deg, --shoulder-rise-mm and --tissue-mm set the twin's subject; "
-            "use them with --twin"
+            "--abduction-deg, --rotation-deg, --shoulder-rise-mm, --tissue-mm and --seat-turn-deg set "
+            "the twin's subject; use them with --twin"
         )
     motion_mm = check_shoulder_motion(
         SUBJECTS[args.subject] if args.shoulder_motion_mm is None else args.shoulder_motion_mm

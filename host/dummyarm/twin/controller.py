@@ -15,7 +15,10 @@ double-diagonalisation design (Albu-Schaeffer et al. 2003, ref. [47]), and the t
 
 sat() is the controller's force/torque limit per axis (KUKA's setMaxControlForce), tau_null a
 posture spring projected into the dynamically consistent null space so the redundant 7th DoF stays
-put. The wrench is expressed in the world frame, whose XZ plane is the sagittal plane S. The
+put. The spring and the damper act along the impedance frame's axes: the robot application's
+tool frame at the grasp (x along the forearm, y normal to S, as KUKA's stiffness is given in the
+tool frame), which the hold sets (`set_stiffness_frame`); the world's axes until then, which are
+S's for the twin's own motions. The rest of the wrench is in the world frame. The
 feedback terms - the spring, the damper and the posture spring - are the robot's MuJoCo
 actuators, evaluated by the physics every 1 ms step (`CartesianImpedance`).
 
@@ -90,6 +93,7 @@ class CartesianImpedance:
         self._ws_min = tuple(float(v) for v in cfg.workspace_min_m)
         self._ws_max = tuple(float(v) for v in cfg.workspace_max_m)
         self._ws_frame: tuple[np.ndarray, np.ndarray] | None = None  # None: a world-aligned box
+        self._frame = np.eye(3)  # rows: the impedance frame's axes in the world (set_stiffness_frame)
         n = N_JOINTS
         posture, springs, dampers = (
             feedback.actuator_ids(model, f"{kind}_{{}}", names) for kind, names in feedback.FEEDBACK
@@ -111,6 +115,7 @@ class CartesianImpedance:
         # the compiler marks sites at their body's frame to skip their pose: these two move
         model.site_sameframe[[ref, err]] = 0
         self._ref_pos, self._err_quat = model.site_pos[ref], model.site_quat[err]
+        self._ref_quat = model.site_quat[ref]
         self._damping = np.zeros((6, 6))
         self._q_t = np.zeros((6, 6))  # rows q_i, D = Q S Q^T
         self._jac = np.zeros((6, model.nv))
@@ -157,18 +162,39 @@ class CartesianImpedance:
         self._cycle = 0
         self._setpoint = None  # after a reset of the data: written anew
 
+    def set_stiffness_frame(self, rows: np.ndarray) -> None:
+        """The impedance frame: `rows` its unit axes in the world (a rotation), along which the
+        spring's stiffness and force limits and the damping design act from the next cycle."""
+        rows = np.asarray(rows, float)
+        if not np.allclose(rows @ rows.T, np.eye(3), atol=1e-9) or np.linalg.det(rows) < 0.0:
+            raise ValueError("the impedance frame's rows must be a rotation")
+        self._frame = rows.copy()
+        mujoco.mju_mat2Quat(self._ref_quat, np.ascontiguousarray(rows.T).ravel())  # the spring's refsite
+        self._cycle = 0
+        self._setpoint = None  # its rotation error is measured in the new frame: written anew
+
+    def _in_frame(self, v: np.ndarray) -> np.ndarray:
+        """A world twist or wrench (6,) in the impedance frame."""
+        return np.concatenate((self._frame @ v[:3], self._frame @ v[3:]))
+
+    def _damping_design(self, lam_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Q, S of D = Q S Q^T in the impedance frame, D in the world) for the world's Lambda^-1."""
+        t = np.kron(np.eye(2), self._frame)  # world -> impedance frame, for twists and wrenches
+        chol, info = lapack.dpotrf(t @ lam_inv @ t.T, lower=1, clean=1)
+        if info:
+            raise ValueError("Lambda^-1 is not positive definite")
+        q, s = feedback.damping_from(chol, self.k_diag, self.config.damping_ratio)
+        return q, s, t.T @ ((q * s) @ q.T) @ t
+
     def damping(self, lam_inv: np.ndarray) -> np.ndarray:
-        """Pose-dependent damping by double diagonalisation (ref. [47]): D = Q 2 zeta sqrt(K0) Q^T.
+        """Pose-dependent damping by double diagonalisation (ref. [47]): D = Q 2 zeta sqrt(K0) Q^T,
+        in the world frame, K0 the stiffness along the impedance frame's axes.
 
         Solve K phi = w Lambda phi with Phi^T Lambda Phi = I; then Q = Phi^-T = Lambda Phi. With
         Lambda^-1 = L L^T and Phi = L Psi this is the symmetric problem L^T K L Psi = Psi diag(w),
         and Q = L^-T Psi.
         """
-        chol, info = lapack.dpotrf(lam_inv, lower=1, clean=1)
-        if info:
-            raise ValueError("Lambda^-1 is not positive definite")
-        q, s = feedback.damping_from(chol, self.k_diag, self.config.damping_ratio)
-        return (q * s) @ q.T
+        return self._damping_design(lam_inv)[2]
 
     def step(self, sp: Setpoint | None, ahead: Setpoint | None = None) -> None:
         """One 1 ms cycle towards the set point `sp`: the physics step with the controller in it.
@@ -205,9 +231,7 @@ class CartesianImpedance:
         """The set point site to x_d, the grasp_error site to conj(R_d), the activations to the
         set point's advance (0) and q_i.xd_d, their controls to the chord's rates towards `ahead`."""
         self._setpoint = sp
-        conj = sp.conj_quat
-        if conj is None:
-            conj = sp.conj_quat = feedback.conj_quat(sp.rotation)
+        conj = self._conj(sp)
         self._ref_pos[:] = sp.position_m
         self._err_quat[:] = conj
         self._advance[:] = 0.0
@@ -216,13 +240,9 @@ class CartesianImpedance:
         if ahead is not None:
             rate = self._advance_rate
             span_s = SEGMENT_CYCLES * self.model.opt.timestep
-            np.subtract(ahead.position_m, sp.position_m, out=rate[:3])
-            rate[:3] /= span_s
-            turn = np.empty(4)  # R_ahead R_d^T
-            ahead_conj = (
-                ahead.conj_quat if ahead.conj_quat is not None else feedback.conj_quat(ahead.rotation)
-            )
-            mujoco.mju_mulQuat(turn, ahead_conj * feedback.CONJ, conj)
+            rate[:3] = self._frame @ (ahead.position_m - sp.position_m) / span_s
+            turn = np.empty(4)  # R_ahead R_d^T, in the impedance frame
+            mujoco.mju_mulQuat(turn, self._conj(ahead) * feedback.CONJ, conj)
             mujoco.mju_quat2Vel(rate[3:], turn, span_s)
             self._accel = (ahead.velocity - sp.velocity) / span_s
             self._rates = True
@@ -232,6 +252,15 @@ class CartesianImpedance:
                 self._advance_rate[:] = 0.0
                 self._rates = False
         self._feed_now()
+
+    def _conj(self, sp: Setpoint) -> np.ndarray:
+        """The grasp_error site's quaternion for `sp`: conj(F R_d), F the impedance frame's rows, so
+        that its orientation against the set point site (F^T) is the rotation error in that frame."""
+        if not np.array_equal(self._frame, np.eye(3)):
+            return feedback.conj_quat(self._frame @ sp.rotation)
+        if sp.conj_quat is None:
+            sp.conj_quat = feedback.conj_quat(sp.rotation)
+        return sp.conj_quat
 
     def applied_setpoint(self) -> Setpoint | None:
         """The set point of the last step: the one given, or along its chord towards `ahead`."""
@@ -243,9 +272,10 @@ class CartesianImpedance:
         turn_quat, turn = np.array([1.0, 0.0, 0.0, 0.0]), np.empty(9)
         mujoco.mju_quatIntegrate(turn_quat, rate[3:], span_s)
         mujoco.mju_quat2Mat(turn, turn_quat)
+        f = self._frame
         return Setpoint(
-            sp.position_m + rate[:3] * span_s,
-            turn.reshape(3, 3) @ sp.rotation,
+            sp.position_m + f.T @ rate[:3] * span_s,
+            f.T @ turn.reshape(3, 3) @ f @ sp.rotation,
             sp.velocity + self._accel * span_s,
             self._accel,
         )
@@ -258,9 +288,9 @@ class CartesianImpedance:
 
     def _feed_now(self) -> None:
         """The dampers' activations and controls: q_i.xd_d now and its rate along the segment."""
-        np.dot(self._q_t, self._velocity_now(), out=self._feed)
+        np.dot(self._q_t, self._in_frame(self._velocity_now()), out=self._feed)
         if self._rates:
-            np.dot(self._q_t, self._accel, out=self._feed_rate)
+            np.dot(self._q_t, self._in_frame(self._accel), out=self._feed_rate)
         else:
             self._feed_rate[:] = 0.0
 
@@ -283,8 +313,7 @@ class CartesianImpedance:
         j, jminv_r = self._j, self._jminv_r
         chol, _ = lapack.dpotrf(lam_inv, lower=1, clean=1)  # Lambda^-1 = L L^T
         if slow:
-            q, s = feedback.damping_from(chol, self.k_diag, self.config.damping_ratio)
-            self._damping = (q * s) @ q.T
+            q, s, self._damping = self._damping_design(lam_inv)
             self._q_t = q.T.copy()
             self._damper_gear[:] = self._q_t
             self._damper_gain[:] = s

@@ -55,6 +55,11 @@ class HoldApplication:
         # which an abducted arm turns away from the world's axes)
         lo, hi, frame = application_box(*self.twin.controller.grasp_pose(self.hold_q), y_mm=workspace_y_mm)
         self.twin.controller.set_workspace(lo, hi, frame)
+        # the application's stiffness is in its tool frame (y normal to S): S's axes, wherever the
+        # subject is seated. World axes would make a turned seat's psi (about S's normal, compliant)
+        # partly a turn about the stiff x: the torque twisted the ring about the forearm, and with
+        # the elbow straight the humerus rolled against the pronation (docs/identify.md)
+        self.twin.controller.set_stiffness_frame(frame[1])
         self.setpoint_q = self.hold_q.copy()
         self.rate_limit_rad_s = speed_fraction * np.asarray(lbr_application.MAX_SPEED_RAD_S)
         self.force_limit_n = force_limit_n

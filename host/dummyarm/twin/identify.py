@@ -290,7 +290,10 @@ def run_from_cli(args: Any, icfg: IdentifyConfig, stop: threading.Event) -> Outc
     ring = args.ring or "set-screw"
     check_ring(params, ring, args.ring_slip_mm, args.grasp_slip_mm)
     seat = None
-    if args.three_d or args.abduction_deg or args.rotation_deg:
+    turn = args.seat_turn_deg
+    if turn is not None and not -90.0 <= turn <= 90.0:
+        raise DummyarmError(f"--seat-turn-deg must be in [-90, 90] deg; got {turn:g}")
+    if args.three_d or args.abduction_deg or args.rotation_deg or turn is not None:
         # the sagittal lift at abduction 0 keeps the usual seat its runs are measured at; a posture
         # or a sweep is seated where the robot reaches the whole motion, or refused here
         sweep_deg = (args.sweep_deg if args.sweep_deg is not None else SWEEP_DEG) if args.three_d else None
@@ -299,6 +302,7 @@ def run_from_cli(args: Any, icfg: IdentifyConfig, stop: threading.Event) -> Outc
             np.radians(args.abduction_deg),
             np.radians(args.rotation_deg),
             sweep_deg,
+            heading_rad=None if turn is None else np.radians(turn),
         )
         if seat.moved:
             x, y = seat.shoulder_xy_m

@@ -322,9 +322,15 @@ def find_seat(
     rotation_rad: float = 0.0,
     sweep_deg: float | None = None,
     usual_xy_m: tuple[float, float] = mjcf.IDENTIFY_SHOULDER_XY_M,
+    heading_rad: float | None = None,
 ) -> Seat:
-    """The seat for this arm, posture and motion (`sweep_deg`: `identify --3d`'s), else a one-line error."""
+    """The seat for this arm, posture and motion (`sweep_deg`: `identify --3d`'s), else a one-line error.
+
+    `heading_rad` fixes the subject's turn about the vertical (a lab's own chair, `--seat-turn-deg`):
+    only the place is searched then, at that turn; None: the turn is the search's too."""
     m0 = motion(params, abduction_rad, rotation_rad, sweep_deg)
+    if heading_rad is not None:
+        return _seat_turned(params, m0, heading_rad, abduction_rad, rotation_rad, sweep_deg, usual_xy_m)
     margin, where, q0 = check(m0, usual_xy_m, _seed(usual_xy_m))
     if margin >= MARGIN_DEG:
         return Seat(usual_xy_m, 0.0, q0, margin, where, moved=False)
@@ -339,11 +345,38 @@ def find_seat(
         best = _search(m0, headings_rad(abduction_rad), start)
     margin, where, q0, xy, heading = best
     if margin < MARGIN_DEG:
-        motion_asked = "the lift" if sweep_deg is None else f"the lift and a {sweep_deg:+g} deg sweep"
-        raise DummyarmError(
-            f"the twin has no seat for this arm ({params.l1_mm:g}/{params.l2_mm:g} mm) at abduction "
-            f"{math.degrees(abduction_rad):g} deg, rotation {math.degrees(rotation_rad):g} deg where the "
-            f"LBR reaches {motion_asked} with every joint {MARGIN_DEG:g} deg inside its limits "
-            f"(usual seat: {where}): try another posture or sweep"
-        )
+        _refuse(params, abduction_rad, rotation_rad, sweep_deg, f"usual seat: {where}")
     return Seat((round(xy[0], 3), round(xy[1], 3)), heading, q0, margin, where, moved=True)
+
+
+def _seat_turned(
+    params: HardwareParams,
+    m0: Motion,
+    heading_rad: float,
+    abduction_rad: float,
+    rotation_rad: float,
+    sweep_deg: float | None,
+    usual_xy_m: tuple[float, float],
+) -> Seat:
+    """The seat at the operator's turn: the usual place if it has the margin there, else the grid's best."""
+    m = turned(m0, heading_rad)
+    margin, where, q0 = check(m, usual_xy_m, _seed(usual_xy_m))
+    if margin >= MARGIN_DEG:
+        return Seat(usual_xy_m, heading_rad, q0, margin, where, moved=bool(heading_rad))
+    margin, where, q0, xy, _ = _search(m0, [heading_rad], (margin, where, q0, usual_xy_m, heading_rad))
+    if margin < MARGIN_DEG:
+        turn = f"turned {math.degrees(heading_rad):+g} deg (--seat-turn-deg)"
+        _refuse(params, abduction_rad, rotation_rad, sweep_deg, f"{turn}; at the usual place: {where}")
+    return Seat((round(xy[0], 3), round(xy[1], 3)), heading_rad, q0, margin, where, moved=True)
+
+
+def _refuse(
+    params: HardwareParams, abduction_rad: float, rotation_rad: float, sweep_deg: float | None, why: str
+) -> None:
+    motion_asked = "the lift" if sweep_deg is None else f"the lift and a {sweep_deg:+g} deg sweep"
+    raise DummyarmError(
+        f"the twin has no seat for this arm ({params.l1_mm:g}/{params.l2_mm:g} mm) at abduction "
+        f"{math.degrees(abduction_rad):g} deg, rotation {math.degrees(rotation_rad):g} deg where the "
+        f"LBR reaches {motion_asked} with every joint {MARGIN_DEG:g} deg inside its limits "
+        f"({why}): try another posture, sweep or turn"
+    )

@@ -12,6 +12,8 @@ BAD = {
     "patient_on_a_bench": (["--fri", "30200", "--active-patient", "resist:5"], "--active-patient"),
     "negative_slip": (["--twin", "--grasp-slip-mm", "-1"], "--grasp-slip-mm must be"),
     "nan_slip": (["--twin", "--grasp-slip-mm", "nan"], "--grasp-slip-mm must be"),
+    "seat_turn_on_a_bench": (["--fri", "30200", "--seat-turn-deg", "30"], "use them with --twin"),
+    "seat_turn_too_far": (["--twin", "--seat-turn-deg", "120"], "--seat-turn-deg must be in [-90, 90]"),
 }
 
 

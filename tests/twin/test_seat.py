@@ -79,3 +79,23 @@ def test_no_seat_is_one_line_before_anything_moves(monkeypatch: pytest.MonkeyPat
     with pytest.raises(DummyarmError) as e:
         seat.find_seat(hw.load().with_lengths(300.0, 200.0), math.radians(40.0), 0.0, SWEEP_DEG)
     assert "\n" not in str(e.value) and "no seat" in str(e.value) and "40 deg" in str(e.value)
+
+
+def test_a_chosen_turn_is_kept_and_only_the_place_is_searched() -> None:
+    """--seat-turn-deg: the subject stays turned as asked (the roll of issue #20 was measured at
+    +30 deg); the place is wherever the robot reaches the motion with the margin."""
+    params = hw.load().with_lengths(300.0, 200.0)
+    s = seat.find_seat(params, 0.0, 0.0, SWEEP_DEG, heading_rad=math.radians(30.0))
+    assert s.heading_rad == pytest.approx(math.radians(30.0)) and s.moved
+    assert s.margin_deg >= seat.MARGIN_DEG
+    m = seat.turned(seat.motion(params, 0.0, 0.0, SWEEP_DEG), s.heading_rad)
+    assert seat.check(m, s.shoulder_xy_m, s.robot_q_rad)[0] >= seat.MARGIN_DEG
+
+
+def test_a_turn_the_robot_cannot_work_at_is_refused_in_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(seat, "MARGIN_DEG", 60.0)
+    with pytest.raises(DummyarmError) as e:
+        seat.find_seat(
+            hw.load().with_lengths(300.0, 200.0), 0.0, 0.0, SWEEP_DEG, heading_rad=math.radians(30.0)
+        )
+    assert "\n" not in str(e.value) and "no seat" in str(e.value) and "--seat-turn-deg" in str(e.value)

@@ -137,3 +137,32 @@ def widen(
     return dataclasses.replace(
         result, ci95_mm=ci, flags=flags, warnings=tuple(warnings), diagnostics=diagnostics
     )
+
+
+def widen_shoulder(result: EstimateResult, allowance_mm: float, why: str | None) -> EstimateResult:
+    """`result` with the shoulder's intervals and radius widened by `allowance_mm` (a bound on a
+    shift of the whole path's shoulder, which leaves l_h1 as it is: fit3d's chain anchor), its flag
+    decided again; `why` (if given) is said where the flag falls."""
+    if allowance_mm <= 0.0:
+        return result
+    ci = dict(result.ci95_mm)
+    for name in ("shoulder_x", "shoulder_y", "shoulder_z"):
+        if ci.get(name) is not None and np.isfinite(ci[name]).all():
+            ci[name] = (ci[name][0] - allowance_mm, ci[name][1] + allowance_mm)
+    sh_radius = float(result.diagnostics.get("shoulder_radius_mm", 0.0) or 0.0) + allowance_mm
+    flags, warnings = dict(result.flags), list(result.warnings)
+    old = flags["shoulder"]
+    if old.determined or HALFWIDTH_REASON in old.reason:
+        flags["shoulder"] = decide(
+            result.method, "shoulder", sh_radius, result.tolerance_mm, None, MARGIN[result.method]
+        )
+        if not flags["shoulder"].determined:
+            because = f": {why}" if why else ""
+            note = f" (allowing {allowance_mm:.1f} mm for the shoulder joints at the start{because})"
+            warnings = [w for w in warnings if not w.startswith(old.reason)]
+            flags["shoulder"] = dataclasses.replace(flags["shoulder"], reason=flags["shoulder"].reason + note)
+            warnings.insert(0, flags["shoulder"].reason)
+    diagnostics = {**result.diagnostics, "shoulder_radius_mm": sh_radius, "anchor_allowance_mm": allowance_mm}
+    return dataclasses.replace(
+        result, ci95_mm=ci, flags=flags, warnings=tuple(warnings), diagnostics=diagnostics
+    )

@@ -21,7 +21,7 @@ import numpy as np
 from dummyarm.arm.path import GraspPath, GraspPath3D
 from dummyarm.errors import DummyarmError
 from dummyarm.estimate.arm_choice import choose_arm
-from dummyarm.estimate.dummy_chain import ShoulderChain, displacement_mm, dummy_chain
+from dummyarm.estimate.dummy_chain import ShoulderChain, anchor_allowance_mm, displacement_mm, dummy_chain
 from dummyarm.estimate.faults import DEFAULT_GRASP_SLIP_MM, check_grasp_slip
 from dummyarm.estimate.flags import DEFAULT_TOLERANCE_MM
 from dummyarm.estimate.joint import MODEL_FLOOR_MM, JointModel, _ci, fit_joint_model, fit_warnings
@@ -29,7 +29,12 @@ from dummyarm.estimate.model import SphereArm
 from dummyarm.estimate.path import check_units
 from dummyarm.estimate.quantiles import chi2_95, t975
 from dummyarm.estimate.result import SphereResult, build_result
-from dummyarm.estimate.shoulder_motion import check_shoulder_motion, dummy_axes_motion_mm, widen
+from dummyarm.estimate.shoulder_motion import (
+    check_shoulder_motion,
+    dummy_axes_motion_mm,
+    widen,
+    widen_shoulder,
+)
 from dummyarm.estimate.sphere_checks import noise_mm
 
 # The elbow path is planar when its rms spread out of its best plane is within this many times its
@@ -205,6 +210,9 @@ def estimate_fit_3d(
             **({"shoulder_moved_mm": float(np.linalg.norm(moved, axis=1).max())} if moved.any() else {}),
         },
     )
+    if moved.any():  # the chain was followed: its anchor, the joints at the path's start
+        allowance, why = anchor_allowance_mm(chain or dummy_chain(), raw, axis, theta, sh_radius)
+        result = widen_shoulder(result, allowance, why)
     if subject == "person":
         axes_mm = dummy_axes_motion_mm(elbow[inliers], shoulder)
         result = widen(result, elbow[inliers], axes_mm, "offset shoulder axes")

@@ -57,11 +57,11 @@ class CartesianImpedance:
     steps without Python in between:
 
     - the spring sat(K (x_d - x)): six actuators between the gripper's `grasp_error` site and the
-      world-aligned `setpoint` site at x_d, along the world axes, each k (a - length) within the
-      per-axis limit (KUKA's setMaxControlForce), a the set point's own advance since it was
-      written. `grasp_error` is the grasp turned by
-      conj(R_d): its orientation R R_d^T measured against the world frame is the rotation error;
-      the moment arms are this step's J;
+      `setpoint` site at x_d, turned to the impedance frame F (`set_stiffness_frame`; the world's
+      axes until set), along its axes, each k (a - length) within the per-axis limit (KUKA's
+      setMaxControlForce), a the set point's own advance since it was written. `grasp_error` is
+      the grasp turned by conj(F R_d): its orientation measured against the set point site is
+      F R R_d^T F^T, the rotation error in F; the moment arms are this step's J;
     - the damper J^T D (xd_d - J qd): with D = Q S Q^T (the double diagonalisation, `damping`), six
       actuators along Q's columns q_i, each s_i (a - velocity) with the activation a = q_i.xd_d;
     - the posture spring p = k_n (q_0 - q) - d_n qd: a position actuator per joint.

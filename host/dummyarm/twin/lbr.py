@@ -87,7 +87,7 @@ def _inertial(link: LbrLink) -> str:
 def mjcf_body(base_pos_m: tuple[float, float, float]) -> str:
     """The robot's kinematic tree (link_0 .. link_7, gripper and grasp site) as an MJCF <body>."""
     parts = [
-        # the impedance set point x_d (a world-aligned frame; the controller moves it)
+        # the impedance set point x_d (turned to the impedance frame; the controller moves it)
         '<site name="setpoint" size="0.005" rgba="0 0.6 1 0.5"/>',
         f'<body name="lbr_link_0" pos="{_fmt(base_pos_m)}">',
         _inertial(LINKS[0]),
@@ -115,8 +115,8 @@ def mjcf_body(base_pos_m: tuple[float, float, float]) -> str:
         f'<geom class="lbr" type="box" size="0.01 0.012 0.04" pos="0 -0.045 {TOOL_LENGTH_M - 0.03}"/>'
     )
     parts.append(f'<site name="grasp" pos="0 0 {TOOL_LENGTH_M}" size="0.01"/>')
-    # the grasp turned by conj(R_d): its world orientation is R R_d^T, whose rotation vector
-    # against the world-aligned set point site is the pose error's rotation of eq. 12
+    # the grasp turned by conj(F R_d) (F the impedance frame): its orientation against the set
+    # point site, turned to F, is R R_d^T in F, the pose error's rotation of eq. 12
     parts.append(f'<site name="grasp_error" pos="0 0 {TOOL_LENGTH_M}" size="0.005" group="5"/>')
     parts.append("</body>" * (len(JOINTS) + 2))
     return "\n".join(parts)
@@ -127,7 +127,8 @@ CARTESIAN_AXES = ("x", "y", "z", "rx", "ry", "rz")
 
 def actuators() -> str:
     """The robot's actuators, in this order: a torque motor per joint (limited to its rated torque),
-    a posture spring per joint, the Cartesian springs along the world axes, six Cartesian dampers.
+    a posture spring per joint, the Cartesian springs along the impedance frame's axes, six Cartesian
+    dampers.
 
     The springs and dampers act between the gripper's `grasp_error` site and the `setpoint` site;
     their activations integrate their controls (the set point's advance along a chord, and the

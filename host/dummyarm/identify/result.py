@@ -172,7 +172,19 @@ class Outcome:
             if d["lowered"]
             else f"NOT lowered: {d['problem']}"
         )
-        return "\n".join(lines)
+        return "\n".join(lines + recording_lines(self.capture))
+
+
+def recording_lines(capture: CaptureResult) -> list[str]:
+    """Why the recording did not end cleanly (meta.json's `problems`): identify then exits 1 even
+    when the arm was lowered, and the terminal must say why, not the exit status alone."""
+    if capture.ended_cleanly:
+        return []
+    return [
+        f"the recording ended with {len(capture.problems)} problem(s), so identify exits 1 (the session "
+        "is kept; meta.json lists them as `problems`):",
+        *(f"  - {problem}" for problem in capture.problems),
+    ]
 
 
 def _line_summary(cmd: Any, path: Any) -> dict[str, Any]:

@@ -9,32 +9,16 @@ a shoulder 11 mm off determined."""
 
 from __future__ import annotations
 
-import dataclasses
-import math
-
 import mujoco
 import numpy as np
 import pytest
-from dummyarm import params as hw
 from dummyarm.arm.path import GraspPath3D
 from dummyarm.estimate import estimate
-from dummyarm.twin.mjcf import dummy_body
+
+from tests.support.dummy_scene import dummy_scene
 
 N = 1500
 HEADING_DEG = 30.0
-
-
-def _scene(l1_mm: float, l2_mm: float) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    p = dataclasses.replace(hw.load(), l1_mm=l1_mm, l2_mm=l2_mm)
-    body = dummy_body(p, heading_rad=math.radians(HEADING_DEG))
-    xml = (
-        '<mujoco><compiler angle="degree" autolimits="true"/><default>'
-        '<default class="dummy"><geom contype="0" conaffinity="0"/></default>'
-        '<default class="visual"><geom contype="0" conaffinity="0" mass="0"/></default>'
-        f"</default><worldbody>{body}</worldbody></mujoco>"
-    )
-    model = mujoco.MjModel.from_xml_string(xml)
-    return model, mujoco.MjData(model)
 
 
 def _joints(roll_deg: float, rotation_deg: float = 0.0) -> np.ndarray:
@@ -64,7 +48,7 @@ def turned_path(
     l1_mm: float, l2_mm: float, roll_deg: float, noise_deg: float = 0.02, seed: int = 0
 ) -> tuple[GraspPath3D, np.ndarray]:
     """(3D path in S with 0.05 mm and `noise_deg` of noise, the shoulder's point at the start in S)."""
-    model, data = _scene(l1_mm, l2_mm)
+    model, data = dummy_scene(l1_mm, l2_mm, HEADING_DEG)
     q = _joints(roll_deg)
     ring, axis = np.empty((N, 3)), np.empty((N, 3))
     shoulder = None

@@ -5,32 +5,19 @@ point off the plane by the offset abduction and rotation axes."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import mujoco
 import numpy as np
 import pytest
-from dummyarm import params as hw
 from dummyarm.arm.path import GraspPath3D
 from dummyarm.cli import main
 from dummyarm.estimate import estimate
 from dummyarm.estimate.dummy_chain import dummy_chain, joint_angles
-from dummyarm.twin.mjcf import dummy_body
+
+from tests.support.dummy_scene import dummy_scene
 
 N = 1200
-
-
-def _scene(l1_mm: float, l2_mm: float) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    p = dataclasses.replace(hw.load(), l1_mm=l1_mm, l2_mm=l2_mm)
-    xml = (
-        '<mujoco><compiler angle="degree" autolimits="true"/><default>'
-        '<default class="dummy"><geom contype="0" conaffinity="0"/></default>'
-        '<default class="visual"><geom contype="0" conaffinity="0" mass="0"/></default>'
-        f"</default><worldbody>{dummy_body(p)}</worldbody></mujoco>"
-    )
-    model = mujoco.MjModel.from_xml_string(xml)
-    return model, mujoco.MjData(model)
 
 
 def _joints(abduction_deg: float, sweep_deg: float, rotation_deg: float) -> np.ndarray:
@@ -52,7 +39,7 @@ def _joints(abduction_deg: float, sweep_deg: float, rotation_deg: float) -> np.n
 def twin_sweep(l1_mm: float, l2_mm: float, abduction_deg: float = 0.0, seed: int = 0):
     """(3D path in S with 0.05 mm and 0.02 deg of noise, the shoulder's point at the start in S,
     the (N, 3) shoulder points, the (N, 4) joints) from the twin's MJCF."""
-    model, data = _scene(l1_mm, l2_mm)
+    model, data = dummy_scene(l1_mm, l2_mm)
     q = _joints(abduction_deg, 25.0, 6.0)
     ring, axis, shoulder = (np.empty((N, 3)) for _ in range(3))
     for i in range(N):

@@ -119,17 +119,25 @@ def _vote_keys(
     s0, t0, width, height = grid
     dtype = p.dtype.type
     r = radii.astype(dtype)[:, None]
-    votes = (r.shape[0], p.shape[0])
-    key = np.multiply(r, u[:, 0], out=scratch("key", votes, dtype))
-    np.subtract(p[:, 0], key, out=key)
-    key >>= FIXED_POINT_BITS
-    t = np.multiply(r, u[:, 1], out=scratch("t", votes, dtype))
-    np.subtract(p[:, 1], t, out=t)
-    t >>= FIXED_POINT_BITS
+    key, t = _centre_bins(p, u, r, FIXED_POINT_BITS)
     key *= dtype(height)
     key += t
     key += ((r - 1) * (width * height) - (s0 * height + t0)).astype(dtype)
     return key.ravel()
+
+
+def _centre_bins(p: np.ndarray, u: np.ndarray, r: np.ndarray, shift: int) -> tuple[np.ndarray, np.ndarray]:
+    """floor((p_i - r u_i) / 2**shift) per coordinate, (len(r), N) each: every point's centre at
+    each radius of the column `r`, in fixed point (in the module's scratch arrays)."""
+    dtype = p.dtype.type
+    shape = (r.shape[0], p.shape[0])
+    s = np.multiply(r, u[:, 0], out=scratch("key", shape, dtype))
+    np.subtract(p[:, 0], s, out=s)
+    s >>= shift
+    t = np.multiply(r, u[:, 1], out=scratch("t", shape, dtype))
+    np.subtract(p[:, 1], t, out=t)
+    t >>= shift
+    return s, t
 
 
 def _most_voted(keys: np.ndarray, at_least: int = 1) -> tuple[int, int] | None:
@@ -184,16 +192,8 @@ def _slab_bounds(p: np.ndarray, u: np.ndarray, rho: int) -> tuple[np.ndarray, np
     dtype = p.dtype.type
     k = 2 * SLAB_HALF + 1
     mid = np.arange(SLAB_HALF + 1, rho + SLAB_HALF + 1, k, dtype=dtype)
-    m = mid[:, None]
-    shape = (mid.size, p.shape[0])
-    shift = FIXED_POINT_BITS + SLAB_CELL_BITS
     fold = (1 << SLAB_FOLD_BITS) - 1
-    cs = np.multiply(m, u[:, 0], out=scratch("key", shape, dtype))
-    np.subtract(p[:, 0], cs, out=cs)
-    cs >>= shift
-    ct = np.multiply(m, u[:, 1], out=scratch("t", shape, dtype))
-    np.subtract(p[:, 1], ct, out=ct)
-    ct >>= shift
+    cs, ct = _centre_bins(p, u, mid[:, None], FIXED_POINT_BITS + SLAB_CELL_BITS)
     cs &= fold
     cs <<= SLAB_FOLD_BITS
     ct &= fold

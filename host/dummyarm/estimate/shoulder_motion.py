@@ -118,16 +118,9 @@ def widen(
     margin = MARGIN_FIT_WITH_FAULTS if result.method == "fit" else MARGIN[result.method]
     flags = dict(result.flags)
     warnings = list(result.warnings)
+    note = f" (allowing for {what}: {budget_mm:.3g} mm)"
     for q, name, half in (("l1", "l_h1", l1_half), ("shoulder", "shoulder", sh_radius)):
-        old = flags[q]
-        if not old.determined and HALFWIDTH_REASON not in old.reason:
-            continue  # blocked for another reason: it stays so, with that reason
-        flags[q] = decide(result.method, name, half, result.tolerance_mm, None, margin)
-        note = f" (allowing for {what}: {budget_mm:.3g} mm)"
-        if not flags[q].determined:
-            warnings = [w for w in warnings if not w.startswith(old.reason)]
-            warnings.insert(0, flags[q].reason + note)
-            flags[q] = dataclasses.replace(flags[q], reason=flags[q].reason + note)
+        _decide_again(result, flags, warnings, q, name, half, margin, note)
     diagnostics = {
         **result.diagnostics,
         "shoulder_motion_mm": budget_mm,
@@ -151,18 +144,32 @@ def widen_shoulder(result: EstimateResult, allowance_mm: float, why: str | None)
             ci[name] = (ci[name][0] - allowance_mm, ci[name][1] + allowance_mm)
     sh_radius = float(result.diagnostics.get("shoulder_radius_mm", 0.0) or 0.0) + allowance_mm
     flags, warnings = dict(result.flags), list(result.warnings)
-    old = flags["shoulder"]
-    if old.determined or HALFWIDTH_REASON in old.reason:
-        flags["shoulder"] = decide(
-            result.method, "shoulder", sh_radius, result.tolerance_mm, None, MARGIN[result.method]
-        )
-        if not flags["shoulder"].determined:
-            because = f": {why}" if why else ""
-            note = f" (allowing {allowance_mm:.1f} mm for the shoulder joints at the start{because})"
-            warnings = [w for w in warnings if not w.startswith(old.reason)]
-            flags["shoulder"] = dataclasses.replace(flags["shoulder"], reason=flags["shoulder"].reason + note)
-            warnings.insert(0, flags["shoulder"].reason)
+    because = f": {why}" if why else ""
+    note = f" (allowing {allowance_mm:.1f} mm for the shoulder joints at the start{because})"
+    _decide_again(result, flags, warnings, "shoulder", "shoulder", sh_radius, MARGIN[result.method], note)
     diagnostics = {**result.diagnostics, "shoulder_radius_mm": sh_radius, "anchor_allowance_mm": allowance_mm}
     return dataclasses.replace(
         result, ci95_mm=ci, flags=flags, warnings=tuple(warnings), diagnostics=diagnostics
     )
+
+
+def _decide_again(
+    result: EstimateResult,
+    flags: dict,
+    warnings: list[str],
+    q: str,
+    name: str,
+    half_mm: float,
+    margin: float,
+    note: str,
+) -> None:
+    """Flag `q` decided again on a widened half-width, in `flags` and `warnings`: one blocked for
+    another reason stays so, with that reason; one that falls says why, `note` appended."""
+    old = flags[q]
+    if not old.determined and HALFWIDTH_REASON not in old.reason:
+        return
+    flags[q] = decide(result.method, name, half_mm, result.tolerance_mm, None, margin)
+    if not flags[q].determined:
+        flags[q] = dataclasses.replace(flags[q], reason=flags[q].reason + note)
+        warnings[:] = [w for w in warnings if not w.startswith(old.reason)]
+        warnings.insert(0, flags[q].reason)

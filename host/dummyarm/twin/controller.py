@@ -94,6 +94,7 @@ class CartesianImpedance:
         self._ws_max = tuple(float(v) for v in cfg.workspace_max_m)
         self._ws_frame: tuple[np.ndarray, np.ndarray] | None = None  # None: a world-aligned box
         self._frame = np.eye(3)  # rows: the impedance frame's axes in the world (set_stiffness_frame)
+        self._world_frame = True  # the frame is the world's: a set point's own conj_quat serves
         n = N_JOINTS
         posture, springs, dampers = (
             feedback.actuator_ids(model, f"{kind}_{{}}", names) for kind, names in feedback.FEEDBACK
@@ -169,6 +170,7 @@ class CartesianImpedance:
         if not np.allclose(rows @ rows.T, np.eye(3), atol=1e-9) or np.linalg.det(rows) < 0.0:
             raise ValueError("the impedance frame's rows must be a rotation")
         self._frame = rows.copy()
+        self._world_frame = bool(np.array_equal(rows, np.eye(3)))
         mujoco.mju_mat2Quat(self._ref_quat, np.ascontiguousarray(rows.T).ravel())  # the spring's refsite
         self._cycle = 0
         self._setpoint = None  # its rotation error is measured in the new frame: written anew
@@ -256,7 +258,7 @@ class CartesianImpedance:
     def _conj(self, sp: Setpoint) -> np.ndarray:
         """The grasp_error site's quaternion for `sp`: conj(F R_d), F the impedance frame's rows, so
         that its orientation against the set point site (F^T) is the rotation error in that frame."""
-        if not np.array_equal(self._frame, np.eye(3)):
+        if not self._world_frame:
             return feedback.conj_quat(self._frame @ sp.rotation)
         if sp.conj_quat is None:
             sp.conj_quat = feedback.conj_quat(sp.rotation)
